@@ -1,0 +1,85 @@
+<!--
+  Quadrotor attitude model for quadattitude.
+
+  Attitude only: the airframe turns about its centre of mass on a ball joint and
+  does not translate, as in the paper's model R' = R hat(Omega),
+  I Omega' = -Omega x I Omega + U(t - D) (eq. 1). Units are SI (m, kg, s, rad, N m).
+  Sources and the reason for every number are in README.md beside this file.
+-->
+<mujoco model="quadrotor">
+  <compiler angle="radian" autolimits="true"/>
+
+  <!--
+    timestep 1 ms: equals the controller period, so one physics step is one control
+    step and the FIFO delay line moves one slot per step.
+    integrator RK4: 4th order on the rigid-body equations; with 1 ms steps the energy and
+    angular-momentum drift of torque-free motion is below 1e-10 relative over 10 s (the
+    fidelity tests in tests/test_physics.py). The explicit Euler default drifts ~1e-4.
+    gravity 0: the joint is at the centre of mass, so gravity has no moment; zero makes
+    that explicit. Contacts are disabled: the floor in scene.xml is scenery only.
+  -->
+  <option timestep="0.001" integrator="RK4" gravity="0 0 0">
+    <flag contact="disable"/>
+  </option>
+
+  <default>
+    <default class="visual">
+      <geom contype="0" conaffinity="0" group="2" density="0"/>
+    </default>
+  </default>
+
+  <asset>
+    <material name="frame" rgba="0.25 0.25 0.28 1"/>
+    <material name="rotor" rgba="0.6 0.6 0.65 0.6"/>
+    <material name="axis_x" rgba="0.9 0.15 0.15 1"/>
+    <material name="axis_y" rgba="0.15 0.8 0.15 1"/>
+    <material name="axis_z" rgba="0.2 0.35 0.95 1"/>
+  </asset>
+
+  <worldbody>
+    <!-- pos: 1 m above the scene floor, so a rendered frame shows the whole airframe. -->
+    <body name="quadrotor" pos="0 0 1">
+      <!--
+        The paper's inertia (section 5): Ixx = 0.082, Iyy = 0.0845, Izz = 0.1377 kg m^2,
+        principal axes along the body axes, about the centre of mass (pos 0 0 0).
+        mass 1 kg: attitude dynamics do not depend on mass when the body turns about its
+        centre of mass; any positive value gives the same motion.
+      -->
+      <inertial pos="0 0 0" mass="1" diaginertia="0.082 0.0845 0.1377"/>
+      <!-- qpos: quat_wxyz body-to-world (the paper's R); qvel: Omega in the body frame. -->
+      <joint name="attitude" type="ball" damping="0" armature="0"/>
+      <!-- The sensor and actuator site sits at the centre of mass, aligned with the body. -->
+      <site name="imu" pos="0 0 0" size="0.01"/>
+
+      <!-- Visual geometry only (density 0, no contacts): a 0.45 m X frame with rotors,
+           and body axes drawn as coloured rods (x red, y green, z blue). -->
+      <geom class="visual" name="hub" type="box" size="0.06 0.06 0.025" material="frame"/>
+      <geom class="visual" name="arm_a" type="capsule" size="0.012" fromto="-0.16 -0.16 0 0.16 0.16 0" material="frame"/>
+      <geom class="visual" name="arm_b" type="capsule" size="0.012" fromto="-0.16 0.16 0 0.16 -0.16 0" material="frame"/>
+      <geom class="visual" name="rotor_1" type="cylinder" size="0.08 0.004" pos="0.16 0.16 0.02" material="rotor"/>
+      <geom class="visual" name="rotor_2" type="cylinder" size="0.08 0.004" pos="-0.16 0.16 0.02" material="rotor"/>
+      <geom class="visual" name="rotor_3" type="cylinder" size="0.08 0.004" pos="-0.16 -0.16 0.02" material="rotor"/>
+      <geom class="visual" name="rotor_4" type="cylinder" size="0.08 0.004" pos="0.16 -0.16 0.02" material="rotor"/>
+      <geom class="visual" name="axis_x" type="capsule" size="0.008" fromto="0 0 0 0.3 0 0" material="axis_x"/>
+      <geom class="visual" name="axis_y" type="capsule" size="0.008" fromto="0 0 0 0 0.3 0" material="axis_y"/>
+      <geom class="visual" name="axis_z" type="capsule" size="0.008" fromto="0 0 0 0 0 0.3" material="axis_z"/>
+    </body>
+  </worldbody>
+
+  <!--
+    Body-frame torque actuators: site transmission, gear = (force; torque) in the site
+    frame, so ctrl[i] is the torque in N m about body axis i. Unlimited: the benchmark
+    studies the control law, not actuator saturation.
+  -->
+  <actuator>
+    <motor name="torque_x" site="imu" gear="0 0 0 1 0 0"/>
+    <motor name="torque_y" site="imu" gear="0 0 0 0 1 0"/>
+    <motor name="torque_z" site="imu" gear="0 0 0 0 0 1"/>
+  </actuator>
+
+  <sensor>
+    <!-- omega_body in rad/s (body frame) and quat_wxyz body-to-world. -->
+    <gyro name="gyro" site="imu"/>
+    <framequat name="orientation" objtype="site" objname="imu"/>
+  </sensor>
+</mujoco>

@@ -1,0 +1,56 @@
+"""quadattitude: quadrotor attitude control under input time delay, on MuJoCo.
+
+A benchmark for "Attitude Stabilization of Quadrotor with Input Time Delay": the plant
+R' = R hat(Omega), I Omega' = -Omega x I Omega + U(t - D) (eq. 1), Lee's geometric
+controller and the paper's predictor feedback, behind one controller interface.
+"""
+
+from __future__ import annotations
+
+from importlib.metadata import PackageNotFoundError, version
+
+from .controllers import (
+    DEFAULT_K_OMEGA,
+    DEFAULT_K_R,
+    Controller,
+    Lee,
+    Predictor,
+    PredictorOmega,
+    available_controllers,
+    make_controller,
+    register,
+)
+from .delay import DelayLine
+from .margins import lee_delay_margin
+from .metrics import EpisodeMetrics
+from .model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0, load_model, model_path
+from .simulator import Trajectory, run_batch, simulate
+
+try:
+    __version__ = version("quadattitude")
+except PackageNotFoundError:  # pragma: no cover - running from a source tree
+    __version__ = "0.0.0+source"
+
+__all__ = [
+    "simulate",
+    "run_batch",
+    "Trajectory",
+    "EpisodeMetrics",
+    "Controller",
+    "Lee",
+    "Predictor",
+    "PredictorOmega",
+    "register",
+    "make_controller",
+    "available_controllers",
+    "DelayLine",
+    "lee_delay_margin",
+    "load_model",
+    "model_path",
+    "PAPER_INERTIA",
+    "PAPER_R0",
+    "PAPER_OMEGA0",
+    "CONTROL_DT",
+    "DEFAULT_K_R",
+    "DEFAULT_K_OMEGA",
+]

@@ -1,0 +1,111 @@
+"""Argument checks at the package boundary. Deep code trusts what passes these."""
+
+from __future__ import annotations
+
+import math
+from numbers import Real
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+# A delay counts as a whole number of control periods when D / dt is within this many
+# periods of an integer: it absorbs decimal round-off (0.3 / 0.001 = 299.99999999999994)
+# and nothing a user would mean as a fractional delay.
+_WHOLE_PERIOD_TOL = 1e-6
+
+
+def delay_steps(delay_s: object, control_dt: float, name: str = "delay") -> int:
+    """Number of control periods N in a delay ``delay_s`` (s); ``ValueError`` if it is not one.
+
+    A valid delay is finite, non-negative and a whole multiple of ``control_dt``.
+    """
+    if isinstance(delay_s, bool) or not isinstance(delay_s, (Real, np.floating, np.integer)):
+        raise ValueError(f"{name} must be a number of seconds, got {delay_s!r}")
+    d = float(delay_s)
+    if not math.isfinite(d):
+        raise ValueError(f"{name} must be finite, got {d!r}; valid delays are whole multiples of the control period {control_dt:g} s, e.g. 0, {control_dt:g}, {2 * control_dt:g} s")
+    if d < 0:
+        raise ValueError(f"{name} must be >= 0 s, got {d!r}; nearest valid delay: 0 s")
+    ratio = d / control_dt
+    n = round(ratio)
+    if abs(ratio - n) > _WHOLE_PERIOD_TOL:
+        lo = math.floor(ratio) * control_dt
+        hi = math.ceil(ratio) * control_dt
+        raise ValueError(
+            f"{name} = {d!r} s is not a whole multiple of the control period {control_dt:g} s; "
+            f"nearest valid delays: {lo:.10g} s and {hi:.10g} s"
+        )
+    return int(n)
+
+
+def control_period(control_dt: object) -> float:
+    """A positive, finite control period in s."""
+    if isinstance(control_dt, bool) or not isinstance(control_dt, (Real, np.floating, np.integer)):
+        raise ValueError(f"control_dt must be a number of seconds, got {control_dt!r}")
+    dt = float(control_dt)
+    if not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"control_dt must be a positive finite number of seconds, got {dt!r}")
+    return dt
+
+
+def gain(value: object, name: str) -> float:
+    """A positive, finite scalar gain."""
+    if isinstance(value, bool) or not isinstance(value, (Real, np.floating, np.integer)):
+        raise ValueError(f"{name} must be a positive number, got {value!r}")
+    v = float(value)
+    if not (math.isfinite(v) and v > 0):
+        raise ValueError(f"{name} must be a positive finite number, got {v!r}")
+    return v
+
+
+def inertia(value: ArrayLike, name: str = "inertia") -> NDArray[np.float64]:
+    """Principal moments of inertia (kg m^2), shape (3,), about the body axes.
+
+    Accepts three principal moments or a diagonal 3x3 matrix. Each moment must be positive
+    and finite, and the three must satisfy the triangle inequality I_i <= I_j + I_k that
+    every physical rigid body obeys.
+    """
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be three principal moments in kg m^2, got {value!r}") from None
+    if arr.shape == (3, 3):
+        off = arr - np.diag(np.diag(arr))
+        if np.any(off != 0):
+            raise ValueError(f"{name} must be diagonal in the body frame (principal axes), got off-diagonal entries {arr.tolist()}")
+        arr = np.diag(arr).copy()
+    if arr.shape != (3,):
+        raise ValueError(f"{name} must be three principal moments in kg m^2 (shape (3,) or a diagonal (3, 3)), got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)) or np.any(arr <= 0):
+        raise ValueError(f"{name} moments must be positive and finite, got {arr.tolist()}")
+    for i in range(3):
+        j, k = (i + 1) % 3, (i + 2) % 3
+        # relative slack of 1e-12 so that a flat body (I_z = I_x + I_y) is accepted
+        if arr[i] > (arr[j] + arr[k]) * (1 + 1e-12):
+            raise ValueError(
+                f"{name} = {arr.tolist()} breaks the triangle inequality: I[{i}] = {arr[i]:g} > "
+                f"I[{j}] + I[{k}] = {arr[j] + arr[k]:g}, which no rigid body has"
+            )
+    return arr
+
+
+def finite_vector(value: ArrayLike, shape: tuple[int, ...], name: str) -> NDArray[np.float64]:
+    """A finite float array of exactly ``shape``."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a numeric array of shape {shape}, got {value!r}") from None
+    if arr.shape != shape:
+        raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+def rotation(value: ArrayLike, name: str = "R0") -> NDArray[np.float64]:
+    """A rotation matrix (3, 3): orthonormal to 1e-6 with determinant +1."""
+    R = finite_vector(value, (3, 3), name)
+    err = np.abs(R.T @ R - np.eye(3)).max()
+    if err > 1e-6 or np.linalg.det(R) < 0:
+        raise ValueError(f"{name} must be a rotation matrix (R^T R = I, det R = +1); |R^T R - I| = {err:.3g}, det = {np.linalg.det(R):.6g}")
+    return R

@@ -1,0 +1,158 @@
+"""The FIFO actuation-delay line: the sampled transport PDE of the paper's eq. (6).
+
+The paper models the input delay as ``u_t(x, t) = u_x(x, t)``, ``u(D, t) = U(t)``, so that
+the plant receives ``u(0, t) = U(t - D)``. Sampled at the control period ``dt`` with
+``N = D / dt`` this is a FIFO of N commands: the torque applied during control step k is
+exactly the command issued at step ``k - N``. Before the first N commands have come out,
+the line delivers the pre-history ``U(theta)``, ``theta in [-D, 0)`` (zeros by default).
+
+This one class is the delay of the simulator, the Gymnasium wrapper and the sweep harness.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from . import _validate
+from .model import CONTROL_DT
+
+__all__ = ["DelayLine"]
+
+
+class DelayLine:
+    """FIFO delay of ``delay_s`` seconds for a batch of command streams.
+
+    Parameters
+    ----------
+    delay_s
+        Delay D in s: one value for every stream, or one per stream (length ``batch_size``).
+        Each must be finite, >= 0 and a whole multiple of ``control_dt``.
+    control_dt
+        Control period in s (default: the model's 1 ms timestep).
+    n_inputs
+        Size of one command (3 body torques).
+    batch_size
+        Number of independent streams B. ``None`` means a single stream: :meth:`push` then
+        takes and returns arrays of shape (n_inputs,).
+
+    Examples
+    --------
+    >>> line = DelayLine(0.002, control_dt=0.001, n_inputs=1)
+    >>> [float(line.push([u])[0]) for u in (1.0, 2.0, 3.0)]
+    [0.0, 0.0, 1.0]
+    """
+
+    def __init__(
+        self,
+        delay_s: float | Sequence[float] | NDArray[np.float64],
+        control_dt: float = CONTROL_DT,
+        n_inputs: int = 3,
+        batch_size: int | None = None,
+    ) -> None:
+        self.control_dt = _validate.control_period(control_dt)
+        if isinstance(n_inputs, bool) or not isinstance(n_inputs, (int, np.integer)) or n_inputs < 1:
+            raise ValueError(f"n_inputs must be a positive integer, got {n_inputs!r}")
+        if batch_size is not None and (
+            isinstance(batch_size, bool) or not isinstance(batch_size, (int, np.integer)) or batch_size < 1
+        ):
+            raise ValueError(f"batch_size must be a positive integer or None, got {batch_size!r}")
+        self.n_inputs = int(n_inputs)
+        self._single = batch_size is None
+        B = 1 if batch_size is None else int(batch_size)
+        if np.ndim(delay_s) == 0:
+            steps = [_validate.delay_steps(delay_s, self.control_dt)] * B
+        else:
+            delays = list(np.asarray(delay_s, dtype=object).ravel())
+            if len(delays) != B:
+                raise ValueError(f"delay_s has {len(delays)} values for a batch of {B} streams")
+            steps = [_validate.delay_steps(d, self.control_dt, f"delay_s[{i}]") for i, d in enumerate(delays)]
+        self.batch_size = B
+        self._steps = np.array(steps, dtype=np.int64)
+        # ring of L = max(N) + 1 slots: step k writes slot k % L, then reads (k - N_b) % L,
+        # so N = 0 reads the command just written and no slot is overwritten before it is read
+        self._L = int(self._steps.max()) + 1
+        self._buf = np.zeros((B, self._L, self.n_inputs))
+        self._rows = np.arange(B)
+        self._k = 0
+        self.reset()
+
+    @property
+    def delay_steps(self) -> int | NDArray[np.int64]:
+        """N = D / dt: an int when every stream has the same delay, else an array (B,)."""
+        if np.all(self._steps == self._steps[0]):
+            return int(self._steps[0])
+        return self._steps.copy()
+
+    @property
+    def delay_s(self) -> float | NDArray[np.float64]:
+        """D in s, as :attr:`delay_steps` times the control period."""
+        n = self.delay_steps
+        return n * self.control_dt if isinstance(n, int) else n * self.control_dt
+
+    def reset(self, history: ArrayLike | Sequence[ArrayLike] | None = None) -> None:
+        """Empty the line and load the pre-history ``U(theta)``, ``theta in [-D, 0)``.
+
+        ``history`` is zeros when ``None``. Otherwise, oldest first (``history[0]`` is the
+        command of ``theta = -D``, ``history[-1]`` that of ``theta = -dt``): shape
+        (N, n_inputs) for a single stream or one shared by all streams, (B, N, n_inputs)
+        for a batch with a common N, or a sequence of B arrays (N_b, n_inputs).
+        """
+        self._buf[:] = 0.0
+        self._k = 0
+        if history is None:
+            return
+        B, m = self.batch_size, self.n_inputs
+        per_row: list[NDArray[np.float64]]
+        if isinstance(history, (list, tuple)) and len(history) == B and B > 1 and np.ndim(history[0]) == 2:
+            per_row = [np.asarray(h, dtype=float) for h in history]
+        else:
+            h = np.asarray(history, dtype=float)
+            if h.ndim == 2:
+                per_row = [h] * B
+            elif h.ndim == 3 and h.shape[0] == B:
+                per_row = list(h)
+            else:
+                raise ValueError(f"history must have shape (N, {m}) or ({B}, N, {m}), got {h.shape}")
+        for b, h in enumerate(per_row):
+            n = int(self._steps[b])
+            if h.shape != (n, m):
+                raise ValueError(
+                    f"history for stream {b} must have shape ({n}, {m}) for a delay of {n} steps "
+                    f"({n * self.control_dt:g} s), got {h.shape}"
+                )
+            if not np.all(np.isfinite(h)):
+                raise ValueError(f"history for stream {b} must be finite")
+            if n:
+                slots = np.arange(-n, 0) % self._L
+                self._buf[b, slots] = h
+
+    def push(self, command: ArrayLike) -> NDArray[np.float64]:
+        """Issue this step's command and return the command applied during this step.
+
+        ``command`` is (n_inputs,) for a single stream, (B, n_inputs) for a batch. The
+        return value is a new array of the same shape: the command issued N steps ago.
+        """
+        u = np.asarray(command, dtype=float)
+        expected = (self.n_inputs,) if self._single else (self.batch_size, self.n_inputs)
+        if u.shape != expected:
+            raise ValueError(f"command must have shape {expected}, got {u.shape}")
+        L = self._L
+        self._buf[:, self._k % L] = u
+        out = self._buf[self._rows, (self._k - self._steps) % L]
+        self._k += 1
+        return out[0] if self._single else out
+
+    def in_flight(self) -> NDArray[np.float64]:
+        """Commands issued but not yet applied, oldest first: (N, n_inputs) or (B, N, n_inputs).
+
+        Entry 0 is applied at the next :meth:`push`. Needs one delay for every stream.
+        """
+        n = self.delay_steps
+        if not isinstance(n, int):
+            raise ValueError("in_flight() needs one delay for every stream; this line has several")
+        slots = (self._k - n + np.arange(n)) % self._L
+        out = self._buf[:, slots].copy()
+        return out[0] if self._single else out

@@ -1,0 +1,124 @@
+"""Episode metrics, defined once for the simulator, the sweep harness and the env.
+
+Convergence to (R, Omega) = (I, 0) is judged on the attitude error angle
+``theta = arccos((tr R - 1) / 2)`` and the rate norm ``|Omega|``: an episode has converged
+at ``t_s`` when ``theta < 1 deg`` and ``|Omega| < 0.01 rad/s`` for every sample from
+``t_s`` to the end of the episode. ``settling_time`` is the least such ``t_s``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .so3 import attitude_error_angle
+
+__all__ = [
+    "CONVERGED_ANGLE_DEG",
+    "CONVERGED_RATE",
+    "DIVERGED_RATE",
+    "EpisodeMetrics",
+    "metrics_from_series",
+    "episode_metrics",
+]
+
+#: Attitude error below which the attitude counts as converged, in degrees.
+CONVERGED_ANGLE_DEG: float = 1.0
+#: Rate norm below which the rate counts as converged, in rad/s.
+CONVERGED_RATE: float = 0.01
+#: Rate norm above which an episode has diverged and stops, in rad/s. 100 rad/s is about
+#: 16 rev/s, far outside attitude stabilisation (the paper starts at 0.55 rad/s), yet only
+#: 0.1 rad of rotation per 1 ms step, so the integration is still accurate when it stops.
+DIVERGED_RATE: float = 100.0
+
+
+@dataclass(frozen=True)
+class EpisodeMetrics:
+    """Scalar outcome of one episode; also readable as ``metrics["converged"]``."""
+
+    converged: bool
+    #: First time (s) from which the state stays converged; None when not converged.
+    settling_time: float | None
+    final_angle_deg: float
+    #: |Omega| at the last sample, rad/s.
+    final_rate: float
+    max_angle_deg: float
+    #: max over the episode of |U_applied|, N m.
+    peak_torque: float
+    #: integral of |U_applied|^2 dt over the episode, N^2 m^2 s.
+    effort: float
+    #: the state became non-finite or |Omega| exceeded DIVERGED_RATE; the episode stopped.
+    diverged: bool
+    #: time (s) of the last sample: the horizon, or the time of divergence.
+    end_time: float
+
+    def __getitem__(self, key: str) -> Any:
+        if key not in self.__dataclass_fields__:
+            raise KeyError(f"{key!r} is not a metric; metrics are {', '.join(self.__dataclass_fields__)}")
+        return getattr(self, key)
+
+    def keys(self) -> list[str]:
+        return list(self.__dataclass_fields__)
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def metrics_from_series(
+    t: ArrayLike,
+    angle_rad: ArrayLike,
+    rate: ArrayLike,
+    torque_norm: ArrayLike,
+    control_dt: float,
+    diverged: bool,
+) -> EpisodeMetrics:
+    """Metrics from sampled series: error angle (rad), |Omega| (rad/s), |U_applied| (N m).
+
+    Sample k holds the state at ``t[k]`` and the torque held over ``[t[k], t[k] + dt)``;
+    the effort sums the torques of the intervals that were simulated (all but the last
+    sample's).
+    """
+    t = np.asarray(t, dtype=float)
+    angle = np.asarray(angle_rad, dtype=float)
+    rate = np.asarray(rate, dtype=float)
+    tn = np.asarray(torque_norm, dtype=float)
+    ok = (np.degrees(angle) < CONVERGED_ANGLE_DEG) & (rate < CONVERGED_RATE)
+    converged = bool(ok[-1]) and not diverged
+    settling: float | None = None
+    if converged:
+        bad = np.flatnonzero(~ok)
+        settling = float(t[bad[-1] + 1]) if bad.size else float(t[0])
+    finite_angle = angle[np.isfinite(angle)]
+    return EpisodeMetrics(
+        converged=converged,
+        settling_time=settling,
+        final_angle_deg=float(np.degrees(angle[-1])),
+        final_rate=float(rate[-1]),
+        max_angle_deg=float(np.degrees(finite_angle.max())) if finite_angle.size else float("nan"),
+        peak_torque=float(np.nanmax(tn)) if np.any(np.isfinite(tn)) else float("nan"),
+        effort=float(np.sum(tn[:-1] ** 2) * control_dt),
+        diverged=bool(diverged),
+        end_time=float(t[-1]),
+    )
+
+
+def episode_metrics(
+    t: ArrayLike,
+    R: ArrayLike,
+    omega_body: ArrayLike,
+    torque_applied: ArrayLike,
+    control_dt: float,
+    diverged: bool,
+) -> EpisodeMetrics:
+    """Metrics of a trajectory: t (n,), R (n,3,3), omega_body (n,3), torque_applied (n,3)."""
+    return metrics_from_series(
+        t,
+        attitude_error_angle(R),
+        np.linalg.norm(np.asarray(omega_body, dtype=float), axis=-1),
+        np.linalg.norm(np.asarray(torque_applied, dtype=float), axis=-1),
+        control_dt,
+        diverged,
+    )
