@@ -12,9 +12,11 @@
   <!--
     timestep 1 ms: equals the controller period, so one physics step is one control
     step and the FIFO delay line moves one slot per step.
-    integrator RK4: 4th order on the rigid-body equations; with 1 ms steps the energy and
-    angular-momentum drift of torque-free motion is below 1e-10 relative over 10 s (the
-    fidelity tests in tests/test_physics.py). The explicit Euler default drifts ~1e-4.
+    integrator RK4: 4th order on the rigid-body equations (MuJoCo 4 applies the
+    Runge-Kutta-Munthe-Kaas update to the ball joint's orientation). With 1 ms steps
+    torque-free motion at |Omega| = 7 rad/s keeps its energy to 1e-13 and its world angular
+    momentum to 3e-12 relative over 10 s (tests/test_physics.py); explicit Euler loses 3 %
+    of the energy in the same run.
     gravity 0: the joint is at the centre of mass, so gravity has no moment; zero makes
     that explicit. Contacts are disabled: the floor in scene.xml is scenery only.
   -->

@@ -96,9 +96,9 @@ class Predictor:
             if self._pending is None:
                 self._hist = np.zeros((batch, N, 3))
             elif self._pending.ndim == 2:
-                self._hist = np.ascontiguousarray(np.broadcast_to(self._pending, (batch, N, 3)))
+                self._hist = np.repeat(self._pending[None], batch, axis=0)
             elif len(self._pending) == batch:
-                self._hist = np.ascontiguousarray(self._pending)
+                self._hist = np.array(self._pending, order="C")
             else:
                 raise ValueError(f"torque_history was given for a batch of {len(self._pending)}, called with {batch}")
             self.R_pred = np.empty((batch, 3, 3))
