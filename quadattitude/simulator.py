@@ -24,7 +24,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _validate
 from .controllers import Controller, make_controller
-from .controllers._kernels import quat_to_matrix
+from .controllers._kernels import observe, quat_to_matrix
 from .delay import DelayLine
 from .metrics import DIVERGED_RATE, EpisodeMetrics, episode_metrics, metrics_from_series
 from .model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0, load_model
@@ -154,7 +154,11 @@ def run_batch(
     for controller, rows in groups:
         r = np.asarray(rows, dtype=np.int64)
         covered[r] += 1
-        group_rows.append((controller, r))
+        # contiguous rows become a slice: the controller then gets views, not copies
+        if r.size and np.array_equal(r, np.arange(r[0], r[0] + r.size)):
+            group_rows.append((controller, slice(int(r[0]), int(r[0]) + r.size)))
+        else:
+            group_rows.append((controller, r))
         if torque_history is None:
             controller.reset()
         else:
@@ -180,50 +184,37 @@ def run_batch(
     angle = np.full((B, n + 1), np.nan)
     rate = np.full((B, n + 1), np.nan)
     tnorm = np.full((B, n + 1), np.nan)
-    if record_full:
-        R_rec = np.full((B, n + 1, 3, 3), np.nan)
-        w_rec = np.full((B, n + 1, 3), np.nan)
-        cmd_rec = np.full((B, n + 1, 3), np.nan)
-        app_rec = np.full((B, n + 1, 3), np.nan)
+    m = n + 1 if record_full else 0
+    R_rec = np.full((B, m, 3, 3), np.nan)
+    w_rec = np.full((B, m, 3), np.nan)
+    cmd_rec = np.full((B, m, 3), np.nan)
+    app_rec = np.full((B, m, 3), np.nan)
     end = np.full(B, n, dtype=np.int64)
     diverged = np.zeros(B, dtype=bool)
     alive = np.ones(B, dtype=bool)
+    bad = np.zeros(B, dtype=bool)
     alive_ids: NDArray[np.int32] | None = None  # None: all
 
     R = np.empty((B, 3, 3))
+    w = np.empty((B, 3))
     u_cmd = np.empty((B, 3))
     for k in range(n + 1):
-        w = qvel.copy()
+        np.copyto(w, qvel)
         quat_to_matrix(qpos, R)
         for controller, r in group_rows:
             u_cmd[r] = controller(R[r], w[r])
         u_app = line.push(u_cmd)
-
-        wn = np.sqrt(np.einsum("bi,bi->b", w, w))
-        tr = R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2]
-        ang = np.arccos(np.clip(0.5 * (tr - 1.0), -1.0, 1.0))
-        un = np.sqrt(np.einsum("bi,bi->b", u_app, u_app))
-        live = alive
-        angle[live, k] = ang[live]
-        rate[live, k] = wn[live]
-        tnorm[live, k] = un[live]
-        if record_full:
-            R_rec[live, k] = R[live]
-            w_rec[live, k] = w[live]
-            cmd_rec[live, k] = u_cmd[live]
-            app_rec[live, k] = u_app[live]
-
-        bad = alive & ~(np.isfinite(wn) & np.isfinite(tr) & (wn <= DIVERGED_RATE))
-        if bad.any():
+        nbad = observe(k, R, w, u_cmd, u_app, alive, DIVERGED_RATE, angle, rate, tnorm, R_rec, w_rec, cmd_rec, app_rec, bad)
+        if nbad:
             diverged |= bad
             end[bad] = k
-            alive = alive & ~bad
+            alive &= ~bad
             if not alive.any():
                 break
             alive_ids = np.flatnonzero(alive).astype(np.int32)
         if k == n:
             break
-        ctrl[:] = np.where(np.isfinite(u_app), u_app, 0.0)
+        ctrl[:] = u_app
         try:
             sim.step(alive_ids)
         except mujoco.batch.SimulationError as exc:
@@ -232,7 +223,7 @@ def run_batch(
             failed[exc.ids] = True
             diverged |= failed
             end[failed] = k
-            alive = alive & ~failed
+            alive &= ~failed
             if not alive.any():
                 break
             alive_ids = np.flatnonzero(alive).astype(np.int32)

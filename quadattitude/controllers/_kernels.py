@@ -23,12 +23,13 @@ _MODE_OMEGA = 1  # predict Omega only; e_R from the measured R ("predictor-omega
 
 
 @njit(cache=True, inline="always")
-def _rate_dot(w0, w1, w2, u0, u1, u2, I0, I1, I2):  # pragma: no cover - compiled
-    # Omega' = I^-1 (u - Omega x I Omega), I diagonal (principal axes)
+def _rate_dot(w0, w1, w2, u0, u1, u2, I0, I1, I2, J0, J1, J2):  # pragma: no cover - compiled
+    # Omega' = I^-1 (u - Omega x I Omega), I diagonal (principal axes), J = 1 / I:
+    # a multiply instead of a divide keeps the latency-bound stage chain short
     c0 = w1 * (I2 * w2) - w2 * (I1 * w1)
     c1 = w2 * (I0 * w0) - w0 * (I2 * w2)
     c2 = w0 * (I1 * w1) - w1 * (I0 * w0)
-    return (u0 - c0) / I0, (u1 - c1) / I1, (u2 - c2) / I2
+    return (u0 - c0) * J0, (u1 - c1) * J1, (u2 - c2) * J2
 
 
 @njit(cache=True, inline="always")
@@ -103,7 +104,11 @@ def predictor_torque(R, omega, hist, head, inertia, h, k_R, k_Omega, mode, out, 
     I0 = inertia[0]
     I1 = inertia[1]
     I2 = inertia[2]
+    J0 = 1.0 / I0
+    J1 = 1.0 / I1
+    J2 = 1.0 / I2
     hh = 0.5 * h
+    h6 = h / 6.0
     for b in range(B):
         w0 = omega[b, 0]
         w1 = omega[b, 1]
@@ -119,34 +124,37 @@ def predictor_torque(R, omega, hist, head, inertia, h, k_R, k_Omega, mode, out, 
             u0 = hist[b, slot, 0]
             u1 = hist[b, slot, 1]
             u2 = hist[b, slot, 2]
-            a0, a1, a2 = _rate_dot(w0, w1, w2, u0, u1, u2, I0, I1, I2)
+            a0, a1, a2 = _rate_dot(w0, w1, w2, u0, u1, u2, I0, I1, I2, J0, J1, J2)
             v0 = w0 + hh * a0
             v1 = w1 + hh * a1
             v2 = w2 + hh * a2
-            b0, b1, b2 = _rate_dot(v0, v1, v2, u0, u1, u2, I0, I1, I2)
+            b0, b1, b2 = _rate_dot(v0, v1, v2, u0, u1, u2, I0, I1, I2, J0, J1, J2)
             x0 = w0 + hh * b0
             x1 = w1 + hh * b1
             x2 = w2 + hh * b2
-            c0, c1, c2 = _rate_dot(x0, x1, x2, u0, u1, u2, I0, I1, I2)
+            c0, c1, c2 = _rate_dot(x0, x1, x2, u0, u1, u2, I0, I1, I2, J0, J1, J2)
             y0 = w0 + h * c0
             y1 = w1 + h * c1
             y2 = w2 + h * c2
-            d0, d1, d2 = _rate_dot(y0, y1, y2, u0, u1, u2, I0, I1, I2)
+            d0, d1, d2 = _rate_dot(y0, y1, y2, u0, u1, u2, I0, I1, I2, J0, J1, J2)
             if mode == _MODE_FULL:
                 # RKMK4 attitude: stage directions k_i at theta_i = h sum_j a_ij k_j
                 m0, m1, m2 = _dexpinv(hh * w0, hh * w1, hh * w2, v0, v1, v2)
                 n0, n1, n2 = _dexpinv(hh * m0, hh * m1, hh * m2, x0, x1, x2)
                 o0, o1, o2 = _dexpinv(h * n0, h * n1, h * n2, y0, y1, y2)
-                p0 = h * (w0 + 2.0 * m0 + 2.0 * n0 + o0) / 6.0
-                p1 = h * (w1 + 2.0 * m1 + 2.0 * n1 + o1) / 6.0
-                p2 = h * (w2 + 2.0 * m2 + 2.0 * n2 + o2) / 6.0
-                ang = math.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
-                if ang > 1e-15:
-                    c = math.cos(0.5 * ang)
-                    s = math.sin(0.5 * ang) / ang
+                p0 = h6 * (w0 + 2.0 * m0 + 2.0 * n0 + o0)
+                p1 = h6 * (w1 + 2.0 * m1 + 2.0 * n1 + o1)
+                p2 = h6 * (w2 + 2.0 * m2 + 2.0 * n2 + o2)
+                hs = 0.25 * (p0 * p0 + p1 * p1 + p2 * p2)  # (angle / 2)^2
+                if hs < 0.0025:
+                    # |angle / 2| < 0.05: Taylor series of cos x and sin(x) / (2x), exact to
+                    # rounding (next terms < 1e-19); cheaper than libm on the hot path
+                    c = 1.0 - hs * (0.5 - hs * (1.0 / 24.0 - hs * (1.0 / 720.0 - hs * (1.0 / 40320.0))))
+                    s = 0.5 * (1.0 - hs * (1.0 / 6.0 - hs * (1.0 / 120.0 - hs * (1.0 / 5040.0 - hs * (1.0 / 362880.0)))))
                 else:
-                    c = 1.0
-                    s = 0.5
+                    half = math.sqrt(hs)
+                    c = math.cos(half)
+                    s = 0.5 * math.sin(half) / half
                 r1 = s * p0
                 r2 = s * p1
                 r3 = s * p2
@@ -155,9 +163,9 @@ def predictor_torque(R, omega, hist, head, inertia, h, k_R, k_Omega, mode, out, 
                 ny = qw * r2 - qx * r3 + qy * c + qz * r1
                 nz = qw * r3 + qx * r2 - qy * r1 + qz * c
                 qw, qx, qy, qz = nw, nx, ny, nz
-            w0 = w0 + h * (a0 + 2.0 * b0 + 2.0 * c0 + d0) / 6.0
-            w1 = w1 + h * (a1 + 2.0 * b1 + 2.0 * c1 + d1) / 6.0
-            w2 = w2 + h * (a2 + 2.0 * b2 + 2.0 * c2 + d2) / 6.0
+            w0 = w0 + h6 * (a0 + 2.0 * b0 + 2.0 * c0 + d0)
+            w1 = w1 + h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
+            w2 = w2 + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
         Rp = R_pred[b]
         if mode == _MODE_FULL:
             n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
@@ -221,3 +229,40 @@ def quat_to_matrix(quat_wxyz, out):  # pragma: no cover - compiled
         out[b, 2, 0] = 2.0 * (qx * qz - qw * qy)
         out[b, 2, 1] = 2.0 * (qy * qz + qw * qx)
         out[b, 2, 2] = 1.0 - 2.0 * (qx * qx + qy * qy)
+
+
+@njit(cache=True)
+def observe(k, R, omega, u_cmd, u_app, alive, bound, angle, rate, tnorm, R_rec, w_rec, cmd_rec, app_rec, bad):  # pragma: no cover - compiled
+    """Record sample k of the live rows and flag rows that diverged; return how many.
+
+    Series: error angle arccos((tr R - 1) / 2), |Omega|, |U_applied|. Full records are
+    written when R_rec has k's slot (pass (0, 0, 3, 3)-shaped arrays to skip them). A row
+    diverges when its state is non-finite or |Omega| > bound.
+    """
+    full = R_rec.shape[1] > k
+    nbad = 0
+    for b in range(R.shape[0]):
+        bad[b] = False
+        if not alive[b]:
+            continue
+        tr = R[b, 0, 0] + R[b, 1, 1] + R[b, 2, 2]
+        c = 0.5 * (tr - 1.0)
+        if c > 1.0:
+            c = 1.0
+        elif c < -1.0:
+            c = -1.0
+        wn = math.sqrt(omega[b, 0] ** 2 + omega[b, 1] ** 2 + omega[b, 2] ** 2)
+        angle[b, k] = math.acos(c)
+        rate[b, k] = wn
+        tnorm[b, k] = math.sqrt(u_app[b, 0] ** 2 + u_app[b, 1] ** 2 + u_app[b, 2] ** 2)
+        if full:
+            for i in range(3):
+                w_rec[b, k, i] = omega[b, i]
+                cmd_rec[b, k, i] = u_cmd[b, i]
+                app_rec[b, k, i] = u_app[b, i]
+                for j in range(3):
+                    R_rec[b, k, i, j] = R[b, i, j]
+        if not (wn <= bound and math.isfinite(tr)):  # NaN fails the comparison
+            bad[b] = True
+            nbad += 1
+    return nbad
