@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import functools
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -31,6 +31,9 @@ from .model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0, load_model
 from .so3 import attitude_error_angle, matrix_to_quat_wxyz
 
 __all__ = ["Trajectory", "BatchResult", "simulate", "run_batch"]
+
+#: Control steps between two progress callbacks of :func:`run_batch`.
+PROGRESS_EVERY: int = 500
 
 
 @dataclass
@@ -120,6 +123,7 @@ def run_batch(
     control_dt: float = CONTROL_DT,
     record_full: bool = False,
     nthread: int = 1,
+    progress: Callable[[int], None] | None = None,
 ) -> BatchResult:
     """Run B delayed closed loops in lockstep on one ``mujoco.batch.Batch``.
 
@@ -141,6 +145,9 @@ def run_batch(
         Keep R, omega and both torques per sample (memory B x n x 21 doubles).
     nthread
         Threads of the MuJoCo batch.
+    progress
+        Called with the number of episode-steps advanced since its last call, every
+        ``PROGRESS_EVERY`` control steps.
     """
     R0 = np.asarray(R0, dtype=float)
     B = len(R0)
@@ -212,6 +219,8 @@ def run_batch(
             if not alive.any():
                 break
             alive_ids = np.flatnonzero(alive).astype(np.int32)
+        if progress is not None and k and k % PROGRESS_EVERY == 0:
+            progress(PROGRESS_EVERY * B)
         if k == n:
             break
         ctrl[:] = u_app

@@ -1,0 +1,102 @@
+"""Parsing and validating sweep axes: comma lists and ``start:stop:step`` ranges."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from . import _validate
+from .model import PAPER_INERTIA
+
+__all__ = ["parse_numbers", "parse_inertia_scales", "parse_initial", "check_scales"]
+
+
+def _number(text: str, name: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise ValueError(f"{name}: {text!r} is not a number") from None
+    if not math.isfinite(value):
+        raise ValueError(f"{name}: {text!r} is not finite")
+    return value
+
+
+def _range(text: str, name: str) -> list[float]:
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise ValueError(f"{name}: range {text!r} must be start:stop:step")
+    start, stop, step = (_number(p, name) for p in parts)
+    if step <= 0:
+        raise ValueError(f"{name}: range {text!r} needs a positive step")
+    if stop < start:
+        raise ValueError(f"{name}: range {text!r} has stop < start")
+    count = int(math.floor((stop - start) / step + 1e-9)) + 1
+    if count > 100_000:
+        raise ValueError(f"{name}: range {text!r} has {count} values; at most 100000")
+    # round to 12 significant digits so 0.7:1.3:0.1 gives 0.8, not 0.7999999999999999
+    return [float(f"{start + i * step:.12g}") for i in range(count)]
+
+
+def parse_numbers(text: str, name: str) -> list[float]:
+    """Numbers from a comma list whose items are numbers or inclusive ``start:stop:step`` ranges.
+
+    >>> parse_numbers("0.05:0.15:0.05,0.3", "--delays")
+    [0.05, 0.1, 0.15, 0.3]
+    """
+    items = [s.strip() for s in str(text).split(",")]
+    if not any(items):
+        raise ValueError(f"{name} is empty")
+    values: list[float] = []
+    for item in items:
+        if not item:
+            raise ValueError(f"{name}: empty item in {text!r}")
+        values.extend(_range(item, name) if ":" in item else [_number(item, name)])
+    if len(set(values)) != len(values):
+        raise ValueError(f"{name}: repeated values in {text!r}")
+    return values
+
+
+def parse_inertia_scales(text: str, name: str = "--inertia-scales") -> list[tuple[float, float, float]]:
+    """Inertia scales: items are a number (all axes) or ``sx/sy/sz`` (per axis); ranges allowed.
+
+    >>> parse_inertia_scales("0.9,1.2/1/0.8")
+    [(0.9, 0.9, 0.9), (1.2, 1.0, 0.8)]
+    """
+    out: list[tuple[float, float, float]] = []
+    for item in [s.strip() for s in str(text).split(",")]:
+        if "/" in item:
+            parts = item.split("/")
+            if len(parts) != 3:
+                raise ValueError(f"{name}: per-axis scale {item!r} must be sx/sy/sz")
+            sx, sy, sz = (_number(p, name) for p in parts)
+            out.append((sx, sy, sz))
+        else:
+            out.extend((v, v, v) for v in parse_numbers(item, name))
+    check_scales(out, name)
+    if len(set(out)) != len(out):
+        raise ValueError(f"{name}: repeated values in {text!r}")
+    return out
+
+
+def check_scales(scales: list[tuple[float, float, float]], name: str = "inertia scale") -> None:
+    """Each scale positive, and the scaled paper inertia a physical body (triangle inequality)."""
+    for s in scales:
+        if min(s) <= 0:
+            raise ValueError(f"{name}: scale {'/'.join(f'{v:g}' for v in s)} must be > 0")
+        _validate.inertia(np.asarray(s) * PAPER_INERTIA, f"{name} {'/'.join(f'{v:g}' for v in s)} gives plant inertia")
+
+
+def parse_initial(text: str) -> tuple[str, int]:
+    """``paper`` -> ("paper", 1); ``random:N`` -> ("random", N)."""
+    if text == "paper":
+        return "paper", 1
+    if text.startswith("random:"):
+        try:
+            n = int(text.split(":", 1)[1])
+        except ValueError:
+            n = 0
+        if n >= 1:
+            return "random", n
+        raise ValueError(f"--initial: {text!r} needs a positive integer count, e.g. random:20")
+    raise ValueError(f"--initial must be 'paper' or 'random:N', got {text!r}")
