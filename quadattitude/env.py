@@ -1,0 +1,596 @@
+"""The Gymnasium environment of the benchmark: the same MuJoCo plant and delay it scores.
+
+``gymnasium.make("quadattitude/Attitude-v0", delay=0.1)`` builds :class:`AttitudeEnv`, the
+undelayed plant of eq. (1) on ``models/quadrotor.xml`` (one env step = one 1 ms control
+period = one ``mj_step``), wrapped in :class:`~quadattitude.wrappers.InputDelay`, the
+core's FIFO delay line. Driving a controller through it reproduces
+:func:`quadattitude.simulate` sample for sample (``tests/test_env.py`` pins this).
+
+:func:`register_envs` registers the id; ``import quadattitude`` calls it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, SupportsFloat
+
+import gymnasium
+import mujoco
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import ArrayLike, NDArray
+
+from . import _validate
+from .controllers import Controller
+from .controllers._kernels import quat_to_matrix
+from .metrics import DIVERGED_RATE
+from .model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0, load_model, set_inertia
+from .simulator import horizon_steps
+from .so3 import attitude_error_angle, matrix_to_quat_wxyz, psi
+from .wrappers import InputDelay
+
+__all__ = [
+    "ENV_ID",
+    "AttitudeEnv",
+    "ControllerPolicy",
+    "make_attitude_env",
+    "register_envs",
+    "state_from_observation",
+    "sample_initial_state",
+    "DEFAULT_DELAY_S",
+    "DEFAULT_HORIZON_S",
+    "DEFAULT_TORQUE_SCALE_NM",
+    "DEFAULT_RATE_WEIGHT",
+    "DEFAULT_TORQUE_WEIGHT",
+    "DEFAULT_INIT_MAX_RATE",
+]
+
+#: The registered id.
+ENV_ID: str = "quadattitude/Attitude-v0"
+#: Default input delay D in s: the paper's headline case (section 5).
+DEFAULT_DELAY_S: float = 0.1
+#: Episode length in s, the default of :func:`quadattitude.simulate`; the registered
+#: ``max_episode_steps`` is this over the 1 ms control period (10000 steps).
+DEFAULT_HORIZON_S: float = 10.0
+#: Torque per unit action, N m. The paper's scenario peaks at 2.17 N m (predictor at any
+#: paper delay, Lee while it is stable), and any start with |Omega| <= 1 rad/s asks Lee for at
+#: most k_R + k_Omega + |Omega x I Omega| = 3.6 N m. A power of two keeps
+#: ``torque = action * scale`` exact for ``action = torque / scale``.
+DEFAULT_TORQUE_SCALE_NM: float = 4.0
+#: w in the reward, s^2 / rad^2: |Omega| = 1 rad/s costs as much as Psi = 0.1 (26 degrees).
+DEFAULT_RATE_WEIGHT: float = 0.1
+#: c in the reward, 1 / (N m)^2: the paper's initial torque (2 N m) costs 0.04.
+DEFAULT_TORQUE_WEIGHT: float = 0.01
+#: Default bound on the random initial |Omega|, rad/s (the paper starts at 0.55 rad/s).
+DEFAULT_INIT_MAX_RATE: float = 1.0
+
+# |R_ij| <= 1; the margin admits the few-ulp rounding of the quaternion -> matrix map
+# (a 180 degree turn about (1, 1, 0) / sqrt(2) gives R_01 = 1 + 2.2e-16).
+_R_ENTRY_BOUND = 1.0 + 1e-9
+# An episode ends at the first |Omega| > DIVERGED_RATE; one 1 ms step adds |u| dt / I_min,
+# so a terminal observation stays below twice the threshold unless |u| > 8000 N m.
+_OMEGA_OBS_BOUND = 2.0 * DIVERGED_RATE
+# MuJoCo warnings after which it has replaced the state (reset) or the torque (zeroed).
+_REJECTED_STEP_WARNINGS = {
+    int(mujoco.mjtWarning.mjWARN_BADQPOS): "mjWARN_BADQPOS",
+    int(mujoco.mjtWarning.mjWARN_BADQVEL): "mjWARN_BADQVEL",
+    int(mujoco.mjtWarning.mjWARN_BADQACC): "mjWARN_BADQACC",
+    int(mujoco.mjtWarning.mjWARN_BADCTRL): "mjWARN_BADCTRL",
+}
+_RESET_OPTIONS = ("initial", "max_angle_rad", "max_rate_rad_s", "R0", "omega0")
+
+
+def _nonnegative(value: object, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be a non-negative number, got {value!r}")
+    v = float(value)
+    if not (math.isfinite(v) and v >= 0):
+        raise ValueError(f"{name} must be a non-negative finite number, got {v!r}")
+    return v
+
+
+def _bounded(value: object, name: str, upper: float, unit: str, why: str) -> float:
+    v = _nonnegative(value, name)
+    if v > upper:
+        raise ValueError(f"{name} must be in [0, {upper:g}] {unit} ({why}), got {v!r}")
+    return v
+
+
+def _positive_int(value: object, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"{name} must be a positive integer number of pixels, got {value!r}")
+    return int(value)
+
+
+def _inertia_scale(value: ArrayLike) -> NDArray[np.float64]:
+    try:
+        s = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ValueError(f"inertia_scale must be a positive number or three positive numbers, got {value!r}") from None
+    if s.shape not in ((), (3,)) or not np.all(np.isfinite(s)) or np.any(s <= 0):
+        raise ValueError(f"inertia_scale must be a positive number or three positive numbers, got {value!r}")
+    return np.broadcast_to(s, (3,)).copy()
+
+
+def state_from_observation(observation: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Split observations (..., 12 + 3N) into R (..., 3, 3) and omega_body (..., 3) in rad/s.
+
+    Works for one observation and for a vector env's batch (B, 12 + 3N); any commands in
+    flight after entry 12 are ignored.
+    """
+    obs = np.asarray(observation, dtype=float)
+    if obs.ndim < 1 or obs.shape[-1] < 12:
+        raise ValueError(f"an attitude observation has at least 12 entries (R row-major, omega_body), got shape {obs.shape}")
+    R = np.ascontiguousarray(obs[..., :9].reshape(obs.shape[:-1] + (3, 3)))
+    omega_body = np.ascontiguousarray(obs[..., 9:12])
+    return R, omega_body
+
+
+def sample_initial_state(
+    rng: np.random.Generator, max_angle_rad: float = math.pi, max_rate_rad_s: float = DEFAULT_INIT_MAX_RATE
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """A random initial ``(quat_wxyz, omega_body)``.
+
+    The attitude is drawn from the uniform (Haar) distribution on SO(3) restricted to
+    rotations by at most ``max_angle_rad`` from the identity: ``max_angle_rad = pi`` is
+    uniform on SO(3). The body rate is uniform in the ball ``|Omega| <= max_rate_rad_s``.
+    """
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    # Haar measure in axis-angle form: uniform axis, angle density (1 - cos a) / pi on
+    # [0, pi]. Rejection from the proposal 3 a^2 / A^3 on [0, A], accepting with
+    # (1 - cos a) / (a^2 / 2), which is in (0.405, 1]: fewer than 2.5 draws on average.
+    while True:
+        angle = max_angle_rad * rng.random() ** (1.0 / 3.0)
+        if rng.random() * 0.5 * angle * angle <= 1.0 - math.cos(angle):
+            break
+    quat_wxyz = np.concatenate([[math.cos(0.5 * angle)], math.sin(0.5 * angle) * axis])
+    direction = rng.normal(size=3)
+    direction /= np.linalg.norm(direction)
+    omega_body = max_rate_rad_s * rng.random() ** (1.0 / 3.0) * direction
+    return quat_wxyz, omega_body
+
+
+class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
+    r"""Quadrotor attitude on MuJoCo, undelayed: ``R' = R hat(Omega)``, ``I Omega' = -Omega x I Omega + u`` (eq. 1).
+
+    The project's MJCF (``models/quadrotor.xml``): one body on a ball joint, body-frame
+    torque motors, RK4 at 1 ms. One :meth:`step` holds the torque for one control period
+    ``dt = 1 ms`` (one ``mj_step``). The input delay D of eq. (1) is
+    :class:`~quadattitude.wrappers.InputDelay`, which ``gymnasium.make`` adds from the
+    ``delay`` kwarg (:func:`make_attitude_env`).
+
+    **Observation** ``Box((12,), float64)`` (``+ 3N`` with ``observe_in_flight``):
+
+    ==========  ==================================================  ================  =========
+    index       quantity                                            range             unit
+    ==========  ==================================================  ================  =========
+    0 - 8       R, body to world, row-major (``R[0,0], R[0,1], ...``)  [-1, 1]          --
+    9 - 11      omega_body, body rate in the body frame                [-200, 200]      rad/s
+    12 - ...    with ``observe_in_flight``: the N actions in flight,   [-1, 1]          action
+                oldest (next applied) first, 3 per action
+    ==========  ==================================================  ================  =========
+
+    :func:`state_from_observation` splits it. Without the commands in flight the delayed
+    system is not Markov in the observation (its state includes ``U`` on ``[t - D, t)``).
+
+    **Action** ``Box(-1, 1, (3,), float64)``: body torque ``u = action * torque_scale_Nm``
+    (default 4 N m per unit, the paper's scenario peaks at 2.17 N m).
+
+    ==========  =================================  ==========  ======================
+    index       quantity                           range       unit
+    ==========  =================================  ==========  ======================
+    0, 1, 2     torque about body x, y, z / scale  [-1, 1]     torque_scale_Nm (N m)
+    ==========  =================================  ==========  ======================
+
+    The bounds are what an agent should explore; the motors, like the benchmark's, are
+    unlimited, so any finite action is applied as given (a diverging Lee asks for more than
+    100 N m) and the physics stays that of :func:`quadattitude.simulate`. Wrap the env in
+    ``gymnasium.wrappers.ClipAction`` to saturate. A non-finite or wrongly shaped action
+    raises ``ValueError``.
+
+    **Reward** per step, with Psi, Omega at the state the step reaches and u the torque
+    held over the step:
+
+    ``r = -(Psi + w |Omega|^2 + c |u|^2)``,  ``Psi = tr(I - R) / 2`` (section 2.2, in [0, 2]),
+
+    ``w = rate_weight`` (s^2/rad^2), ``c = torque_weight`` (1/(N m)^2). The return over an
+    episode divided by 1000 steps/s approximates ``-integral (Psi + w|Omega|^2 + c|u|^2) dt``.
+
+    **Episode end**: ``terminated`` when the state diverges: |Omega| > 100 rad/s
+    (:data:`quadattitude.metrics.DIVERGED_RATE`), a non-finite state, or MuJoCo rejecting
+    the step (it would reset the state or zero the torque; the observation is then the
+    last accepted state and ``info["mujoco_warning"]`` names the warning). Truncation at
+    the horizon is ``TimeLimit``'s: ``max_episode_steps = 10000`` (10 s); pass
+    ``max_episode_steps`` to ``gymnasium.make`` for another horizon.
+
+    **Info**: ``t_s`` (s), ``psi``, ``attitude_error_rad`` (theta = arccos((tr R - 1)/2)),
+    ``rate_norm_rad_s`` (|Omega|); after a step also ``cost_rate`` (w |Omega|^2),
+    ``cost_torque`` (c |u|^2), ``torque_applied_Nm`` (u, (3,)) and ``diverged``. The
+    delay wrapper adds ``action_issued`` and ``action_applied``.
+
+    **Reset** ``options`` (all optional):
+
+    - ``"initial"``: ``"random"`` (default) or ``"paper"``, the paper's section 5 start
+      R(0) = 90 degrees about y, Omega(0) = (0.2, 0.1, 0.5) rad/s.
+    - ``"max_angle_rad"``, ``"max_rate_rad_s"``: bounds of the random start (default: the
+      constructor's). The attitude is uniform on SO(3) within that angle of the identity,
+      the rate uniform in that ball; both come from ``reset(seed=...)``'s generator.
+    - ``"R0"`` (3, 3), ``"omega0"`` (3,) rad/s: a given attitude and/or rate, checked as
+      :func:`quadattitude.simulate` checks them.
+
+    Parameters
+    ----------
+    inertia
+        The plant's principal moments in kg m^2 (default: the paper's diag(0.082, 0.0845,
+        0.1377)). Model mismatch is a property of the controller: build it with
+        ``inertia_model`` (``Lee(inertia_model=...)``, ``Predictor(..., inertia_model=...)``).
+    inertia_scale
+        Factor (one, or one per axis) applied to ``inertia``: a convenience for plants
+        off the controllers' default nominal inertia.
+    torque_scale_Nm
+        Torque per unit action, N m, > 0.
+    rate_weight, torque_weight
+        w and c of the reward, >= 0.
+    init_max_angle_rad, init_max_rate_rad_s
+        Default bounds of the random initial attitude, in [0, pi] rad (pi: uniform on
+        SO(3)), and rate, in [0, 100] rad/s.
+    render_mode
+        ``None`` or ``"rgb_array"``: MuJoCo's offscreen renderer on ``models/scene.xml``
+        (floor, light, the body's x/y/z axes in red/green/blue). Headless, set
+        ``MUJOCO_GL=egl`` (or ``osmesa``) before importing mujoco.
+    width, height
+        Frame size in pixels.
+    camera
+        Camera of ``scene.xml`` to render from (default ``"chase"``).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": int(round(1.0 / CONTROL_DT))}
+
+    def __init__(
+        self,
+        *,
+        inertia: ArrayLike | None = None,
+        inertia_scale: float | ArrayLike = 1.0,
+        torque_scale_Nm: float = DEFAULT_TORQUE_SCALE_NM,
+        rate_weight: float = DEFAULT_RATE_WEIGHT,
+        torque_weight: float = DEFAULT_TORQUE_WEIGHT,
+        init_max_angle_rad: float = math.pi,
+        init_max_rate_rad_s: float = DEFAULT_INIT_MAX_RATE,
+        render_mode: str | None = None,
+        width: int = 640,
+        height: int = 480,
+        camera: str = "chase",
+    ) -> None:
+        gymnasium.utils.EzPickle.__init__(
+            self,
+            inertia=inertia,
+            inertia_scale=inertia_scale,
+            torque_scale_Nm=torque_scale_Nm,
+            rate_weight=rate_weight,
+            torque_weight=torque_weight,
+            init_max_angle_rad=init_max_angle_rad,
+            init_max_rate_rad_s=init_max_rate_rad_s,
+            render_mode=render_mode,
+            width=width,
+            height=height,
+            camera=camera,
+        )
+        nominal = _validate.inertia(PAPER_INERTIA if inertia is None else inertia, "inertia")
+        plant = _validate.inertia(nominal * _inertia_scale(inertia_scale), "inertia * inertia_scale")
+        self.torque_scale_Nm = _validate.gain(torque_scale_Nm, "torque_scale_Nm")
+        self.rate_weight = _nonnegative(rate_weight, "rate_weight")
+        self.torque_weight = _nonnegative(torque_weight, "torque_weight")
+        self.init_max_angle_rad = _bounded(init_max_angle_rad, "init_max_angle_rad", math.pi, "rad", "a rotation angle")
+        self.init_max_rate_rad_s = _bounded(
+            init_max_rate_rad_s, "init_max_rate_rad_s", DIVERGED_RATE, "rad/s", "faster starts count as diverged"
+        )
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        self.render_mode = render_mode
+        self.width = _positive_int(width, "width")
+        self.height = _positive_int(height, "height")
+        if not isinstance(camera, str):
+            raise ValueError(f"camera must be the name of a camera in scene.xml, got {camera!r}")
+        self.camera = camera
+        if render_mode is not None:
+            scene = load_model(scene=True)
+            if mujoco.mj_name2id(scene, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
+                names = [scene.camera(i).name for i in range(scene.ncam)]
+                raise ValueError(f"camera {camera!r} is not in scene.xml; cameras: {', '.join(names)}")
+
+        # the simulator's model: the plant's inertia set only when it differs from the MJCF's
+        self.model = load_model()
+        if np.any(plant != self.model.body("quadrotor").inertia):
+            set_inertia(self.model, plant)
+        self.data = mujoco.MjData(self.model)
+        if abs(self.model.opt.timestep - CONTROL_DT) > 1e-12:
+            raise ValueError(f"the MJCF timestep {self.model.opt.timestep:g} s must equal the control period {CONTROL_DT:g} s")
+
+        R_bound = np.full(9, _R_ENTRY_BOUND)
+        omega_bound = np.full(3, _OMEGA_OBS_BOUND)
+        high = np.concatenate([R_bound, omega_bound])
+        self.observation_space = spaces.Box(low=-high, high=high, dtype=np.float64)
+        self.action_space = spaces.Box(low=-1.0, high=1.0, shape=(3,), dtype=np.float64)
+
+        self._R = np.empty((1, 3, 3))
+        self._steps: int | None = None  # None until the first reset
+        self._terminated = False
+        self._renderer: mujoco.Renderer | None = None
+        self._scene_model: mujoco.MjModel | None = None
+        self._scene_data: mujoco.MjData | None = None
+
+    # -- physics accessors (read-only views of the MuJoCo state) --------------------------
+
+    @property
+    def dt(self) -> float:
+        """Duration of one step, s: the control period and MJCF timestep."""
+        return float(self.model.opt.timestep)
+
+    @property
+    def inertia(self) -> NDArray[np.float64]:
+        """The plant's principal moments, kg m^2, (3,)."""
+        return self.model.body("quadrotor").inertia.copy()
+
+    @property
+    def quat_wxyz(self) -> NDArray[np.float64]:
+        """Attitude as a unit quaternion, scalar first, body to world (MuJoCo's qpos)."""
+        return self.data.qpos.copy()
+
+    @property
+    def attitude(self) -> NDArray[np.float64]:
+        """R, the rotation from the body frame to the world frame, (3, 3)."""
+        out = np.empty((1, 3, 3))
+        quat_to_matrix(self.data.qpos.reshape(1, 4), out)
+        return out[0]
+
+    @property
+    def omega_body(self) -> NDArray[np.float64]:
+        """Omega, the body rate in the body frame, rad/s (MuJoCo's qvel)."""
+        return self.data.qvel.copy()
+
+    @property
+    def time_s(self) -> float:
+        """Time since reset, s: steps taken times dt (as :class:`~quadattitude.Trajectory`'s t)."""
+        return (self._steps or 0) * CONTROL_DT
+
+    # -- the Gymnasium API ----------------------------------------------------------------
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[NDArray[np.float64], dict[str, Any]]:
+        """Start an episode from a random, given or the paper's initial state (see the class doc)."""
+        super().reset(seed=seed)
+        quat_wxyz, omega_body = self._initial_state({} if options is None else options)
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.qpos[:] = quat_wxyz
+        self.data.qvel[:] = omega_body
+        mujoco.mj_forward(self.model, self.data)
+        self._steps = 0
+        self._terminated = False
+        obs = self._observation()
+        return obs, self._state_info(obs)
+
+    def step(self, action: ArrayLike) -> tuple[NDArray[np.float64], SupportsFloat, bool, bool, dict[str, Any]]:
+        """Hold the torque ``action * torque_scale_Nm`` for one control period (one ``mj_step``)."""
+        if self._steps is None:
+            raise RuntimeError("call reset() before step()")
+        if self._terminated:
+            raise RuntimeError("the episode has terminated (the state diverged); call reset() to start a new one")
+        a = _validate.finite_vector(action, (3,), "action")
+        torque_Nm = a * self.torque_scale_Nm
+        warnings_before = [self.data.warning[i].number for i in _REJECTED_STEP_WARNINGS]
+        qpos_before, qvel_before = self.data.qpos.copy(), self.data.qvel.copy()
+
+        self.data.ctrl[:] = torque_Nm
+        mujoco.mj_step(self.model, self.data)
+        self._steps += 1
+
+        rejected = [
+            name
+            for (i, name), n in zip(_REJECTED_STEP_WARNINGS.items(), warnings_before)
+            if self.data.warning[i].number > n
+        ]
+        if rejected:
+            # MuJoCo replaced the state or the torque: report the last state it accepted
+            mujoco.mj_resetData(self.model, self.data)
+            self.data.qpos[:] = qpos_before
+            self.data.qvel[:] = qvel_before
+            mujoco.mj_forward(self.model, self.data)
+
+        obs = self._observation()
+        info = self._state_info(obs)
+        omega_body = obs[9:12]
+        cost_rate = self.rate_weight * float(omega_body @ omega_body)
+        cost_torque = self.torque_weight * float(torque_Nm @ torque_Nm)
+        reward = -(info["psi"] + cost_rate + cost_torque)
+        diverged = bool(rejected) or not bool(np.all(np.isfinite(obs))) or info["rate_norm_rad_s"] > DIVERGED_RATE
+        self._terminated = diverged
+        info.update(cost_rate=cost_rate, cost_torque=cost_torque, torque_applied_Nm=torque_Nm, diverged=diverged)
+        if rejected:
+            info["mujoco_warning"] = ", ".join(rejected)
+        return obs, float(reward), diverged, False, info
+
+    def render(self) -> NDArray[np.uint8] | None:
+        """An RGB frame (height, width, 3) uint8 of the current attitude, from ``camera``."""
+        if self.render_mode is None:
+            gymnasium.logger.warn(
+                "render() was called without a render_mode; make the env with render_mode='rgb_array'"
+            )
+            return None
+        if self._renderer is None:
+            scene = load_model(scene=True)
+            scene.vis.global_.offwidth = max(self.width, scene.vis.global_.offwidth)
+            scene.vis.global_.offheight = max(self.height, scene.vis.global_.offheight)
+            try:
+                self._renderer = mujoco.Renderer(scene, height=self.height, width=self.width)
+            except Exception as exc:
+                raise RuntimeError(
+                    f"MuJoCo could not start an OpenGL context for offscreen rendering ({exc}). "
+                    "On a machine without a display set MUJOCO_GL=egl (or MUJOCO_GL=osmesa) "
+                    "before mujoco is first imported."
+                ) from exc
+            self._scene_model = scene
+            self._scene_data = mujoco.MjData(scene)
+        assert self._scene_model is not None and self._scene_data is not None
+        # the scene is scenery around the same body: copy the attitude, compute kinematics
+        self._scene_data.qpos[:] = self.data.qpos
+        mujoco.mj_kinematics(self._scene_model, self._scene_data)
+        mujoco.mj_camlight(self._scene_model, self._scene_data)
+        self._renderer.update_scene(self._scene_data, camera=self.camera)
+        return self._renderer.render()
+
+    def close(self) -> None:
+        """Free the renderer's OpenGL context; closing twice is harmless."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+            self._scene_model = None
+            self._scene_data = None
+
+    # -- internals ------------------------------------------------------------------------
+
+    def _observation(self) -> NDArray[np.float64]:
+        # the simulator's kernel, so that R is bit-for-bit the one quadattitude.simulate records
+        quat_to_matrix(self.data.qpos.reshape(1, 4), self._R)
+        return np.concatenate([self._R.ravel(), self.data.qvel])
+
+    def _state_info(self, obs: NDArray[np.float64]) -> dict[str, Any]:
+        R, omega_body = obs[:9].reshape(3, 3), obs[9:12]
+        return {
+            "t_s": self.time_s,
+            "psi": float(psi(R)),
+            "attitude_error_rad": float(attitude_error_angle(R)),
+            "rate_norm_rad_s": float(np.sqrt(omega_body @ omega_body)),
+        }
+
+    def _initial_state(self, options: dict[str, Any]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        if not isinstance(options, dict):
+            raise ValueError(f"reset options must be a dict, got {options!r}")
+        unknown = sorted(set(options) - set(_RESET_OPTIONS))
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {unknown}; valid options: {', '.join(_RESET_OPTIONS)}")
+        initial = options.get("initial", "random")
+        if initial not in ("random", "paper"):
+            raise ValueError(f"options['initial'] must be 'random' or 'paper', got {initial!r}")
+        if initial == "paper" and ("max_angle_rad" in options or "max_rate_rad_s" in options):
+            raise ValueError("max_angle_rad and max_rate_rad_s bound the random start; they do not apply to initial='paper'")
+        max_angle = _bounded(
+            options.get("max_angle_rad", self.init_max_angle_rad), "max_angle_rad", math.pi, "rad", "a rotation angle"
+        )
+        max_rate = _bounded(
+            options.get("max_rate_rad_s", self.init_max_rate_rad_s), "max_rate_rad_s", DIVERGED_RATE, "rad/s",
+            "faster starts count as diverged",
+        )
+        if initial == "random":
+            quat_wxyz, omega_body = sample_initial_state(self.np_random, max_angle, max_rate)
+        else:
+            quat_wxyz, omega_body = matrix_to_quat_wxyz(PAPER_R0), PAPER_OMEGA0.copy()
+        if "R0" in options:
+            quat_wxyz = matrix_to_quat_wxyz(_validate.rotation(options["R0"], "R0"))
+        if "omega0" in options:
+            omega_body = _validate.finite_vector(options["omega0"], (3,), "omega0").copy()
+            rate = float(np.linalg.norm(omega_body))
+            if rate > DIVERGED_RATE:
+                raise ValueError(
+                    f"omega0 = {omega_body.tolist()} has |omega0| = {rate:g} rad/s > {DIVERGED_RATE:g} rad/s: "
+                    "the episode would start diverged"
+                )
+        return quat_wxyz, omega_body
+
+
+class ControllerPolicy:
+    """Drive a quadattitude controller from the attitude env's observations.
+
+    ``policy(obs)`` splits the observation into (R, Omega) (:func:`state_from_observation`),
+    asks the controller for its torque U(t) in N m and returns the action
+    ``U / torque_scale_Nm``. One observation (12 + 3N,) gives an action (3,); a vector
+    env's batch (B, 12 + 3N) gives (B, 3). Call :meth:`reset` at every env reset.
+
+    Parameters
+    ----------
+    controller
+        An object following :class:`~quadattitude.controllers.Controller`: ``Lee(...)``,
+        ``Predictor(delay_model=...)``, ...
+    torque_scale_Nm
+        The env's torque per unit action (``env.unwrapped.torque_scale_Nm``).
+    """
+
+    def __init__(self, controller: Controller, torque_scale_Nm: float = DEFAULT_TORQUE_SCALE_NM) -> None:
+        if not isinstance(controller, Controller):
+            raise ValueError(f"controller must have reset() and __call__(R, omega_body), got {controller!r}")
+        self.controller = controller
+        self.torque_scale_Nm = _validate.gain(torque_scale_Nm, "torque_scale_Nm")
+
+    def reset(self, torque_history: ArrayLike | None = None) -> None:
+        """Reset the controller (``torque_history`` in N m, as :meth:`Controller.reset`)."""
+        self.controller.reset(torque_history)
+
+    def __call__(self, observation: ArrayLike) -> NDArray[np.float64]:
+        R, omega_body = state_from_observation(observation)
+        single = R.ndim == 2
+        torque_Nm = self.controller(R.reshape(-1, 3, 3), omega_body.reshape(-1, 3))
+        action = torque_Nm / self.torque_scale_Nm
+        return action[0] if single else action
+
+    def __repr__(self) -> str:
+        return f"ControllerPolicy({self.controller!r}, torque_scale_Nm={self.torque_scale_Nm:g})"
+
+
+def make_attitude_env(
+    *,
+    delay: float = DEFAULT_DELAY_S,
+    observe_in_flight: bool = False,
+    inertia: ArrayLike | None = None,
+    inertia_scale: float | ArrayLike = 1.0,
+    torque_scale_Nm: float = DEFAULT_TORQUE_SCALE_NM,
+    rate_weight: float = DEFAULT_RATE_WEIGHT,
+    torque_weight: float = DEFAULT_TORQUE_WEIGHT,
+    init_max_angle_rad: float = math.pi,
+    init_max_rate_rad_s: float = DEFAULT_INIT_MAX_RATE,
+    render_mode: str | None = None,
+    width: int = 640,
+    height: int = 480,
+    camera: str = "chase",
+) -> InputDelay:
+    """The registered entry point: :class:`AttitudeEnv` behind an ``InputDelay`` of ``delay`` s.
+
+    ``delay`` is D in s (default 0.1, the paper's): finite, >= 0 and a whole multiple of
+    the 1 ms control period. ``observe_in_flight`` appends the commands in flight to the
+    observation. The other arguments are :class:`AttitudeEnv`'s. The delay is recorded in
+    the env's kwargs, so ``gymnasium.make(env.spec)`` rebuilds the same env.
+    """
+    _validate.delay_steps(delay, CONTROL_DT, "delay")
+    env = AttitudeEnv(
+        inertia=inertia,
+        inertia_scale=inertia_scale,
+        torque_scale_Nm=torque_scale_Nm,
+        rate_weight=rate_weight,
+        torque_weight=torque_weight,
+        init_max_angle_rad=init_max_angle_rad,
+        init_max_rate_rad_s=init_max_rate_rad_s,
+        render_mode=render_mode,
+        width=width,
+        height=height,
+        camera=camera,
+    )
+    delayed = InputDelay(env, delay_s=delay, control_dt=CONTROL_DT, observe_in_flight=observe_in_flight)
+    delayed._recorded_in_env_kwargs = True
+    return delayed
+
+
+# gymnasium.make reads an entry point's metadata to offer render modes (and "human" via
+# its HumanRendering wrapper); the factory has the env's.
+make_attitude_env.metadata = AttitudeEnv.metadata  # type: ignore[attr-defined]
+
+
+def register_envs() -> None:
+    """Register ``quadattitude/Attitude-v0`` with Gymnasium; calling it again does nothing."""
+    if ENV_ID in gymnasium.registry:
+        return
+    gymnasium.register(
+        id=ENV_ID,
+        entry_point="quadattitude.env:make_attitude_env",
+        max_episode_steps=horizon_steps(DEFAULT_HORIZON_S, CONTROL_DT),
+        nondeterministic=False,
+    )
