@@ -25,6 +25,10 @@ from .margins import lee_delay_margin
 from .metrics import EpisodeMetrics
 from .model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0, load_model, model_path
 from .simulator import Trajectory, run_batch, simulate
+from .env import AttitudeEnv, ControllerPolicy, register_envs
+from .wrappers import InputDelay
+
+register_envs()
 
 try:
     __version__ = version("quadattitude")
@@ -33,6 +37,10 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree
 
 __all__ = [
     "simulate",
+    "AttitudeEnv",
+    "ControllerPolicy",
+    "InputDelay",
+    "register_envs",
     "run_batch",
     "Trajectory",
     "EpisodeMetrics",

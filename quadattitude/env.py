@@ -54,7 +54,7 @@ DEFAULT_DELAY_S: float = 0.1
 DEFAULT_HORIZON_S: float = 10.0
 #: Torque per unit action, N m. The paper's scenario peaks at 2.17 N m (predictor at any
 #: paper delay, Lee while it is stable), and any start with |Omega| <= 1 rad/s asks Lee for at
-#: most k_R + k_Omega + |Omega x I Omega| = 3.6 N m. A power of two keeps
+#: most k_R + k_Omega + |Omega x I Omega| = 3.53 N m. A power of two keeps
 #: ``torque = action * scale`` exact for ``action = torque / scale``.
 DEFAULT_TORQUE_SCALE_NM: float = 4.0
 #: w in the reward, s^2 / rad^2: |Omega| = 1 rad/s costs as much as Psi = 0.1 (26 degrees).
@@ -152,50 +152,50 @@ def sample_initial_state(
 
 
 class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
-    r"""Quadrotor attitude on MuJoCo, undelayed: ``R' = R hat(Omega)``, ``I Omega' = -Omega x I Omega + u`` (eq. 1).
+    """The quadrotor attitude plant of eq. (1) on MuJoCo, without the input delay.
 
-    The project's MJCF (``models/quadrotor.xml``): one body on a ball joint, body-frame
-    torque motors, RK4 at 1 ms. One :meth:`step` holds the torque for one control period
+    ``R' = R hat(Omega)``, ``I Omega' = -Omega x I Omega + u`` on the project's MJCF
+    (``models/quadrotor.xml``): one body on a ball joint, body-frame torque motors, RK4 at
+    1 ms. One :meth:`step` holds the torque for one control period
     ``dt = 1 ms`` (one ``mj_step``). The input delay D of eq. (1) is
     :class:`~quadattitude.wrappers.InputDelay`, which ``gymnasium.make`` adds from the
     ``delay`` kwarg (:func:`make_attitude_env`).
 
-    **Observation** ``Box((12,), float64)`` (``+ 3N`` with ``observe_in_flight``):
+    **Observation** ``Box((12,), float64)``, ``(12 + 3N,)`` with ``observe_in_flight``:
 
-    ==========  ==================================================  ================  =========
-    index       quantity                                            range             unit
-    ==========  ==================================================  ================  =========
-    0 - 8       R, body to world, row-major (``R[0,0], R[0,1], ...``)  [-1, 1]          --
-    9 - 11      omega_body, body rate in the body frame                [-200, 200]      rad/s
-    12 - ...    with ``observe_in_flight``: the N actions in flight,   [-1, 1]          action
-                oldest (next applied) first, 3 per action
-    ==========  ==================================================  ================  =========
+    | index   | quantity                                                   | range       | unit  |
+    |---------|------------------------------------------------------------|-------------|-------|
+    | 0 - 8   | R, body to world, row-major: R[0,0], R[0,1], ..., R[2,2]   | [-1, 1] (1) | -     |
+    | 9 - 11  | omega_body: Omega in the body frame                        | [-200, 200] | rad/s |
+    | 12 -    | ``observe_in_flight`` only: the N = D / dt actions issued  | [-1, 1]     | (2)   |
+    |         | but not yet applied, oldest (applied next) first, 3 each   |             |       |
 
-    :func:`state_from_observation` splits it. Without the commands in flight the delayed
-    system is not Markov in the observation (its state includes ``U`` on ``[t - D, t)``).
+    (1) The Box admits 1e-9 beyond +-1 for the rounding of the quaternion -> matrix map.
+    (2) Action units, torque / torque_scale_Nm; the pre-history before t = 0 is zeros.
+    The delayed system's state is (R, Omega) *and* the input on ``[t - D, t)``, so only with
+    the commands in flight is the observation Markov. :func:`state_from_observation`
+    splits an observation (or a vector env's batch) into R and Omega.
 
-    **Action** ``Box(-1, 1, (3,), float64)``: body torque ``u = action * torque_scale_Nm``
-    (default 4 N m per unit, the paper's scenario peaks at 2.17 N m).
+    **Action** ``Box(-1, 1, (3,), float64)``:
 
-    ==========  =================================  ==========  ======================
-    index       quantity                           range       unit
-    ==========  =================================  ==========  ======================
-    0, 1, 2     torque about body x, y, z / scale  [-1, 1]     torque_scale_Nm (N m)
-    ==========  =================================  ==========  ======================
+    | index | quantity                                        | range   | unit                   |
+    |-------|-------------------------------------------------|---------|------------------------|
+    | 0 - 2 | body torque u about body x, y, z, over the step | [-1, 1] | torque_scale_Nm (N m)  |
 
-    The bounds are what an agent should explore; the motors, like the benchmark's, are
-    unlimited, so any finite action is applied as given (a diverging Lee asks for more than
-    100 N m) and the physics stays that of :func:`quadattitude.simulate`. Wrap the env in
-    ``gymnasium.wrappers.ClipAction`` to saturate. A non-finite or wrongly shaped action
-    raises ``ValueError``.
+    ``u = action * torque_scale_Nm`` with 4 N m per unit by default; the paper's scenario
+    peaks at 2.17 N m. The bounds are what an agent should explore. The motors, like the
+    benchmark's, are unlimited: any finite action is applied as given (a diverging Lee
+    asks for over 100 N m), so the physics stays that of :func:`quadattitude.simulate`;
+    wrap the env in ``gymnasium.wrappers.ClipAction`` to saturate instead. A non-finite or
+    wrongly shaped action raises ``ValueError``.
 
-    **Reward** per step, with Psi, Omega at the state the step reaches and u the torque
+    **Reward** per step, with R and Omega at the state the step reaches and u the torque
     held over the step:
 
     ``r = -(Psi + w |Omega|^2 + c |u|^2)``,  ``Psi = tr(I - R) / 2`` (section 2.2, in [0, 2]),
 
-    ``w = rate_weight`` (s^2/rad^2), ``c = torque_weight`` (1/(N m)^2). The return over an
-    episode divided by 1000 steps/s approximates ``-integral (Psi + w|Omega|^2 + c|u|^2) dt``.
+    ``w = rate_weight`` (s^2/rad^2), ``c = torque_weight`` (1/(N m)^2). The return times
+    dt (1 ms) approximates ``-integral (Psi + w |Omega|^2 + c |u|^2) dt`` over the episode.
 
     **Episode end**: ``terminated`` when the state diverges: |Omega| > 100 rad/s
     (:data:`quadattitude.metrics.DIVERGED_RATE`), a non-finite state, or MuJoCo rejecting

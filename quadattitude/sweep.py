@@ -203,23 +203,26 @@ def _row(ep: Episode, m: EpisodeMetrics, wall_s: float) -> dict[str, str]:
 def run_episodes(config: SweepConfig, batch: Sequence[Episode], progress: Callable[[int], None] | None = None) -> list[dict[str, str]]:
     """Run ``batch`` in lockstep (one MuJoCo batch, one controller per group); CSV rows.
 
-    Episodes sharing (controller, D_hat) form one controller batch. ``wall_s`` of each row
-    is the batch's wall time divided by its number of episodes.
+    Episodes of one controller form one controller batch; controllers with a model delay
+    (an attribute ``delay_model``) get one D_hat per row, as an array. ``wall_s`` of each
+    row is the batch's wall time divided by its number of episodes.
     """
     t0 = time.perf_counter()
-    order = sorted(range(len(batch)), key=lambda i: (batch[i].controller, batch[i].delay_model or -1.0, i))
+    # one controller per name: the predictors take a per-row D_hat, and rows sorted by
+    # D_hat fill the predictor's vector blocks with equal horizons
+    order = sorted(range(len(batch)), key=lambda i: (config.controllers.index(batch[i].controller), batch[i].delay_model or 0.0, i))
     eps = [batch[i] for i in order]
     groups = []
     start = 0
     while start < len(eps):
         stop = start
-        key = (eps[start].controller, eps[start].delay_model)
-        while stop < len(eps) and (eps[stop].controller, eps[stop].delay_model) == key:
+        while stop < len(eps) and eps[stop].controller == eps[start].controller:
             stop += 1
+        rows = eps[start:stop]
         options: dict[str, Any] = {"k_R": config.k_R, "k_Omega": config.k_Omega}
-        if key[1] is not None:
-            options["delay_model"] = key[1]
-        ctrl = make_controller(key[0], delay=eps[start].delay, control_dt=config.control_dt, **options)
+        if rows[0].delay_model is not None:
+            options["delay_model"] = np.array([e.delay_model for e in rows])
+        ctrl = make_controller(rows[0].controller, delay=np.array([e.delay for e in rows]), control_dt=config.control_dt, **options)
         groups.append((ctrl, range(start, stop)))
         start = stop
     res = run_batch(

@@ -146,7 +146,8 @@ class InputDelay(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         """Issue ``action`` now; step the inner env with the action issued N steps ago."""
         # checked here, not when it comes out of the line N steps later
         issued = _validate.finite_vector(action, self._action_shape, "action")
-        applied = self._line.push(issued.ravel()).reshape(self._action_shape)
+        # in the action space's dtype, as the inner env would receive it undelayed
+        applied = self._line.push(issued.ravel()).reshape(self._action_shape).astype(self.action_space.dtype)
         obs, reward, terminated, truncated, info = self.env.step(applied)
         info = dict(info)
         info["action_issued"] = issued.copy()

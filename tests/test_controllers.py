@@ -126,3 +126,55 @@ def test_bad_controller_input_raises_clear_value_error(build, fragment):
 def test_bad_state_shapes_are_rejected():
     with pytest.raises(ValueError, match=r"expected R \(B, 3, 3\)"):
         qa.Lee()(np.eye(3)[None], np.zeros((2, 3)))
+
+
+@pytest.mark.parametrize("cls", [qa.Predictor, qa.PredictorOmega])
+def test_vectorised_batch_equals_row_by_row_bit_for_bit(cls):
+    """The batched kernel (8-lane blocks, per-row horizons) = the scalar kernel per row."""
+    delays = [0.0, 0.003, 0.05, 0.05, 0.3, 0.12, 0.001, 0.2, 0.25, 0.07, 0.3]
+    B = len(delays)
+    R = Rotation.random(B, random_state=5).as_matrix()
+    w = np.random.default_rng(5).normal(size=(B, 3))
+    hist = np.random.default_rng(6).normal(scale=0.2, size=(B, 300, 3))
+    batched = cls(delay_model=delays)
+    batched.reset(hist)
+    singles = [cls(delay_model=d) for d in delays]
+    for b, s in enumerate(singles):
+        s.reset(hist[b])
+    for _ in range(5):  # several steps, so the recorded commands enter the horizons
+        u = batched(R, w)
+        for b, s in enumerate(singles):
+            np.testing.assert_array_equal(u[b], s(R[b], w[b])[0])
+            np.testing.assert_array_equal(batched.omega_pred[b], s.omega_pred[0])
+            np.testing.assert_array_equal(batched.R_pred[b], s.R_pred[0])
+
+
+def test_large_rates_leave_the_series_range_and_take_the_exact_path():
+    """|Omega| > 100 rad/s: the batch falls back to closed forms, still equal to one row."""
+    w = np.array([[150.0, -80.0, 120.0]] * 3)
+    R = Rotation.random(3, random_state=1).as_matrix()
+    batched, single = qa.Predictor(0.01), qa.Predictor(0.01)
+    u = batched(R, w)
+    np.testing.assert_array_equal(u[1], single(R[1], w[1])[0])
+    assert batched._redo.all()
+    # and the exact path is the MuJoCo plant: compare with a 10-step MuJoCo rollout
+    import mujoco
+
+    from quadattitude.so3 import matrix_to_quat_wxyz, quat_wxyz_to_matrix
+
+    m = qa.load_model()
+    d = mujoco.MjData(m)
+    d.qpos[:] = matrix_to_quat_wxyz(R[0])
+    d.qvel[:] = w[0]
+    for _ in range(10):
+        mujoco.mj_step(m, d)  # zero torque, as the predictor's (zero) history
+    np.testing.assert_allclose(batched.omega_pred[0], d.qvel, atol=1e-9)
+    np.testing.assert_allclose(batched.R_pred[0], quat_wxyz_to_matrix(d.qpos), atol=1e-9)
+
+
+def test_per_row_delay_model_must_match_the_batch():
+    p = qa.Predictor(delay_model=[0.01, 0.02])
+    with pytest.raises(ValueError, match="delay_model has 2 values, called with a batch of 3"):
+        p(Rs[:3], ws[:3])
+    with pytest.raises(ValueError, match=r"delay_model\[1\] = 0.0105 s is not a whole multiple"):
+        qa.Predictor(delay_model=[0.01, 0.0105])

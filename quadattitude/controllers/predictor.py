@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -11,7 +13,6 @@ from . import _kernels
 from .base import DEFAULT_K_OMEGA, DEFAULT_K_R, as_batch
 
 __all__ = ["Predictor", "PredictorOmega"]
-
 
 class Predictor:
     """Predictor feedback: Lee's law applied to the state predicted D_hat ahead.
@@ -28,13 +29,16 @@ class Predictor:
     (I_hat = I, D_hat = D) the delayed closed loop is, after t = D, the undelayed Lee loop
     shifted by D.
 
-    The integrator is MuJoCo's RK4 with the command held over each period, compiled
-    (``_kernels.predictor_torque``); cost is O(D_hat / dt) per step.
+    The integrator is MuJoCo 4's RK4 (RKMK4 on the attitude) with the command held over
+    each period, compiled (``_kernels.predictor_step``); cost O(D_hat / dt) per step,
+    vectorised across the batch.
 
     Parameters
     ----------
     delay_model
-        D_hat in s, the delay the controller compensates; a whole multiple of ``control_dt``.
+        D_hat in s, the delay the controller compensates: one value, or one per vehicle of
+        the batch (length B; the sweep harness batches several delays in one controller).
+        Each a whole multiple of ``control_dt``.
     k_R, k_Omega
         Positive gains of kappa.
     inertia_model
@@ -47,21 +51,32 @@ class Predictor:
 
     def __init__(
         self,
-        delay_model: float,
+        delay_model: float | Sequence[float] | NDArray[np.float64],
         k_R: float = DEFAULT_K_R,
         k_Omega: float = DEFAULT_K_OMEGA,
         inertia_model: ArrayLike | None = None,
         control_dt: float = CONTROL_DT,
     ) -> None:
         self.control_dt = _validate.control_period(control_dt)
-        self.horizon_steps = _validate.delay_steps(delay_model, self.control_dt, "delay_model")
-        self.delay_model = self.horizon_steps * self.control_dt
+        if np.ndim(delay_model) == 0:
+            self._steps: NDArray[np.int64] | None = None
+            n = _validate.delay_steps(delay_model, self.control_dt, "delay_model")
+            self.horizon_steps: int | NDArray[np.int64] = n
+            self.delay_model: float | NDArray[np.float64] = n * self.control_dt
+        else:
+            values = list(np.asarray(delay_model, dtype=object).ravel())
+            if not values:
+                raise ValueError("delay_model must not be empty")
+            steps = np.array([_validate.delay_steps(d, self.control_dt, f"delay_model[{i}]") for i, d in enumerate(values)], dtype=np.int64)
+            self._steps = steps
+            self.horizon_steps = steps.copy()
+            self.delay_model = steps * self.control_dt
         self.k_R = _validate.gain(k_R, "k_R")
         self.k_Omega = _validate.gain(k_Omega, "k_Omega")
         self.inertia_model = _validate.inertia(PAPER_INERTIA if inertia_model is None else inertia_model, "inertia_model")
         self._pending: NDArray[np.float64] | None = None
         self._hist: NDArray[np.float64] | None = None
-        self._head = 0
+        self._k = 0
         #: Last predicted attitude (B, 3, 3) and rate (B, 3) at t + D_hat, for inspection.
         self.R_pred: NDArray[np.float64] | None = None
         self.omega_pred: NDArray[np.float64] | None = None
@@ -74,7 +89,7 @@ class Predictor:
         when M < N_hat the older ones are taken as zero.
         """
         self._hist = None
-        self._head = 0
+        self._k = 0
         if torque_history is None:
             self._pending = None
             return
@@ -83,52 +98,59 @@ class Predictor:
             raise ValueError(f"torque_history must have shape (M, 3) or (B, M, 3), got {h.shape}")
         if not np.all(np.isfinite(h)):
             raise ValueError("torque_history must be finite")
-        N, M = self.horizon_steps, h.shape[-2]
-        aligned = np.zeros(h.shape[:-2] + (N, 3))
-        k = min(N, M)
-        if k:
-            aligned[..., N - k :, :] = h[..., M - k :, :]
-        self._pending = aligned
+        self._pending = h
 
-    def _history(self, batch: int) -> NDArray[np.float64]:
-        if self._hist is None:
-            N = self.horizon_steps
-            if self._pending is None:
-                self._hist = np.zeros((batch, N, 3))
-            elif self._pending.ndim == 2:
-                self._hist = np.repeat(self._pending[None], batch, axis=0)
-            elif len(self._pending) == batch:
-                self._hist = np.array(self._pending, order="C")
-            else:
-                raise ValueError(f"torque_history was given for a batch of {len(self._pending)}, called with {batch}")
-            self.R_pred = np.empty((batch, 3, 3))
-            self.omega_pred = np.empty((batch, 3))
-        elif len(self._hist) != batch:
-            raise ValueError(f"batch size changed from {len(self._hist)} to {batch} without reset()")
-        return self._hist
+    def _setup(self, batch: int) -> None:
+        if self._steps is not None and len(self._steps) != batch:
+            raise ValueError(f"delay_model has {len(self._steps)} values, called with a batch of {batch}")
+        steps = self._steps if self._steps is not None else np.full(batch, self.horizon_steps, dtype=np.int64)
+        L = int(steps.max())
+        padded = -(-batch // _kernels.LANES) * _kernels.LANES
+        hist = np.zeros((L, 3, padded))
+        if self._pending is not None and L:
+            p = self._pending
+            if p.ndim == 3 and len(p) != batch:
+                raise ValueError(f"torque_history was given for a batch of {len(p)}, called with {batch}")
+            p = np.broadcast_to(p, (batch,) + p.shape[-2:]) if p.ndim == 2 else p
+            # the last m commands were issued at steps -m .. -1: slots (L - m) .. (L - 1)
+            m = min(L, p.shape[1])
+            hist[L - m :, :, :batch] = np.transpose(p[:, p.shape[1] - m :, :], (1, 2, 0))
+        self._hist = hist
+        self._steps_b = np.ascontiguousarray(steps)
+        self._redo = np.zeros(batch, dtype=np.bool_)
+        self.R_pred = np.empty((batch, 3, 3))
+        self.omega_pred = np.empty((batch, 3))
 
     def in_flight(self) -> NDArray[np.float64]:
-        """The recorded commands still in flight, oldest first, (B, N_hat, 3)."""
+        """The recorded commands still in flight, oldest first, (B, N_hat, 3); one N_hat only."""
         if self._hist is None:
             raise ValueError("no commands recorded yet: call the controller first")
-        return np.roll(self._hist, -self._head, axis=1)
+        if not isinstance(self.horizon_steps, int):
+            raise ValueError("in_flight() needs one delay_model for the whole batch")
+        N, L, B = self.horizon_steps, self._hist.shape[0], len(self._redo)
+        slots = (self._k - N + np.arange(N)) % max(L, 1)
+        return np.transpose(self._hist[slots][:, :, :B], (2, 0, 1)).copy()
 
     def __call__(self, R: ArrayLike, omega_body: ArrayLike) -> NDArray[np.float64]:
         """Torque (B, 3) in N m for measured R (B, 3, 3) and omega_body (B, 3) in rad/s."""
         R, w = as_batch(R, omega_body)
-        hist = self._history(len(R))
-        out = np.empty((len(R), 3))
-        _kernels.predictor_torque(
-            R, w, hist, self._head, self.inertia_model, self.control_dt,
-            self.k_R, self.k_Omega, self._mode, out, self.R_pred, self.omega_pred,
+        B = len(R)
+        if self._hist is None:
+            self._setup(B)
+        elif B != len(self._redo):
+            raise ValueError(f"batch size changed from {len(self._redo)} to {B} without reset()")
+        out = np.empty((B, 3))
+        _kernels.predictor_step(
+            R, w, self._hist, self._k, self._steps_b, self.inertia_model, self.control_dt,
+            self.k_R, self.k_Omega, self._mode, _kernels.LANES, out, self.R_pred, self.omega_pred, self._redo,
         )
-        if self.horizon_steps:
-            self._head = (self._head + 1) % self.horizon_steps
+        self._k += 1
         return out
 
     def __repr__(self) -> str:
+        d = self.delay_model if isinstance(self.delay_model, float) else self.delay_model.tolist()
         return (
-            f"{type(self).__name__}(delay_model={self.delay_model:g}, k_R={self.k_R:g}, "
+            f"{type(self).__name__}(delay_model={d}, k_R={self.k_R:g}, "
             f"k_Omega={self.k_Omega:g}, inertia_model={self.inertia_model.tolist()})"
         )
 

@@ -1,0 +1,122 @@
+"""Speed of the harness against the physics engine's own speed, measured in one run.
+
+    python benchmarks/bench_sweep.py [--repeat 3]
+
+Prints:
+1. engine floor: ``mujoco.rollout`` stepping the same model (RK4, 1 ms) with zero control for
+   as many physics steps as the standard sweep takes, on all cores;
+2. the standard sweep end to end: ``quadattitude sweep`` with defaults, as a subprocess;
+3. their ratio (target <= 2.0, goal 1.5), the predictor's cost per horizon step in ns
+   (target <= 100), and the real-time factor of one 10 s predictor episode at D = 0.3 s.
+
+Each figure is the best of ``--repeat`` runs: the machine is shared, and the minimum is the
+least disturbed measurement. The floor and the sweep alternate so that both see the same load.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import mujoco
+import numpy as np
+from mujoco import rollout
+
+import quadattitude as qa
+from quadattitude.controllers import _kernels
+
+
+def sweep_end_to_end(out: Path) -> tuple[float, int]:
+    """Wall time of ``quadattitude sweep`` (defaults) and the physics steps it took."""
+    t0 = time.perf_counter()
+    subprocess.run([sys.executable, "-m", "quadattitude.cli", "sweep", "--out", str(out), "--quiet"], check=True)
+    wall = time.perf_counter() - t0
+    with open(out / "results.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 84, len(rows)
+    steps = sum(round(float(r["end_time"]) / qa.CONTROL_DT) for r in rows)
+    return wall, steps
+
+
+def engine_floor(total_steps: int, nthread: int) -> float:
+    """Wall time of mujoco.rollout for total_steps physics steps, zero control, nthread threads."""
+    model = qa.load_model()
+    nbatch = 84
+    nstep = total_steps // nbatch
+    data = [mujoco.MjData(model) for _ in range(nthread)]
+    d = mujoco.MjData(model)
+    d.qpos[:] = qa.so3.matrix_to_quat_wxyz(qa.PAPER_R0)
+    d.qvel[:] = qa.PAPER_OMEGA0
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, d, state0, spec)
+    initial = np.tile(state0, (nbatch, 1))
+    control = np.zeros((nbatch, nstep, model.nu))
+    with rollout.Rollout(nthread=nthread) as r:
+        t0 = time.perf_counter()
+        r.rollout(model, data, initial, control)
+        return time.perf_counter() - t0
+
+
+def predictor_ns_per_step(n_calls: int = 3000) -> tuple[float, float]:
+    """(ns per horizon step, ns per call at N = 0): the kernel at N = 300 vs N = 0."""
+    R = qa.PAPER_R0[None].copy()
+    w = qa.PAPER_OMEGA0[None].copy()
+    out = np.empty((1, 3))
+    Rp, wp = np.empty((1, 3, 3)), np.empty((1, 3))
+
+    def per_call(N: int) -> float:
+        hist = np.random.default_rng(0).normal(scale=0.1, size=(1, N, 3))
+        _kernels.predictor_torque(R, w, hist, 0, qa.PAPER_INERTIA, 1e-3, 2.0, 1.5, 0, out, Rp, wp)
+        best = np.inf
+        for _ in range(3):
+            t0 = time.perf_counter()
+            for i in range(n_calls):
+                _kernels.predictor_torque(R, w, hist, i % N if N else 0, qa.PAPER_INERTIA, 1e-3, 2.0, 1.5, 0, out, Rp, wp)
+            best = min(best, (time.perf_counter() - t0) / n_calls)
+        return best
+
+    base = per_call(0)
+    return (per_call(300) - base) / 300 * 1e9, base * 1e9
+
+
+def episode_rtf() -> float:
+    qa.simulate("predictor", delay=0.3, horizon=0.1)  # compile / load caches
+    best = np.inf
+    for _ in range(3):
+        t0 = time.perf_counter()
+        qa.simulate("predictor", delay=0.3, horizon=10.0)
+        best = min(best, time.perf_counter() - t0)
+    return 10.0 / best, best
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+    ncpu = len(os.sched_getaffinity(0))
+    sweeps, floors = [], []
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(args.repeat):
+            wall, steps = sweep_end_to_end(Path(tmp) / f"s{i}")
+            sweeps.append(wall)
+            floors.append(engine_floor(steps, ncpu))
+    sweep, floor = min(sweeps), min(floors)
+    ns, base_ns = predictor_ns_per_step()
+    rtf, ep_wall = episode_rtf()
+    print(f"cores: {ncpu}; MuJoCo {mujoco.__version__}; physics steps in the standard sweep: {steps}")
+    print(f"engine floor (mujoco.rollout, zero control, {ncpu} threads): {floor:.3f} s   (runs: {', '.join(f'{x:.3f}' for x in floors)})")
+    print(f"standard sweep end to end (quadattitude sweep): {sweep:.3f} s   (runs: {', '.join(f'{x:.3f}' for x in sweeps)})")
+    print(f"sweep / floor: {sweep / floor:.2f}   (target <= 2.0, goal 1.5)")
+    print(f"predictor cost per horizon step: {ns:.1f} ns   (target <= 100; Lee-equivalent call at N = 0: {base_ns:.0f} ns)")
+    print(f"one 10 s predictor episode at D = 0.3 s: {ep_wall:.3f} s wall, real-time factor {rtf:.1f}")
+
+
+if __name__ == "__main__":
+    main()
