@@ -29,7 +29,6 @@ import numpy as np
 from mujoco import rollout
 
 import quadattitude as qa
-from quadattitude.controllers import _kernels
 
 
 def sweep_end_to_end(out: Path) -> tuple[float, int]:
@@ -64,26 +63,23 @@ def engine_floor(total_steps: int, nthread: int) -> float:
         return time.perf_counter() - t0
 
 
-def predictor_ns_per_step(n_calls: int = 3000) -> tuple[float, float]:
-    """(ns per horizon step, ns per call at N = 0): the kernel at N = 300 vs N = 0."""
-    R = qa.PAPER_R0[None].copy()
-    w = qa.PAPER_OMEGA0[None].copy()
-    out = np.empty((1, 3))
-    Rp, wp = np.empty((1, 3, 3)), np.empty((1, 3))
+def predictor_ns_per_step(batch: int, n_calls: int = 2000) -> float:
+    """ns per horizon step and vehicle: a Predictor call at D_hat = 0.3 s minus one at 0."""
+    R = np.repeat(qa.PAPER_R0[None], batch, axis=0)
+    w = np.tile(qa.PAPER_OMEGA0, (batch, 1))
 
-    def per_call(N: int) -> float:
-        hist = np.random.default_rng(0).normal(scale=0.1, size=(1, N, 3))
-        _kernels.predictor_torque(R, w, hist, 0, qa.PAPER_INERTIA, 1e-3, 2.0, 1.5, 0, out, Rp, wp)
+    def per_call(delay_model: float) -> float:
+        p = qa.Predictor(delay_model=delay_model)
+        p(R, w)
         best = np.inf
         for _ in range(3):
             t0 = time.perf_counter()
-            for i in range(n_calls):
-                _kernels.predictor_torque(R, w, hist, i % N if N else 0, qa.PAPER_INERTIA, 1e-3, 2.0, 1.5, 0, out, Rp, wp)
+            for _ in range(n_calls):
+                p(R, w)
             best = min(best, (time.perf_counter() - t0) / n_calls)
         return best
 
-    base = per_call(0)
-    return (per_call(300) - base) / 300 * 1e9, base * 1e9
+    return (per_call(0.3) - per_call(0.0)) / (300 * batch) * 1e9
 
 
 def episode_rtf() -> float:
@@ -108,13 +104,14 @@ def main() -> None:
             sweeps.append(wall)
             floors.append(engine_floor(steps, ncpu))
     sweep, floor = min(sweeps), min(floors)
-    ns, base_ns = predictor_ns_per_step()
+    ns_single = predictor_ns_per_step(1)
+    ns_batch = predictor_ns_per_step(8)
     rtf, ep_wall = episode_rtf()
     print(f"cores: {ncpu}; MuJoCo {mujoco.__version__}; physics steps in the standard sweep: {steps}")
     print(f"engine floor (mujoco.rollout, zero control, {ncpu} threads): {floor:.3f} s   (runs: {', '.join(f'{x:.3f}' for x in floors)})")
     print(f"standard sweep end to end (quadattitude sweep): {sweep:.3f} s   (runs: {', '.join(f'{x:.3f}' for x in sweeps)})")
     print(f"sweep / floor: {sweep / floor:.2f}   (target <= 2.0, goal 1.5)")
-    print(f"predictor cost per horizon step: {ns:.1f} ns   (target <= 100; Lee-equivalent call at N = 0: {base_ns:.0f} ns)")
+    print(f"predictor cost per horizon step: {ns_single:.1f} ns for one vehicle, {ns_batch:.1f} ns per vehicle in a batch of 8   (target <= 100)")
     print(f"one 10 s predictor episode at D = 0.3 s: {ep_wall:.3f} s wall, real-time factor {rtf:.1f}")
 
 

@@ -135,9 +135,15 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _load_plotting() -> None:
+    """Import matplotlib and load its fonts: done while sweep workers compute."""
+    from .plots import warm_up
+
+    warm_up()
+
+
 def _cmd_sweep(a: argparse.Namespace) -> int:
     from .grid import parse_inertia_scales, parse_initial, parse_numbers
-    from .plots import plot_settling_heatmaps
     from .report import settling_tables, tables_markdown
     from .sweep import SweepConfig, run_sweep
 
@@ -162,13 +168,15 @@ def _cmd_sweep(a: argparse.Namespace) -> int:
     bar = Progress("sweep", a.quiet)
     t0 = time.perf_counter()
     try:
-        rows = run_sweep(config, out, jobs=jobs, resume=a.resume, progress=bar)
+        rows = run_sweep(config, out, jobs=jobs, resume=a.resume, progress=bar, while_waiting=_load_plotting)
     finally:
         bar.close()
     wall = time.perf_counter() - t0
     tables = settling_tables(rows, config)
     text = tables_markdown(tables, config)
     (out / "summary.md").write_text(text + "\n")
+    from .plots import plot_settling_heatmaps  # matplotlib: loaded while workers ran
+
     heat = {t.title: t.median for t in tables}
     plot_settling_heatmaps(heat, list(config.delays), tables[0].scales, out / "heatmap_settling.png")
     if not a.quiet:

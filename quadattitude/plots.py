@@ -14,13 +14,23 @@ import numpy as np  # noqa: E402
 from .simulator import Trajectory  # noqa: E402
 from .so3 import psi  # noqa: E402
 
-__all__ = ["plot_settling_heatmaps", "plot_trajectories", "plot_paper_figures"]
+__all__ = ["plot_settling_heatmaps", "plot_trajectories", "plot_paper_figures", "warm_up"]
 
 _COLOURS = {"lee": "tab:red", "predictor": "tab:blue", "predictor-omega": "tab:green"}
 
 
 def _colour(name: str, i: int) -> str:
     return _COLOURS.get(name, f"C{i + 3}")
+
+
+def warm_up() -> None:
+    """Draw a throwaway figure with text, so fonts and the Agg canvas are loaded."""
+    import io
+
+    fig, ax = plt.subplots(figsize=(1, 1))
+    ax.text(0.5, 0.5, "0.0")
+    fig.savefig(io.BytesIO(), format="png", dpi=20)
+    plt.close(fig)
 
 
 def plot_settling_heatmaps(

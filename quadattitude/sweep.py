@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _validate
-from .controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, make_controller
+from .controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, _kernels, make_controller
 from .grid import check_scales
 from .metrics import EpisodeMetrics
 from .model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0
@@ -315,15 +315,34 @@ def prepare_output(config: SweepConfig, out_dir: Path, resume: bool) -> set[int]
 
 
 def _chunks(todo: list[Episode], jobs: int) -> list[list[Episode]]:
-    """Split episodes into lockstep batches: balanced work per job, at most MAX_BATCH each."""
-    n_batches = max(jobs, math.ceil(len(todo) / MAX_BATCH))
-    n_batches = min(n_batches, len(todo))
-    # deal episodes round-robin in order of cost (horizon length), so each batch carries a
-    # similar share of predictor work
-    cost = sorted(todo, key=lambda e: -(e.delay_model or 0.0))
+    """Split episodes into lockstep batches with balanced work, at most MAX_BATCH each.
+
+    Predictor episodes go in pieces of one (controller, D_hat) cell, up to LANES long, so a
+    piece fills one vector block of the predictor with a single horizon; pieces are dealt
+    longest horizon first to the batch with the least horizon work (LPT). The other
+    episodes are then dealt one by one to the batch with the fewest episodes, which
+    balances physics without a cost model (a Lee episode's length depends on when it
+    diverges, unknown in advance).
+    """
+    n_batches = min(len(todo), max(jobs, math.ceil(len(todo) / MAX_BATCH)))
     out: list[list[Episode]] = [[] for _ in range(n_batches)]
-    for i, e in enumerate(cost):
-        out[i % n_batches].append(e)
+    horizon_work = [0] * n_batches
+    cells: dict[tuple[str, float], list[Episode]] = {}
+    others = []
+    for e in todo:
+        if e.delay_model is None:
+            others.append(e)
+        else:
+            cells.setdefault((e.controller, e.delay_model), []).append(e)
+    pieces = [eps[i : i + _kernels.LANES] for eps in cells.values() for i in range(0, len(eps), _kernels.LANES)]
+    for piece in sorted(pieces, key=lambda p: -(p[0].delay_model or 0.0)):
+        fits = [i for i in range(n_batches) if len(out[i]) + len(piece) <= MAX_BATCH] or list(range(n_batches))
+        i = min(fits, key=lambda j: (horizon_work[j], len(out[j])))
+        out[i].extend(piece)
+        horizon_work[i] += round((piece[0].delay_model or 0.0) / CONTROL_DT)
+    for e in others:
+        i = min(range(n_batches), key=lambda j: len(out[j]))
+        out[i].append(e)
     return [sorted(c, key=lambda e: e.index) for c in out if c]
 
 
@@ -352,18 +371,47 @@ def run_sweep(
     jobs: int = 1,
     resume: bool = False,
     progress: Callable[[int, int], None] | None = None,
+    while_waiting: Callable[[], None] | None = None,
 ) -> list[dict[str, str]]:
     """Run the grid into ``out_dir`` (config.json, results.csv); return all rows by episode.
 
     ``progress(done_steps, total_steps)`` is called as episodes advance. Rows are appended
     to results.csv, flushed and fsync'd as each batch finishes; ``resume=True`` runs only
-    the episodes missing from it.
+    the episodes missing from it. ``while_waiting()`` runs once in this process while the
+    worker processes compute (with ``jobs > 1``; the CLI loads matplotlib there).
     """
     config.validate()
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"--jobs must be a positive integer, got {jobs!r}")
     out = Path(out_dir)
     all_eps = episodes(config)
+    pool: ProcessPoolExecutor | None = None
+    counter: Any = None
+    if jobs > 1 and len(all_eps) > 1:
+        # fork the workers first: they load the compiled kernels while this process checks
+        # and prepares the output directory. Nothing is written before the checks pass.
+        ctx = mp.get_context("fork")
+        counter = ctx.Value("q", 0)
+        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init, initargs=(counter,))
+        pool.submit(_kernels.warm_up)  # the fork context starts every worker here
+    try:
+        return _run(config, out, all_eps, jobs, resume, progress, while_waiting, pool, counter)
+    finally:
+        if pool is not None:
+            pool.shutdown(cancel_futures=True)
+
+
+def _run(
+    config: SweepConfig,
+    out: Path,
+    all_eps: list[Episode],
+    jobs: int,
+    resume: bool,
+    progress: Callable[[int, int], None] | None,
+    while_waiting: Callable[[], None] | None,
+    pool: ProcessPoolExecutor | None,
+    counter: Any,
+) -> list[dict[str, str]]:
     done = prepare_output(config, out, resume)
     todo = [e for e in all_eps if e.index not in done]
     csv_path = out / "results.csv"
@@ -384,12 +432,12 @@ def run_sweep(
 
         if todo:
             batches = _chunks(todo, jobs)
-            if jobs == 1 or len(batches) == 1:
+            if pool is None or len(batches) == 1:
                 finished = 0
                 for batch in batches:
                     base = finished
 
-                    def tick(steps: int, _b: int = len(batch)) -> None:
+                    def tick(steps: int) -> None:
                         nonlocal finished
                         finished += steps
                         if progress:
@@ -398,16 +446,15 @@ def run_sweep(
                     emit(run_episodes(config, batch, tick))
                     finished = base + len(batch) * n_steps
             else:
-                ctx = mp.get_context("fork")
-                counter = ctx.Value("q", 0)
-                with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init, initargs=(counter,)) as pool:
-                    pending: set[Future[list[dict[str, str]]]] = {pool.submit(_worker, config, b) for b in batches}
-                    while pending:
-                        ready, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
-                        for fut in ready:
-                            emit(fut.result())
-                        if progress:
-                            progress(min(counter.value, total), total)
+                pending: set[Future[list[dict[str, str]]]] = {pool.submit(_worker, config, b) for b in batches}
+                if while_waiting is not None:
+                    while_waiting()  # the workers were forked before: they inherit none of it
+                while pending:
+                    ready, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+                    for fut in ready:
+                        emit(fut.result())
+                    if progress:
+                        progress(min(counter.value, total), total)
         if progress:
             progress(total, total)
     rows = read_results(csv_path)
