@@ -217,9 +217,10 @@ def _write_prediction(R, b, full, qw, qx, qy, qz, w0, w1, w2, R_pred, omega_pred
 
 
 @njit(cache=True)
-def _predict_row_exact(R, omega, hist, k, N, b, inertia, h, R_pred, omega_pred):  # pragma: no cover - compiled
-    """Prediction of row b over its N commands in flight with the closed forms where the
-    series of :func:`_predict_series` are out of range (|Omega| of order 100 rad/s)."""
+def _predict_row_exact(R, omega, hist, k, N, b, col, inertia, h, R_pred, omega_pred):  # pragma: no cover - compiled
+    """Prediction of row b (history column col) over its N commands in flight, with the
+    closed forms where the series of :func:`_predict_series` are out of range (|Omega| of
+    order 100 rad/s)."""
     I0, I1, I2 = inertia[0], inertia[1], inertia[2]
     J0, J1, J2 = 1.0 / I0, 1.0 / I1, 1.0 / I2
     L = hist.shape[0]
@@ -227,7 +228,7 @@ def _predict_row_exact(R, omega, hist, k, N, b, inertia, h, R_pred, omega_pred):
     qw, qx, qy, qz = _quat_from_matrix(R[b])
     for j in range(N):
         slot = (k - N + j) % L
-        u0, u1, u2 = hist[slot, 0, b], hist[slot, 1, b], hist[slot, 2, b]
+        u0, u1, u2 = hist[slot, 0, col], hist[slot, 1, col], hist[slot, 2, col]
         v0, v1, v2, x0, x1, x2, y0, y1, y2, n0, n1, n2 = _rk4_rates(w0, w1, w2, u0, u1, u2, I0, I1, I2, J0, J1, J2, h)
         p0, p1, p2, _ = _rkmk_theta(w0, w1, w2, v0, v1, v2, x0, x1, x2, y0, y1, y2, h, True)
         qw, qx, qy, qz, _ = _quat_step(qw, qx, qy, qz, p0, p1, p2, True)
@@ -236,11 +237,13 @@ def _predict_row_exact(R, omega, hist, k, N, b, inertia, h, R_pred, omega_pred):
 
 
 @njit(cache=True)
-def _predict_series(R, omega, hist, k, steps, inertia, h, lanes, R_pred, omega_pred, redo):  # pragma: no cover - compiled
+def _predict_series(R, omega, hist, k, steps, order, blocks, inertia, h, lanes, R_pred, omega_pred, redo):  # pragma: no cover - compiled
     """Prediction of every row, LANES rows at a time, by the series forms; flags ``redo``.
 
-    A block runs max(N_b) steps; row b joins at step max(N_b) - N_b, so it sees exactly
-    its own commands (the history is aligned on the controller's step counter k).
+    History column c holds row ``order[c]``; block i is columns ``blocks[i]:blocks[i+1]``
+    (at most ``lanes``; the caller groups equal horizons). A block runs max(N_b) steps; row
+    b joins at step max(N_b) - N_b, so it sees exactly its own commands (the history is
+    aligned on the controller's step counter k).
     Inactive lanes step with h = 0. Only the Taylor-series forms are used, so
     the lane loop has no branches and LLVM vectorises it; a row whose stages left their
     range (|theta|^2 >= _SERIES_MAX) is flagged for :func:`_predict_row_exact`. The lane
@@ -279,22 +282,24 @@ def _predict_series(R, omega, hist, k, steps, inertia, h, lanes, R_pred, omega_p
     QZ = np.empty(lanes)
     start = np.empty(lanes, dtype=np.int64)
     big = np.empty(lanes)
-    for b0 in range(0, B, lanes):
-        nb = min(lanes, B - b0)  # rows in this block
+    for bi in range(len(blocks) - 1):
+        b0 = blocks[bi]  # first history column of the block
+        nb = blocks[bi + 1] - b0  # rows in this block
         # a lone row runs alone (scalar); otherwise all lanes run, padding lanes idle.
         # lanes is a runtime value, so that LLVM vectorises the loop rather than unrolls it
         nl = 1 if nb == 1 else lanes
         nblk = 0
         for l in range(nb):
-            nblk = max(nblk, steps[b0 + l])
+            nblk = max(nblk, steps[order[b0 + l]])
         for l in range(nl):
             big[l] = 0.0
             if l < nb:
-                W0[l] = omega[b0 + l, 0]
-                W1[l] = omega[b0 + l, 1]
-                W2[l] = omega[b0 + l, 2]
-                QW[l], QX[l], QY[l], QZ[l] = _quat_from_matrix(R[b0 + l])
-                start[l] = nblk - steps[b0 + l]
+                b = order[b0 + l]
+                W0[l] = omega[b, 0]
+                W1[l] = omega[b, 1]
+                W2[l] = omega[b, 2]
+                QW[l], QX[l], QY[l], QZ[l] = _quat_from_matrix(R[b])
+                start[l] = nblk - steps[b]
             else:
                 W0[l] = 0.0
                 W1[l] = 0.0
@@ -400,18 +405,19 @@ def _predict_series(R, omega, hist, k, steps, inertia, h, lanes, R_pred, omega_p
                 W1[l] = w1 + h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1)
                 W2[l] = w2 + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2)
         for l in range(nb):
-            b = b0 + l
+            b = order[b0 + l]
             redo[b] = big[l] >= _SERIES_MAX
             if not redo[b]:
                 _write_prediction(R, b, steps[b] > 0, QW[l], QX[l], QY[l], QZ[l], W0[l], W1[l], W2[l], R_pred, omega_pred)
 
 
 @njit(cache=True)
-def predictor_step(R, omega, hist, k, steps, inertia, h, k_R, k_Omega, mode, lanes, out, R_pred, omega_pred, redo):  # pragma: no cover - compiled
+def predictor_step(R, omega, hist, k, steps, order, blocks, inertia, h, k_R, k_Omega, mode, lanes, out, R_pred, omega_pred, redo):  # pragma: no cover - compiled
     """One control step of the predictor for a batch (eq. 10, Proposition 5).
 
-    ``hist`` (L, 3, B_pad) holds the controller's own commands by the step that issued
-    them: slot ``s % L`` has the command of step s, L = max(N_b). At step k row b's
+    ``hist`` (L, 3, B + LANES) holds the controller's own commands by the step that issued
+    them: slot ``s % L`` has the command of step s, L = max(N_b); column c is row
+    ``order[c]``, and ``blocks`` groups columns into vector blocks (see _predict_series). At step k row b's
     commands in flight are those of steps k - N_b ... k - 1. The model is integrated over
     them from the measured (R, omega) to the predicted state at t + D_hat (written to
     ``R_pred``/``omega_pred``); kappa is applied to it (mode 0) or to (measured R,
@@ -420,22 +426,24 @@ def predictor_step(R, omega, hist, k, steps, inertia, h, k_R, k_Omega, mode, lan
     B = R.shape[0]
     L = hist.shape[0]
     if L > 0:
-        _predict_series(R, omega, hist, k, steps, inertia, h, lanes, R_pred, omega_pred, redo)
+        _predict_series(R, omega, hist, k, steps, order, blocks, inertia, h, lanes, R_pred, omega_pred, redo)
     else:
         redo[:B] = True
-    for b in range(B):
+    for c in range(B):
+        b = order[c]
         if redo[b]:
-            _predict_row_exact(R, omega, hist, k, steps[b], b, inertia, h, R_pred, omega_pred)
+            _predict_row_exact(R, omega, hist, k, steps[b], b, c, inertia, h, R_pred, omega_pred)
     if mode == _MODE_OMEGA:
         R_pred[:B] = R
     for b in range(B):
         _lee_law(R_pred[b], omega_pred[b, 0], omega_pred[b, 1], omega_pred[b, 2], inertia, k_R, k_Omega, out, b)
     if L > 0:
         s = k % L
-        for b in range(B):
-            hist[s, 0, b] = out[b, 0]
-            hist[s, 1, b] = out[b, 1]
-            hist[s, 2, b] = out[b, 2]
+        for c in range(B):
+            b = order[c]
+            hist[s, 0, c] = out[b, 0]
+            hist[s, 1, c] = out[b, 1]
+            hist[s, 2, c] = out[b, 2]
 
 
 def warm_up() -> None:
@@ -447,8 +455,10 @@ def warm_up() -> None:
     lee_torque(R, w, inertia, 1.0, 1.0, out)
     steps = np.array([2], dtype=np.int64)
     for mode in (_MODE_FULL, _MODE_OMEGA):
-        hist = np.zeros((2, 3, LANES))
-        predictor_step(R, w, hist, 0, steps, inertia, 1e-3, 1.0, 1.0, mode, LANES, out, R.copy(), w.copy(), np.zeros(1, dtype=np.bool_))
+        hist = np.zeros((2, 3, 1 + LANES))
+        order = np.zeros(1, dtype=np.int64)
+        blocks = np.array([0, 1], dtype=np.int64)
+        predictor_step(R, w, hist, 0, steps, order, blocks, inertia, 1e-3, 1.0, 1.0, mode, LANES, out, R.copy(), w.copy(), np.zeros(1, dtype=np.bool_))
 
 
 @njit(cache=True)

@@ -105,8 +105,16 @@ class Predictor:
             raise ValueError(f"delay_model has {len(self._steps)} values, called with a batch of {batch}")
         steps = self._steps if self._steps is not None else np.full(batch, self.horizon_steps, dtype=np.int64)
         L = int(steps.max())
-        padded = -(-batch // _kernels.LANES) * _kernels.LANES
-        hist = np.zeros((L, 3, padded))
+        # vector blocks of up to LANES rows with one horizon each: rows sorted by horizon,
+        # history column c holding row order[c], so a block reads contiguous columns
+        order = np.argsort(steps, kind="stable").astype(np.int64)
+        starts = [0]
+        for c in range(1, batch):
+            if c - starts[-1] == _kernels.LANES or steps[order[c]] != steps[order[c - 1]]:
+                starts.append(c)
+        starts.append(batch)
+        # LANES spare columns: a block's idle lanes read past its last row
+        hist = np.zeros((L, 3, batch + _kernels.LANES))
         if self._pending is not None and L:
             p = self._pending
             if p.ndim == 3 and len(p) != batch:
@@ -114,7 +122,9 @@ class Predictor:
             p = np.broadcast_to(p, (batch,) + p.shape[-2:]) if p.ndim == 2 else p
             # the last m commands were issued at steps -m .. -1: slots (L - m) .. (L - 1)
             m = min(L, p.shape[1])
-            hist[L - m :, :, :batch] = np.transpose(p[:, p.shape[1] - m :, :], (1, 2, 0))
+            hist[L - m :, :, :batch] = np.transpose(p[order, p.shape[1] - m :, :], (1, 2, 0))
+        self._order = order
+        self._blocks = np.array(starts, dtype=np.int64)
         self._hist = hist
         self._steps_b = np.ascontiguousarray(steps)
         self._redo = np.zeros(batch, dtype=np.bool_)
@@ -129,7 +139,10 @@ class Predictor:
             raise ValueError("in_flight() needs one delay_model for the whole batch")
         N, L, B = self.horizon_steps, self._hist.shape[0], len(self._redo)
         slots = (self._k - N + np.arange(N)) % max(L, 1)
-        return np.transpose(self._hist[slots][:, :, :B], (2, 0, 1)).copy()
+        by_column = np.transpose(self._hist[slots][:, :, :B], (2, 0, 1))
+        out = np.empty_like(by_column)
+        out[self._order] = by_column
+        return out
 
     def __call__(self, R: ArrayLike, omega_body: ArrayLike) -> NDArray[np.float64]:
         """Torque (B, 3) in N m for measured R (B, 3, 3) and omega_body (B, 3) in rad/s."""
@@ -141,7 +154,7 @@ class Predictor:
             raise ValueError(f"batch size changed from {len(self._redo)} to {B} without reset()")
         out = np.empty((B, 3))
         _kernels.predictor_step(
-            R, w, self._hist, self._k, self._steps_b, self.inertia_model, self.control_dt,
+            R, w, self._hist, self._k, self._steps_b, self._order, self._blocks, self.inertia_model, self.control_dt,
             self.k_R, self.k_Omega, self._mode, _kernels.LANES, out, self.R_pred, self.omega_pred, self._redo,
         )
         self._k += 1
