@@ -26,6 +26,7 @@ from .controllers._kernels import quat_to_matrix
 from .metrics import DIVERGED_RATE
 from .model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0, load_model, set_inertia
 from .simulator import horizon_steps
+from .initial import RANDOM_RATE_MAX, sample_initial_state
 from .so3 import attitude_error_angle, matrix_to_quat_wxyz, psi
 from .wrappers import InputDelay
 
@@ -61,8 +62,9 @@ DEFAULT_TORQUE_SCALE_NM: float = 4.0
 DEFAULT_RATE_WEIGHT: float = 0.1
 #: c in the reward, 1 / (N m)^2: the paper's initial torque (2 N m) costs 0.04.
 DEFAULT_TORQUE_WEIGHT: float = 0.01
-#: Default bound on the random initial |Omega|, rad/s (the paper starts at 0.55 rad/s).
-DEFAULT_INIT_MAX_RATE: float = 1.0
+#: Default bound on the random initial |Omega|, rad/s (the paper starts at 0.55 rad/s);
+#: the sweep's ``--initial random:N`` uses the same bound and sampler.
+DEFAULT_INIT_MAX_RATE: float = RANDOM_RATE_MAX
 
 # |R_ij| <= 1; the margin admits the few-ulp rounding of the quaternion -> matrix map
 # (a 180 degree turn about (1, 1, 0) / sqrt(2) gives R_01 = 1 + 2.2e-16).
@@ -124,31 +126,6 @@ def state_from_observation(observation: ArrayLike) -> tuple[NDArray[np.float64],
     R = np.ascontiguousarray(obs[..., :9].reshape(obs.shape[:-1] + (3, 3)))
     omega_body = np.ascontiguousarray(obs[..., 9:12])
     return R, omega_body
-
-
-def sample_initial_state(
-    rng: np.random.Generator, max_angle_rad: float = math.pi, max_rate_rad_s: float = DEFAULT_INIT_MAX_RATE
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """A random initial ``(quat_wxyz, omega_body)``.
-
-    The attitude is drawn from the uniform (Haar) distribution on SO(3) restricted to
-    rotations by at most ``max_angle_rad`` from the identity: ``max_angle_rad = pi`` is
-    uniform on SO(3). The body rate is uniform in the ball ``|Omega| <= max_rate_rad_s``.
-    """
-    axis = rng.normal(size=3)
-    axis /= np.linalg.norm(axis)
-    # Haar measure in axis-angle form: uniform axis, angle density (1 - cos a) / pi on
-    # [0, pi]. Rejection from the proposal 3 a^2 / A^3 on [0, A], accepting with
-    # (1 - cos a) / (a^2 / 2), which is in (0.405, 1]: fewer than 2.5 draws on average.
-    while True:
-        angle = max_angle_rad * rng.random() ** (1.0 / 3.0)
-        if rng.random() * 0.5 * angle * angle <= 1.0 - math.cos(angle):
-            break
-    quat_wxyz = np.concatenate([[math.cos(0.5 * angle)], math.sin(0.5 * angle) * axis])
-    direction = rng.normal(size=3)
-    direction /= np.linalg.norm(direction)
-    omega_body = max_rate_rad_s * rng.random() ** (1.0 / 3.0) * direction
-    return quat_wxyz, omega_body
 
 
 class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):

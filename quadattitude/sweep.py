@@ -13,7 +13,7 @@ import json
 import math
 import os
 import time
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import asdict, dataclass, field
 import multiprocessing as mp
@@ -27,10 +27,10 @@ from numpy.typing import NDArray
 from . import _validate
 from .controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, _kernels, make_controller
 from .grid import check_scales
+from .initial import RANDOM_RATE_MAX, initial_conditions
 from .metrics import EpisodeMetrics
-from .model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0
+from .model import CONTROL_DT, PAPER_INERTIA
 from .simulator import horizon_steps, run_batch
-from .so3 import quat_wxyz_to_matrix
 
 __all__ = [
     "SweepConfig",
@@ -46,8 +46,6 @@ __all__ = [
     "SweepRefused",
 ]
 
-#: Bound on |Omega(0)| in rad/s of random initial conditions (uniform in the ball).
-RANDOM_RATE_MAX: float = 1.0
 STANDARD_DELAYS: tuple[float, ...] = (0.05, 0.10, 0.15, 0.20, 0.25, 0.30)
 STANDARD_SCALES: tuple[float, ...] = (0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3)
 #: Episodes per lockstep batch at most: bounds the work a kill can lose.
@@ -129,24 +127,6 @@ class Episode:
     initial: str
     R0: NDArray[np.float64] = field(repr=False, compare=False)
     omega0: NDArray[np.float64] = field(repr=False, compare=False)
-
-
-def initial_conditions(kind: str, n: int, seed: int) -> list[tuple[str, NDArray[np.float64], NDArray[np.float64]]]:
-    """``[(id, R0, omega0)]``: the paper's, or n random ones.
-
-    Random attitudes are uniform on SO(3) (normalised 4-D Gaussian quaternions); random
-    rates are uniform in the ball |Omega| <= RANDOM_RATE_MAX rad/s. Reproducible by seed.
-    """
-    if kind == "paper":
-        return [("paper", PAPER_R0.copy(), PAPER_OMEGA0.copy())]
-    rng = np.random.default_rng(seed)
-    q = rng.normal(size=(n, 4))
-    R = quat_wxyz_to_matrix(q / np.linalg.norm(q, axis=1, keepdims=True))
-    direction = rng.normal(size=(n, 3))
-    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
-    radius = RANDOM_RATE_MAX * rng.uniform(size=n) ** (1.0 / 3.0)
-    omega = direction * radius[:, None]
-    return [(f"random-{i}", R[i], omega[i]) for i in range(n)]
 
 
 def _uses_delay_model(name: str, config: SweepConfig) -> bool:

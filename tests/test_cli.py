@@ -2,12 +2,10 @@
 
 import csv
 import json
-import os
 import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
@@ -155,7 +153,7 @@ def test_reproduce_claims(tmp_path):
     table = (tmp_path / "rep/claims.md").read_text()
     lines = {line.split("|")[1].strip(): [c.strip() for c in line.split("|")[2:-1]] for line in table.splitlines() if line.startswith("| 0.")}
     assert set(lines) == {"0.05", "0.1", "0.2", "0.3"}
-    for d, (lee_ok, lee_t, pred_ok, pred_t) in lines.items():
+    for pred_ok, pred_t in (cells[2:] for cells in lines.values()):
         assert pred_ok == "yes" and float(pred_t) < 5.0
     assert lines["0.1"][0].startswith("no") and lines["0.1"][1] == "-"
 

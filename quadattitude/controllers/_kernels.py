@@ -251,7 +251,6 @@ def _predict_series(R, omega, hist, k, steps, order, blocks, inertia, h, lanes, 
     keep LLVM from vectorising it, at a 4x cost. Its arithmetic is that of _rk4_rates,
     _rkmk_theta and _quat_step, operation for operation.
     """
-    B = R.shape[0]
     L = hist.shape[0]
     I0 = inertia[0]
     I1 = inertia[1]
