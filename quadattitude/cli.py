@@ -34,15 +34,17 @@ class Progress:
         self.quiet = quiet
         self.t0 = time.perf_counter()
         self.last = 0.0
+        self.last_done = -1
         self.shown = False
 
     def __call__(self, done: int, total: int) -> None:
         if self.quiet:
             return
         now = time.perf_counter()
-        if now - self.t0 < 1.0 or (now - self.last < 0.2 and done < total):
+        if now - self.t0 < 1.0 or done == self.last_done or (now - self.last < 0.2 and done < total):
             return
         self.last = now
+        self.last_done = done
         frac = done / total if total else 1.0
         bar = "#" * int(30 * frac)
         sys.stderr.write(f"\r{self.label} [{bar:<30}] {100 * frac:5.1f}%  {now - self.t0:6.1f} s")
@@ -143,13 +145,14 @@ def _load_plotting() -> None:
 
 
 def _cmd_sweep(a: argparse.Namespace) -> int:
+    from .controllers import DEFAULT_K_OMEGA, DEFAULT_K_R
     from .grid import parse_inertia_scales, parse_initial, parse_numbers
     from .report import settling_tables, tables_markdown
     from .sweep import SweepConfig, run_sweep
 
     if a.resume and a.out is None:
         raise ValueError("--resume needs --out DIR, the directory of the sweep to finish")
-    k_R, k_O = _gains(a.gains) if a.gains else (None, None)
+    k_R, k_O = _gains(a.gains) if a.gains else (DEFAULT_K_R, DEFAULT_K_OMEGA)
     kind, n_ic = parse_initial(a.initial)
     config = SweepConfig(
         controllers=tuple(c.strip() for c in a.controllers.split(",") if c.strip()),
@@ -160,7 +163,8 @@ def _cmd_sweep(a: argparse.Namespace) -> int:
         n_initial=n_ic,
         seed=a.seed,
         horizon=a.horizon,
-        **({} if k_R is None else {"k_R": k_R, "k_Omega": k_O}),
+        k_R=k_R,
+        k_Omega=k_O,
     )
     config.validate()
     out = Path(a.out) if a.out else _timestamped("sweep")

@@ -90,7 +90,7 @@ class DelayLine:
     def delay_s(self) -> float | NDArray[np.float64]:
         """D in s, as :attr:`delay_steps` times the control period."""
         n = self.delay_steps
-        return n * self.control_dt if isinstance(n, int) else n * self.control_dt
+        return n * self.control_dt if isinstance(n, int) else n.astype(np.float64) * self.control_dt
 
     def reset(self, history: ArrayLike | Sequence[ArrayLike] | None = None) -> None:
         """Empty the line and load the pre-history ``U(theta)``, ``theta in [-D, 0)``.

@@ -157,7 +157,7 @@ def run_batch(
     line.reset(torque_history)
 
     covered = np.zeros(B, dtype=int)
-    group_rows = []
+    group_rows: list[tuple[Controller, slice | NDArray[np.int64]]] = []
     for controller, rows in groups:
         r = np.asarray(rows, dtype=np.int64)
         covered[r] += 1
