@@ -1,0 +1,30 @@
+"""The MJCF ships with the package: found from a wheel and from a source checkout."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import quadattitude as qa
+
+
+def test_model_files_are_found_from_any_directory(tmp_path):
+    code = "import quadattitude as qa; m = qa.load_model(); print(qa.model_path()); print(m.nq, m.nu)"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert r.returncode == 0, r.stderr
+    path, sizes = r.stdout.split("\n")[:2]
+    assert Path(path).is_file() and sizes == "4 3"
+    package = Path(qa.__file__).resolve().parent
+    if (package / "models").is_dir():  # a wheel: the models are inside the package
+        assert Path(path).resolve().parent == package / "models"
+    else:  # editable or source tree: the repository's models/
+        assert Path(path).resolve().parent == package.parent / "models"
+
+
+def test_scene_and_readme_ship_beside_the_model():
+    d = qa.model.model_dir()
+    assert {p.name for p in d.iterdir()} >= {"quadrotor.xml", "scene.xml", "README.md"}
+
+
+def test_console_script_is_installed():
+    r = subprocess.run([sys.executable, "-m", "quadattitude.cli", "--help"], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "sweep" in r.stdout and "reproduce" in r.stdout and "episode" in r.stdout
