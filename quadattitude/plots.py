@@ -115,26 +115,25 @@ def _attitude(ax: plt.Axes, trajectories: Mapping[str, Trajectory]) -> None:
     ax.legend(fontsize=8)
 
 
-def _rates(ax: plt.Axes, trajectories: Mapping[str, Trajectory]) -> None:
+def _components(ax: plt.Axes, trajectories: Mapping[str, Trajectory], field: str, symbol: str, ylabel: str) -> None:
+    """The x, y, z components of a (n, 3) trajectory field, one colour per controller."""
     series = []
     for i, (name, tr) in enumerate(trajectories.items()):
+        values = getattr(tr, field)
         for k, ls in enumerate(("-", "--", ":")):
-            ax.plot(tr.t, tr.omega[:, k], color=_colour(name, i), ls=ls, lw=1.1, label=f"{name} Omega_{'xyz'[k]}")
-        series.append(tr.omega)
+            ax.plot(tr.t, values[:, k], color=_colour(name, i), ls=ls, lw=1.1, label=f"{name} {symbol.format('xyz'[k])}")
+        series.append(values)
     _limits(ax, trajectories, series)
-    ax.set_ylabel("body rate Omega (rad/s)")
+    ax.set_ylabel(ylabel)
     ax.legend(fontsize=7, ncol=2)
+
+
+def _rates(ax: plt.Axes, trajectories: Mapping[str, Trajectory]) -> None:
+    _components(ax, trajectories, "omega", "Omega_{}", "body rate Omega (rad/s)")
 
 
 def _torques(ax: plt.Axes, trajectories: Mapping[str, Trajectory]) -> None:
-    series = []
-    for i, (name, tr) in enumerate(trajectories.items()):
-        for k, ls in enumerate(("-", "--", ":")):
-            ax.plot(tr.t, tr.torque_applied[:, k], color=_colour(name, i), ls=ls, lw=1.1, label=f"{name} U_{'xyz'[k]}(t - D)")
-        series.append(tr.torque_applied)
-    _limits(ax, trajectories, series)
-    ax.set_ylabel("applied torque (N m)")
-    ax.legend(fontsize=7, ncol=2)
+    _components(ax, trajectories, "torque_applied", "U_{}(t - D)", "applied torque (N m)")
 
 
 def plot_paper_figures(trajectories: Mapping[str, Trajectory], out_dir: str | Path, delay: float) -> list[Path]:
