@@ -1,4 +1,4 @@
-"""The ``quadattitude`` command: sweep, reproduce, episode (and margin).
+"""The ``quadattitude`` command: sweep, reproduce, episode, margin.
 
 Every error a user can cause ends with one line on stderr and exit code 2.
 """
@@ -58,13 +58,9 @@ class Progress:
 
 
 def _gains(text: str) -> tuple[float, float]:
-    from . import _validate
-    from .grid import parse_numbers
+    from .grid import parse_gain_pair
 
-    values = parse_numbers(text, "--gains")
-    if len(values) != 2 or ":" in text:
-        raise ValueError(f"--gains must be k_R,k_Omega, got {text!r}")
-    return _validate.gain(values[0], "k_R (--gains)"), _validate.gain(values[1], "k_Omega (--gains)")
+    return parse_gain_pair(text)
 
 
 def _default_jobs() -> int:
@@ -134,6 +130,9 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--plot", default=None, help="figure path (default results/episode-<controller>-<D>.png)")
     e.add_argument("--no-plot", action="store_true", help="write no figure")
     e.add_argument("--quiet", action="store_true")
+    from .analysis import add_margin_parser
+
+    add_margin_parser(sub)
     return p
 
 
@@ -289,7 +288,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``quadattitude`` console script."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    handlers = {"sweep": _cmd_sweep, "reproduce": _cmd_reproduce, "episode": _cmd_episode}
+    from .analysis import cmd_margin
+
+    handlers = {"sweep": _cmd_sweep, "reproduce": _cmd_reproduce, "episode": _cmd_episode, "margin": cmd_margin}
     try:
         return handlers[args.command](args)
     except (ValueError, OSError) as exc:

@@ -9,7 +9,7 @@ import numpy as np
 from . import _validate
 from .model import PAPER_INERTIA
 
-__all__ = ["parse_numbers", "parse_inertia_scales", "parse_initial", "check_scales"]
+__all__ = ["parse_numbers", "parse_inertia_scales", "parse_initial", "parse_gain_pair", "check_scales"]
 
 
 def _number(text: str, name: str) -> float:
@@ -100,3 +100,17 @@ def parse_initial(text: str) -> tuple[str, int]:
             return "random", n
         raise ValueError(f"--initial: {text!r} needs a positive integer count, e.g. random:20")
     raise ValueError(f"--initial must be 'paper' or 'random:N', got {text!r}")
+
+
+def parse_gain_pair(text: str) -> tuple[float, float]:
+    """``"k_R,k_Omega"`` -> (k_R, k_Omega), both positive and finite (``--gains``)."""
+    parts = [p.strip() for p in str(text).split(",")]
+    if len(parts) != 2:
+        raise ValueError(f"--gains takes k_R,k_Omega pairs, e.g. 2,1.5; got {text!r}")
+    values = []
+    for p, name in zip(parts, ("k_R", "k_Omega")):
+        try:
+            values.append(float(p))
+        except ValueError:
+            raise ValueError(f"--gains {text!r}: {name} {p!r} is not a number") from None
+    return _validate.gain(values[0], f"k_R of --gains {text}"), _validate.gain(values[1], f"k_Omega of --gains {text}")

@@ -33,7 +33,7 @@ def lee_delay_margin(k_R: float, k_Omega: float, inertia: ArrayLike | None = Non
     """Delay margin D* in s of the linearised Lee loop per body axis, (3,).
 
     With the default gains k_R = 2, k_Omega = 1.5 and the paper's inertia this is
-    about (0.0817, 0.0834, 0.1226) s: the loop is unstable at D = 0.1 s about x and y.
+    about (0.0817, 0.0840, 0.1321) s: the loop is unstable at D = 0.1 s about x and y.
     """
     w = crossover_frequency(k_R, k_Omega, inertia)
     return np.arctan(float(k_Omega) * w / float(k_R)) / w
