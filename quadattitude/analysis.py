@@ -26,7 +26,6 @@ import argparse
 import json
 import math
 import statistics
-import sys
 import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -44,6 +43,7 @@ from .controllers import (
     Lee,
     available_controllers,
     make_controller,
+    uses_delay_model,
 )
 from .grid import parse_gain_pair
 from .margins import crossover_frequency, lee_delay_margin
@@ -155,10 +155,6 @@ def _controllers(names: Iterable[str]) -> tuple[str, ...]:
         if n not in available_controllers():
             raise ValueError(f"unknown controller {n!r}; registered: {', '.join(available_controllers())}")
     return out
-
-
-def _uses_delay_model(name: str, control_dt: float) -> bool:
-    return hasattr(make_controller(name, delay=0.0, control_dt=control_dt), "delay_model")
 
 
 def _horizon(horizon_s: object, control_dt: float) -> float:
@@ -918,7 +914,7 @@ def _robustness(
 ) -> RobustnessMap:
     dt = control_dt
     cells = [_Cell(c, _validate.delay_steps(d, dt)) for c in controllers for d in delays_s]
-    uses_model = {c: _uses_delay_model(c, dt) for c in controllers}
+    uses_model = {c: uses_delay_model(c, dt) for c in controllers}
 
     def episode(cell: _Cell, x: float) -> tuple[str, int, float, int | None]:
         if kind == "inertia_scale":
@@ -1034,7 +1030,7 @@ def delay_mismatch_map(
     """
     names = _controllers(controllers)
     for n in names:
-        if not _uses_delay_model(n, control_dt):
+        if not uses_delay_model(n, control_dt):
             raise ValueError(f"controller {n!r} has no model delay D_hat, so no delay mismatch; use a predictor")
     delays = _delays(delays_s, control_dt, positive=True)
     k_R, k_Omega = _gain_pair((k_R, k_Omega), "(k_R, k_Omega)")
@@ -1225,7 +1221,7 @@ def monte_carlo(
     w0 = np.array([w for _, _, w in ics])
     eps = []
     for name in names:
-        model = _uses_delay_model(name, control_dt)
+        model = uses_delay_model(name, control_dt)
         for d in delays:
             n_d = _validate.delay_steps(d, control_dt)
             eps += [(name, n_d, scale, n_d if model else None)] * len(ics)
@@ -1515,7 +1511,7 @@ def cmd_margin(args: argparse.Namespace) -> int:
     horizon = _horizon(args.horizon, CONTROL_DT)
     scale_range = _scale_range(_pair_of_numbers(args.scale_range, "--scale-range"), "--scale-range")
     mismatch_range = _mismatch_range(_pair_of_numbers(args.mismatch_range, "--mismatch-range"), "--mismatch-range")
-    mismatch_names = tuple(n for n in names if _uses_delay_model(n, CONTROL_DT))
+    mismatch_names = tuple(n for n in names if uses_delay_model(n, CONTROL_DT))
     if args.robustness in ("both", "mismatch") and not mismatch_names:
         raise ValueError("--robustness mismatch needs a controller with a model delay (predictor, predictor-omega) in --controllers")
     if args.robustness in ("both", "mismatch") and min(delays) <= 0:
@@ -1623,22 +1619,3 @@ def _report(table: MarginTable, maps: Sequence[RobustnessMap], mc: MonteCarloRes
             mc.markdown(),
         ]
     return "\n".join(parts)
-
-
-def _main(argv: Sequence[str] | None = None) -> int:  # pragma: no cover - until cli.py wires it
-    """Run ``margin`` standalone: ``python -m quadattitude.analysis [options]``."""
-    from .cli import _Parser
-
-    p = _Parser(prog="quadattitude")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    add_margin_parser(sub)
-    args = p.parse_args(["margin", *(sys.argv[1:] if argv is None else argv)])
-    try:
-        return cmd_margin(args)
-    except (ValueError, OSError) as exc:
-        sys.stderr.write(f"quadattitude margin: error: {' '.join(str(exc).split())}\n")
-        return 2
-
-
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(_main())

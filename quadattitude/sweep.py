@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from . import _validate
-from .controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, _kernels, make_controller
+from .controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, _kernels, make_controller, uses_delay_model
 from .grid import check_scales
 from .initial import RANDOM_RATE_MAX, initial_conditions
 from .metrics import EpisodeMetrics
@@ -129,18 +129,13 @@ class Episode:
     omega0: NDArray[np.float64] = field(repr=False, compare=False)
 
 
-def _uses_delay_model(name: str, config: SweepConfig) -> bool:
-    probe = make_controller(name, delay=config.delays[0], control_dt=config.control_dt, k_R=config.k_R, k_Omega=config.k_Omega)
-    return hasattr(probe, "delay_model")
-
-
 def episodes(config: SweepConfig) -> list[Episode]:
     """All episodes of the grid, in a fixed order; ``index`` is the row's id."""
     ics = initial_conditions(config.initial, config.n_initial, config.seed)
     out: list[Episode] = []
     dt = config.control_dt
     for name in config.controllers:
-        mismatches: Sequence[float | None] = config.delay_mismatch if _uses_delay_model(name, config) else (None,)
+        mismatches: Sequence[float | None] = config.delay_mismatch if uses_delay_model(name, config.control_dt) else (None,)
         for d in config.delays:
             delay = _validate.delay_steps(d, dt) * dt
             for m in mismatches:

@@ -280,27 +280,19 @@ def test_cmd_margin_bad_input(tmp_path, argv, message):
     assert message in str(info.value)
 
 
-def run(*args, module="quadattitude.cli"):
-    return subprocess.run([sys.executable, "-m", module, *args], check=False, capture_output=True, text=True, timeout=300)
+def run(*args):
+    return subprocess.run([sys.executable, "-m", "quadattitude.cli", *args], check=False, capture_output=True, text=True, timeout=300)
 
 
-def test_margin_standalone_subprocess(tmp_path):
-    r = run("--json", "--quiet", "--out", str(tmp_path), module="quadattitude.analysis")
+def test_margin_default_gains_subprocess(tmp_path):
+    r = run("margin", "--json", "--quiet", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
     rows = json.loads(r.stdout)["margin_table"]["rows"]
     assert [round(1e3 * x["critical_delay_s"], 1) for x in rows] == [81.2, 83.5, 131.6]
-    bad = run("--gains", "2,-1", "--out", str(tmp_path), module="quadattitude.analysis")
+    bad = run("margin", "--gains", "2,-1", "--out", str(tmp_path))
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "k_Omega" in bad.stderr
 
 
-def _wired() -> bool:
-    from quadattitude.cli import build_parser
-
-    actions = [a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
-    return bool(actions) and "margin" in actions[0].choices
-
-
-@pytest.mark.skipif(not _wired(), reason="`margin` is not wired into quadattitude/cli.py yet (see add_margin_parser)")
 def test_margin_through_the_cli(tmp_path):
     r = run("margin", "--gains", "4,2", "--json", "--quiet", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr

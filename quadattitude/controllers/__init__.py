@@ -13,6 +13,7 @@ from .base import (
     available_controllers,
     make_controller,
     register,
+    uses_delay_model,
 )
 from .lee import Lee
 from .predictor import Predictor, PredictorOmega
@@ -26,6 +27,7 @@ __all__ = [
     "register",
     "make_controller",
     "available_controllers",
+    "uses_delay_model",
     "DEFAULT_K_R",
     "DEFAULT_K_OMEGA",
 ]

@@ -15,6 +15,7 @@ __all__ = [
     "make_controller",
     "available_controllers",
     "as_batch",
+    "uses_delay_model",
     "DEFAULT_K_R",
     "DEFAULT_K_OMEGA",
 ]
@@ -101,6 +102,15 @@ def make_controller(name: str, **options: Any) -> Controller:
     if not isinstance(controller, Controller):
         raise ValueError(f"factory for {name!r} returned {type(controller).__name__}, which lacks reset() or __call__()")
     return controller
+
+
+def uses_delay_model(name: str, control_dt: float = 0.001) -> bool:
+    """Whether registered controller ``name`` compensates a model delay D_hat.
+
+    Such controllers have a ``delay_model`` attribute; the sweep harness then builds them
+    with one D_hat per episode (an array) and varies it with ``--delay-mismatch``.
+    """
+    return hasattr(make_controller(name, delay=0.0, control_dt=control_dt), "delay_model")
 
 
 def as_batch(R: ArrayLike, omega_body: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
