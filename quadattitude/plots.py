@@ -46,7 +46,12 @@ def plot_settling_heatmaps(
     vmin, vmax = (float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0)
     if vmax - vmin < 1e-9:
         vmin, vmax = vmin - 0.5, vmax + 0.5
-    fig, axes = plt.subplots(1, len(names), figsize=(1.2 + 0.75 * len(scale_labels) * len(names) + 1.0, 0.5 * len(delays) + 1.8), squeeze=False, constrained_layout=True)
+    width = 1.2 + 0.75 * len(scale_labels) * len(names) + 1.0
+    height = 0.5 * len(delays) + 1.8
+    # a fixed layout: a layout engine would draw the figure twice (this runs at the end of
+    # every sweep, so its cost is part of the sweep's wall time)
+    fig, axes = plt.subplots(1, len(names), figsize=(width, height), squeeze=False)
+    fig.subplots_adjust(left=0.9 / width, right=1 - 1.4 / width, bottom=0.8 / height, top=1 - 0.65 / height, wspace=0.35)
     cmap = plt.get_cmap("viridis").copy()
     cmap.set_bad("0.85")
     im = None
@@ -64,10 +69,11 @@ def plot_settling_heatmaps(
         ax.set_ylabel("delay D (s)")
         ax.set_title(name)
     if im is not None:
-        fig.colorbar(im, ax=axes[0].tolist(), label="settling time (s); x = not converged")
+        cax = fig.add_axes((1 - 1.2 / width, 0.8 / height, 0.15 / width, 1 - 1.45 / height))
+        fig.colorbar(im, cax=cax, label="settling time (s); x = not converged")
     fig.suptitle(title, fontsize=9)
     path = Path(path)
-    fig.savefig(path, dpi=130)
+    fig.savefig(path, dpi=130, pil_kwargs={"compress_level": 3})
     plt.close(fig)
     return path
 
