@@ -5,7 +5,8 @@
 Prints:
 1. engine floor: ``mujoco.rollout`` stepping the same model (RK4, 1 ms) with zero control for
    as many physics steps as the standard sweep takes, on all cores;
-2. the standard sweep end to end: ``quadattitude sweep`` with defaults, as a subprocess;
+2. the standard sweep end to end: ``quadattitude sweep`` with defaults, as a subprocess
+   (and, for insight, ``run_sweep`` in a warm process: the computing part alone);
 3. their ratio (target <= 2.0, goal 1.5), the predictor's cost per horizon step in ns
    (target <= 100), and the real-time factor of one 10 s predictor episode at D = 0.3 s.
 
@@ -41,6 +42,15 @@ def sweep_end_to_end(out: Path) -> tuple[float, int]:
     assert len(rows) == 84, len(rows)
     steps = sum(round(float(r["end_time"]) / qa.CONTROL_DT) for r in rows)
     return wall, steps
+
+
+def sweep_in_process(out: Path) -> float:
+    """Wall time of run_sweep (defaults, all cores) in a warm process: no start-up, no plots."""
+    from quadattitude.sweep import SweepConfig, run_sweep
+
+    t0 = time.perf_counter()
+    run_sweep(SweepConfig(), out, jobs=len(os.sched_getaffinity(0)))
+    return time.perf_counter() - t0
 
 
 def engine_floor(total_steps: int, nthread: int) -> float:
@@ -97,13 +107,15 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=3)
     args = ap.parse_args()
     ncpu = len(os.sched_getaffinity(0))
-    sweeps, floors = [], []
+    sweeps, floors, warm = [], [], []
+    qa.controllers._kernels.warm_up()
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(args.repeat):
             wall, steps = sweep_end_to_end(Path(tmp) / f"s{i}")
             sweeps.append(wall)
             floors.append(engine_floor(steps, ncpu))
-    sweep, floor = min(sweeps), min(floors)
+            warm.append(sweep_in_process(Path(tmp) / f"w{i}"))
+    sweep, floor, compute = min(sweeps), min(floors), min(warm)
     ns_single = predictor_ns_per_step(1)
     ns_batch = predictor_ns_per_step(8)
     rtf, ep_wall = episode_rtf()
@@ -111,6 +123,7 @@ def main() -> None:
     print(f"engine floor (mujoco.rollout, zero control, {ncpu} threads): {floor:.3f} s   (runs: {', '.join(f'{x:.3f}' for x in floors)})")
     print(f"standard sweep end to end (quadattitude sweep): {sweep:.3f} s   (runs: {', '.join(f'{x:.3f}' for x in sweeps)})")
     print(f"sweep / floor: {sweep / floor:.2f}   (target <= 2.0, goal 1.5)")
+    print(f"run_sweep in a warm process (no interpreter start, imports, numba start-up or figures): {compute:.3f} s, {compute / floor:.2f} x the floor")
     print(f"predictor cost per horizon step: {ns_single:.1f} ns for one vehicle, {ns_batch:.1f} ns per vehicle in a batch of 8   (target <= 100)")
     print(f"one 10 s predictor episode at D = 0.3 s: {ep_wall:.3f} s wall, real-time factor {rtf:.1f}")
 
