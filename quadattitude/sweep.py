@@ -363,12 +363,12 @@ def run_sweep(
     pool: ProcessPoolExecutor | None = None
     counter: Any = None
     if jobs > 1 and len(all_eps) > 1:
-        # load the compiled kernels here, once: forked workers inherit them instead of each
-        # paying numba's start-up (0.2 s of CPU) on the same two cores
-        _kernels.warm_up()
+        # fork the workers first: they load the compiled kernels while this process checks
+        # and prepares the output directory. Nothing is written before the checks pass.
         ctx = mp.get_context("fork")
         counter = ctx.Value("q", 0)
         pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init, initargs=(counter,))
+        pool.submit(_kernels.warm_up)  # the fork context starts every worker here
     try:
         return _run(config, out, all_eps, jobs, resume, progress, while_waiting, pool, counter)
     finally:
@@ -421,11 +421,9 @@ def _run(
                     emit(run_episodes(config, batch, tick))
                     finished = base + len(batch) * n_steps
             else:
-                # the fork context starts every worker at the first submit, so what
-                # while_waiting loads is not inherited by them
                 pending: set[Future[list[dict[str, str]]]] = {pool.submit(_worker, config, b) for b in batches}
                 if while_waiting is not None:
-                    while_waiting()
+                    while_waiting()  # the workers were forked before: they inherit none of it
                 while pending:
                     ready, pending = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
                     for fut in ready:
