@@ -295,9 +295,9 @@ def _chunks(todo: list[Episode], jobs: int) -> list[list[Episode]]:
     Predictor episodes go in pieces of one (controller, D_hat) cell, up to LANES long, so a
     piece fills one vector block of the predictor with a single horizon; pieces are dealt
     longest horizon first to the batch with the least horizon work (LPT). The other
-    episodes are then dealt one by one to the batch with the fewest episodes, which
-    balances physics without a cost model (a Lee episode's length depends on when it
-    diverges, unknown in advance).
+    episodes are then dealt round-robin in order of (controller, delay), so that similar
+    ones spread evenly, which balances physics without a cost model (a Lee episode's
+    length depends on when it diverges, unknown in advance).
     """
     n_batches = min(len(todo), max(jobs, math.ceil(len(todo) / MAX_BATCH)))
     out: list[list[Episode]] = [[] for _ in range(n_batches)]
@@ -315,9 +315,13 @@ def _chunks(todo: list[Episode], jobs: int) -> list[list[Episode]]:
         i = min(fits, key=lambda j: (horizon_work[j], len(out[j])))
         out[i].extend(piece)
         horizon_work[i] += round((piece[0].delay_model or 0.0) / CONTROL_DT)
-    for e in others:
-        i = min(range(n_batches), key=lambda j: len(out[j]))
+    # similar episodes (same controller and delay) alternate between batches; an odd one
+    # goes to the batch with less predictor work
+    dealt = [0] * n_batches
+    for e in sorted(others, key=lambda e: (e.controller, e.delay, e.index)):
+        i = min(range(n_batches), key=lambda j: (dealt[j], horizon_work[j], len(out[j])))
         out[i].append(e)
+        dealt[i] += 1
     return [sorted(c, key=lambda e: e.index) for c in out if c]
 
 
@@ -327,6 +331,7 @@ _progress_counter: Any = None
 def _worker_init(counter: Any) -> None:
     global _progress_counter
     _progress_counter = counter
+    _kernels.warm_up()
 
 
 def _worker(config: SweepConfig, batch: list[Episode]) -> list[dict[str, str]]:
@@ -363,12 +368,11 @@ def run_sweep(
     pool: ProcessPoolExecutor | None = None
     counter: Any = None
     if jobs > 1 and len(all_eps) > 1:
-        # fork the workers first: they load the compiled kernels while this process checks
-        # and prepares the output directory. Nothing is written before the checks pass.
+        # each worker loads the compiled kernels (numba's start-up, 0.2 s) in its
+        # initializer, all in parallel; the fork context starts them at the first submit
         ctx = mp.get_context("fork")
         counter = ctx.Value("q", 0)
         pool = ProcessPoolExecutor(max_workers=jobs, mp_context=ctx, initializer=_worker_init, initargs=(counter,))
-        pool.submit(_kernels.warm_up)  # the fork context starts every worker here
     try:
         return _run(config, out, all_eps, jobs, resume, progress, while_waiting, pool, counter)
     finally:
