@@ -1,7 +1,7 @@
 """Compiled kernels of the controllers: the feedback law kappa and the predictor's horizon.
 
-All kernels loop over a batch (leading dimension) and keep each state in scalars, so
-the horizon loop allocates nothing. The horizon integrator is the one MuJoCo 4's RK4
+All kernels loop over a batch (leading dimension); the horizon loop allocates nothing
+(a block's lane states live in small arrays allocated once per call). The horizon integrator is the one MuJoCo 4's RK4
 applies to the plant (``mj_RungeKutta``; changelog commit 9a7f240f0): classical RK4 on
 Euler's equation ``I_hat Omega' = -Omega x I_hat Omega + u`` (eq. 10) with u held over each
 control period, and the Runge-Kutta-Munthe-Kaas (RKMK4) update of the attitude,
@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 _MODE_FULL = 0  # predict R and Omega (the "predictor")
-_MODE_OMEGA = 1  # predict Omega only; e_R from the measured R ("predictor-omega")
+_MODE_OMEGA = 1  # kappa on (measured R, predicted Omega) ("predictor-omega")
 
 
 @njit(cache=True, inline="always")
