@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from numbers import Real
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -109,3 +110,19 @@ def rotation(value: ArrayLike, name: str = "R0") -> NDArray[np.float64]:
     if err > 1e-6 or np.linalg.det(R) < 0:
         raise ValueError(f"{name} must be a rotation matrix (R^T R = I, det R = +1); |R^T R - I| = {err:.3g}, det = {np.linalg.det(R):.6g}")
     return R
+
+
+def writable_dir(path: Path, option: str = "--out") -> Path:
+    """Create directory ``path`` if needed and prove it writable; ``ValueError`` otherwise.
+
+    A probe file is written and removed, so a read-only mount or a missing permission is
+    reported before any real output is produced.
+    """
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as exc:
+        raise ValueError(f"{option} {path} is not writable: {exc.strerror or exc}") from None
+    return path

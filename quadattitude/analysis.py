@@ -1517,12 +1517,7 @@ def cmd_margin(args: argparse.Namespace) -> int:
     if args.robustness in ("both", "mismatch") and min(delays) <= 0:
         raise ValueError("--delays must be > 0 s for the delay-mismatch map (D_hat / D)")
     out = Path(args.out) if args.out else Path("results") / f"margin-{time.strftime('%Y%m%d-%H%M%S')}"
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / ".write-test").write_text("")
-        (out / ".write-test").unlink()
-    except OSError as exc:
-        raise ValueError(f"--out {out} is not writable: {exc.strerror or exc}") from None
+    _validate.writable_dir(out, "--out")
 
     quiet = args.quiet or False
     t0 = time.perf_counter()

@@ -17,6 +17,8 @@ from typing import Any, NoReturn
 
 import numpy as np
 
+from . import _validate
+
 __all__ = ["main"]
 
 
@@ -215,9 +217,7 @@ def _cmd_episode(a: argparse.Namespace) -> int:
         options["delay_model"] = a.delay_model
     plot = None if a.no_plot else Path(a.plot) if a.plot else Path("results") / f"episode-{a.controller}-{a.delay:g}.png"
     if plot is not None:
-        plot.parent.mkdir(parents=True, exist_ok=True)
-        if not os.access(plot.parent, os.W_OK):
-            raise ValueError(f"--plot: {plot.parent} is not writable")
+        _validate.writable_dir(plot.parent, "--plot: directory")
     traj = simulate(a.controller, a.delay, a.horizon, R0=R0, omega0=w0, inertia=np.asarray(scale) * PAPER_INERTIA, **options)
     m = traj.metrics()
     if plot is not None:
@@ -245,12 +245,7 @@ def _cmd_reproduce(a: argparse.Namespace) -> int:
     if a.gains:
         options["k_R"], options["k_Omega"] = _gains(a.gains)
     out = Path(a.out) if a.out else _timestamped("reproduce")
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / ".write-test").write_text("")
-        (out / ".write-test").unlink()
-    except OSError as exc:
-        raise ValueError(f"--out {out} is not writable: {exc.strerror or exc}") from None
+    _validate.writable_dir(out, "--out")
     bar = Progress("reproduce", a.quiet)
     controllers = ("lee", "predictor")
     results: dict[tuple[str, float], Any] = {}

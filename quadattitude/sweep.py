@@ -277,12 +277,9 @@ def prepare_output(config: SweepConfig, out_dir: Path, resume: bool) -> set[int]
     if csv_path.exists() or cfg_path.exists():
         raise SweepRefused(f"--out {out_dir} already holds a sweep; use --resume to finish it or choose another --out")
     try:
-        out_dir.mkdir(parents=True, exist_ok=True)
-        probe = out_dir / ".write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as exc:
-        raise SweepRefused(f"--out {out_dir} is not writable: {exc.strerror or exc}") from None
+        _validate.writable_dir(out_dir, "--out")
+    except ValueError as exc:
+        raise SweepRefused(str(exc)) from None
     tmp = cfg_path.with_suffix(".json.tmp")
     tmp.write_text(json.dumps(record, indent=2) + "\n")
     os.replace(tmp, cfg_path)
