@@ -15,6 +15,72 @@ from numpy.typing import ArrayLike, NDArray
 _WHOLE_PERIOD_TOL = 1e-6
 
 
+def _is_number(value: object) -> bool:
+    return not isinstance(value, (bool, np.bool_)) and isinstance(value, (Real, np.floating, np.integer))
+
+
+def _is_integer(value: object) -> bool:
+    return not isinstance(value, (bool, np.bool_)) and isinstance(value, (int, np.integer))
+
+
+def number(value: object, name: str, *, low: float | None = None, high: float | None = None,
+           low_open: bool = False, high_open: bool = False, unit: str = "", why: str = "") -> float:
+    """A finite real number (not a bool) in the interval given by ``low`` / ``high``.
+
+    ``low_open`` / ``high_open`` exclude the end points. The message names ``name``, the
+    interval, the unit and, when given, ``why`` the bound exists.
+    """
+    if not _is_number(value):
+        raise ValueError(f"{name} must be a number{' of ' + unit if unit else ''}, got {value!r}")
+    v = float(value)  # type: ignore[arg-type]
+    if not math.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {v!r}")
+    below = low is not None and (v <= low if low_open else v < low)
+    above = high is not None and (v >= high if high_open else v > high)
+    if below or above:
+        lo = "-inf" if low is None else f"{low:g}"
+        hi = "inf" if high is None else f"{high:g}"
+        interval = f"{'(' if low_open or low is None else '['}{lo}, {hi}{')' if high_open or high is None else ']'}"
+        reason = f" ({why})" if why else ""
+        raise ValueError(f"{name} must be in {interval}{' ' + unit if unit else ''}{reason}, got {v!r}")
+    return v
+
+
+def nonnegative(value: object, name: str, **kw: object) -> float:
+    """A finite number >= 0 (optionally bounded above with ``high=``)."""
+    return number(value, name, low=0.0, **kw)  # type: ignore[arg-type]
+
+
+def integer(value: object, name: str, *, low: int | None = None, high: int | None = None) -> int:
+    """An int (not a bool) in [low, high]."""
+    if not _is_integer(value):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    n = int(value)  # type: ignore[arg-type]
+    if (low is not None and n < low) or (high is not None and n > high):
+        lo = "-inf" if low is None else str(low)
+        hi = "inf" if high is None else str(high)
+        raise ValueError(f"{name} must be an integer in [{lo}, {hi}], got {n}")
+    return n
+
+
+def positive_int(value: object, name: str) -> int:
+    """An int >= 1 (not a bool)."""
+    return integer(value, name, low=1)
+
+
+def flag(value: object, name: str) -> bool:
+    """True or False (Python or numpy bool)."""
+    if not isinstance(value, (bool, np.bool_)):
+        raise ValueError(f"{name} must be True or False, got {value!r}")
+    return bool(value)
+
+
+def horizon_steps(horizon_s: object, control_dt: float, name: str = "horizon") -> int:
+    """Number of control steps in a horizon of ``horizon_s`` s (positive, finite)."""
+    h = number(horizon_s, name, low=0.0, low_open=True, unit="s")
+    return max(1, int(round(h / control_dt)))
+
+
 def delay_steps(delay_s: object, control_dt: float, name: str = "delay") -> int:
     """Number of control periods N in a delay ``delay_s`` (s); ``ValueError`` if it is not one.
 
