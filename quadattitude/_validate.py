@@ -48,6 +48,8 @@ def number(value: object, name: str, *, low: float | None = None, high: float | 
 
 def nonnegative(value: object, name: str, **kw: object) -> float:
     """A finite number >= 0 (optionally bounded above with ``high=``)."""
+    if not _is_number(value) or not (math.isfinite(float(value)) and float(value) >= 0):  # type: ignore[arg-type]
+        raise ValueError(f"{name} must be a non-negative finite number, got {value!r}")
     return number(value, name, low=0.0, **kw)  # type: ignore[arg-type]
 
 
@@ -65,7 +67,9 @@ def integer(value: object, name: str, *, low: int | None = None, high: int | Non
 
 def positive_int(value: object, name: str) -> int:
     """An int >= 1 (not a bool)."""
-    return integer(value, name, low=1)
+    if not _is_integer(value) or int(value) < 1:  # type: ignore[call-overload]
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)  # type: ignore[call-overload]
 
 
 def flag(value: object, name: str) -> bool:
@@ -77,8 +81,9 @@ def flag(value: object, name: str) -> bool:
 
 def horizon_steps(horizon_s: object, control_dt: float, name: str = "horizon") -> int:
     """Number of control steps in a horizon of ``horizon_s`` s (positive, finite)."""
-    h = number(horizon_s, name, low=0.0, low_open=True, unit="s")
-    return max(1, int(round(h / control_dt)))
+    if not _is_number(horizon_s) or not (math.isfinite(float(horizon_s)) and float(horizon_s) > 0):  # type: ignore[arg-type]
+        raise ValueError(f"{name} must be a positive finite number of seconds, got {horizon_s!r}")
+    return max(1, int(round(float(horizon_s) / control_dt)))  # type: ignore[arg-type]
 
 
 def delay_steps(delay_s: object, control_dt: float, name: str = "delay") -> int:

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .plant.params import DIVERGED_RATE as _DIVERGED_RATE
 from .so3 import attitude_error_angle
 
 __all__ = [
@@ -29,10 +30,8 @@ __all__ = [
 CONVERGED_ANGLE_DEG: float = 1.0
 #: Rate norm below which the rate counts as converged, in rad/s.
 CONVERGED_RATE: float = 0.01
-#: Rate norm above which an episode has diverged and stops, in rad/s. 100 rad/s is about
-#: 16 rev/s, far outside attitude stabilisation (the paper starts at 0.55 rad/s), yet only
-#: 0.1 rad of rotation per 1 ms step, so the integration is still accurate when it stops.
-DIVERGED_RATE: float = 100.0
+#: Rate norm above which an episode has diverged (rad/s): :data:`quadattitude.plant.DIVERGED_RATE`.
+DIVERGED_RATE: float = _DIVERGED_RATE
 
 
 @dataclass(frozen=True)
@@ -54,6 +53,9 @@ class EpisodeMetrics:
     diverged: bool
     #: time (s) of the last sample: the horizon, or the time of divergence.
     end_time: float
+    #: why a diverged episode stopped (the plant's reason: |Omega| bound, non-finite state or
+    #: torque, a MuJoCo warning or error); '' otherwise.
+    reason: str = ""
 
     def __getitem__(self, key: str) -> Any:
         if key not in self.__dataclass_fields__:
@@ -74,6 +76,7 @@ def metrics_from_series(
     torque_norm: ArrayLike,
     control_dt: float,
     diverged: bool,
+    reason: str = "",
 ) -> EpisodeMetrics:
     """Metrics from sampled series: error angle (rad), |Omega| (rad/s), |U_applied| (N m).
 
@@ -102,6 +105,7 @@ def metrics_from_series(
         effort=float(np.sum(tn[:-1] ** 2) * control_dt),
         diverged=bool(diverged),
         end_time=float(t[-1]),
+        reason=reason if diverged else "",
     )
 
 
@@ -112,6 +116,7 @@ def episode_metrics(
     torque_applied: ArrayLike,
     control_dt: float,
     diverged: bool,
+    reason: str = "",
 ) -> EpisodeMetrics:
     """Metrics of a trajectory: t (n,), R (n,3,3), omega_body (n,3), torque_applied (n,3)."""
     return metrics_from_series(
@@ -121,4 +126,5 @@ def episode_metrics(
         np.linalg.norm(np.asarray(torque_applied, dtype=float), axis=-1),
         control_dt,
         diverged,
+        reason,
     )

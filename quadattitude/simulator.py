@@ -11,26 +11,23 @@ is eq. (1), ``I Omega' = -Omega x I Omega + U(t - D)``, with a zero-order hold a
 
 from __future__ import annotations
 
-import functools
-import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-import mujoco
-import mujoco.batch
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from . import _validate
-from .controllers import Controller, make_controller
-from .controllers._kernels import observe, quat_to_matrix
+from .controllers import Controller, controller_spec, make_controller
 from .delay import DelayLine
-from .metrics import DIVERGED_RATE, EpisodeMetrics, episode_metrics, metrics_from_series
-from .model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0, load_model
+from .metrics import EpisodeMetrics, episode_metrics, metrics_from_series
+from .model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0
+from .plant import BatchPlant, PlantParams
+from .plant._kernels import record
 from .so3 import attitude_error_angle, matrix_to_quat_wxyz
 
-__all__ = ["Trajectory", "BatchResult", "simulate", "run_batch"]
+__all__ = ["Trajectory", "BatchResult", "simulate", "run_batch", "controller_groups", "horizon_steps"]
 
 #: Control steps between two progress callbacks of :func:`run_batch`.
 PROGRESS_EVERY: int = 500
@@ -55,6 +52,8 @@ class Trajectory:
     diverged: bool
     controller: str = ""
     inertia: NDArray[np.float64] = field(default_factory=lambda: PAPER_INERTIA.copy())
+    #: why a diverged episode stopped (the plant's reason), '' otherwise
+    reason: str = ""
 
     @property
     def attitude_error_deg(self) -> NDArray[np.float64]:
@@ -63,7 +62,7 @@ class Trajectory:
 
     def metrics(self) -> EpisodeMetrics:
         """Convergence, settling time, effort, ... (see :mod:`quadattitude.metrics`)."""
-        return episode_metrics(self.t, self.R, self.omega, self.torque_applied, self.control_dt, self.diverged)
+        return episode_metrics(self.t, self.R, self.omega, self.torque_applied, self.control_dt, self.diverged, self.reason)
 
 
 @dataclass
@@ -86,29 +85,69 @@ class BatchResult:
     omega: NDArray[np.float64] | None = None
     torque_cmd: NDArray[np.float64] | None = None
     torque_applied: NDArray[np.float64] | None = None
+    #: why each diverged row stopped ('' for the others), from the plant
+    reason: list[str] = field(default_factory=list)
 
     def metrics(self, b: int) -> EpisodeMetrics:
         """Metrics of episode ``b``."""
         e = int(self.end[b]) + 1
         return metrics_from_series(
             self.t[:e], self.angle_rad[b, :e], self.rate[b, :e], self.torque_norm[b, :e],
-            self.control_dt, bool(self.diverged[b]),
+            self.control_dt, bool(self.diverged[b]), self.reason[b] if self.reason else "",
         )
-
-
-@functools.lru_cache(maxsize=1)
-def _base_model() -> mujoco.MjModel:
-    return load_model()
 
 
 def horizon_steps(horizon: float, control_dt: float) -> int:
     """Number of control steps in ``horizon`` s, which must be positive and finite."""
-    if isinstance(horizon, bool) or not isinstance(horizon, (int, float, np.floating, np.integer)):
-        raise ValueError(f"horizon must be a number of seconds, got {horizon!r}")
-    h = float(horizon)
-    if not (math.isfinite(h) and h > 0):
-        raise ValueError(f"horizon must be a positive finite number of seconds, got {h!r}")
-    return max(1, int(round(h / control_dt)))
+    return _validate.horizon_steps(horizon, control_dt)
+
+
+def controller_groups(
+    rows: Sequence[tuple[str, float, float | None]],
+    options: Mapping[str, Mapping[str, Any]] | None = None,
+    *,
+    control_dt: float = CONTROL_DT,
+    rank: Sequence[str] | None = None,
+) -> tuple[list[int], list[tuple[Controller, range]]]:
+    """One controller per name for a lockstep batch: the order of the rows and the groups.
+
+    ``rows`` are ``(controller name, true delay D, D_hat or None)``, one per episode. The
+    rows are ordered by (name's position in ``rank``, D_hat, original index): contiguous rows
+    of one name share one controller built with ``options[name]``, the per-row delays as
+    an array and, for controllers that compensate a delay, the per-row D_hat (rows with
+    equal D_hat are adjacent, which fills the predictor's vector blocks). Returns
+    ``(order, groups)``: ``order[i]`` is the original index of batch row i, and ``groups``
+    is what :func:`run_batch` takes.
+    """
+    names = list(dict.fromkeys(r[0] for r in rows)) if rank is None else list(rank)
+    order = sorted(range(len(rows)), key=lambda i: (names.index(rows[i][0]), rows[i][2] or 0.0, i))
+    groups: list[tuple[Controller, range]] = []
+    start = 0
+    while start < len(order):
+        name = rows[order[start]][0]
+        stop = start
+        while stop < len(order) and rows[order[stop]][0] == name:
+            stop += 1
+        block = [rows[i] for i in order[start:stop]]
+        opts = dict((options or {}).get(name, {}))
+        if controller_spec(name).compensates_delay and "delay_model" not in opts:
+            opts["delay_model"] = np.array([d if dm is None else dm for _, d, dm in block])
+        ctrl = make_controller(name, delay=np.array([d for _, d, _ in block]), control_dt=control_dt, **opts)
+        groups.append((ctrl, range(start, stop)))
+        start = stop
+    return order, groups
+
+
+def _plants(plant: ArrayLike | Sequence[PlantParams], B: int) -> list[PlantParams]:
+    if isinstance(plant, PlantParams):
+        return [plant] * B
+    if isinstance(plant, Sequence) and plant and isinstance(plant[0], PlantParams):
+        if len(plant) != B:
+            raise ValueError(f"{len(plant)} plants for a batch of {B}")
+        return list(plant)  # type: ignore[arg-type]
+    inertia = np.broadcast_to(np.asarray(plant, dtype=float), (B, 3))
+    first = PlantParams(inertia=inertia[0])
+    return [first if np.array_equal(row, inertia[0]) else PlantParams(inertia=row) for row in inertia]
 
 
 def run_batch(
@@ -117,7 +156,7 @@ def run_batch(
     horizon: float,
     R0: ArrayLike,
     omega0: ArrayLike,
-    inertia: ArrayLike,
+    inertia: ArrayLike | Sequence[PlantParams] | PlantParams,
     *,
     torque_history: ArrayLike | None = None,
     control_dt: float = CONTROL_DT,
@@ -125,20 +164,28 @@ def run_batch(
     nthread: int = 1,
     progress: Callable[[int], None] | None = None,
 ) -> BatchResult:
-    """Run B delayed closed loops in lockstep on one ``mujoco.batch.Batch``.
+    """Run B delayed closed loops in lockstep on one :class:`~quadattitude.plant.BatchPlant`.
+
+    Each control step: the plant senses the state, each controller group computes its
+    commands from the measured state, the :class:`DelayLine` delays them, the plant
+    actuates the delayed command and reports what it applied, and the plant steps.
+    Metrics come from the plant's true state and applied torque.
 
     Parameters
     ----------
     groups
         ``(controller, rows)`` pairs: the controller drives the episodes ``rows`` (indices
-        into the batch) as one controller batch. Every row belongs to exactly one group.
+        into the batch) as one controller batch. Every row belongs to exactly one group
+        (:func:`controller_groups` builds them).
     delay
         True input delay D in s, (B,) or one value.
     horizon
         Episode length in s.
-    R0, omega0, inertia
-        Initial attitudes (B, 3, 3), body rates (B, 3) in rad/s, and the plants' principal
-        moments (B, 3) in kg m^2. Inputs are trusted: validate at the caller.
+    R0, omega0
+        Initial attitudes (B, 3, 3) and body rates (B, 3) in rad/s.
+    inertia
+        The plants: one :class:`~quadattitude.plant.PlantParams` per row (or one for all),
+        or principal moments (B, 3) in kg m^2. Inputs are trusted: validate at the caller.
     torque_history
         Pre-history U(theta) on [-D, 0), (B, N, 3), shared N; None for zeros.
     record_full
@@ -173,19 +220,8 @@ def run_batch(
     if np.any(covered != 1):
         raise ValueError("every episode must belong to exactly one controller group")
 
-    model = _base_model()
-    if abs(model.opt.timestep - control_dt) > 1e-12:
-        raise ValueError(f"control_dt {control_dt:g} s must equal the model timestep {model.opt.timestep:g} s")
-    sim = mujoco.batch.Batch(model, B, nthread=nthread)
-    inertia = np.broadcast_to(np.asarray(inertia, dtype=float), (B, 3))
-    if np.any(inertia != model.body_inertia[1]):
-        sim.body("quadrotor").inertia = inertia
-        sim.set_const()
-    qpos = sim.bind("qpos")
-    qvel = sim.bind("qvel")
-    ctrl = sim.bind("ctrl")
-    qpos[:] = matrix_to_quat_wxyz(R0)
-    qvel[:] = np.asarray(omega0, dtype=float)
+    plant = BatchPlant(_plants(inertia, B), control_dt=control_dt, nthread=nthread)
+    plant.reset(matrix_to_quat_wxyz(R0), np.asarray(omega0, dtype=float))
 
     t = np.arange(n + 1) * control_dt
     angle = np.full((B, n + 1), np.nan)
@@ -196,48 +232,26 @@ def run_batch(
     w_rec = np.full((B, m, 3), np.nan)
     cmd_rec = np.full((B, m, 3), np.nan)
     app_rec = np.full((B, m, 3), np.nan)
-    end = np.full(B, n, dtype=np.int64)
-    diverged = np.zeros(B, dtype=bool)
-    alive = np.ones(B, dtype=bool)
-    bad = np.zeros(B, dtype=bool)
-    alive_ids: NDArray[np.int32] | None = None  # None: all
-
-    R = np.empty((B, 3, 3))
-    w = np.empty((B, 3))
     u_cmd = np.empty((B, 3))
     for k in range(n + 1):
-        np.copyto(w, qvel)
-        quat_to_matrix(qpos, R)
+        R, w = plant.sense()
         for controller, r in group_rows:
             u_cmd[r] = controller(R[r], w[r])
-        u_app = line.push(u_cmd)
-        nbad = observe(k, R, w, u_cmd, u_app, alive, DIVERGED_RATE, angle, rate, tnorm, R_rec, w_rec, cmd_rec, app_rec, bad)
-        if nbad:
-            diverged |= bad
-            end[bad] = k
-            alive &= ~bad
-            if not alive.any():
-                break
-            alive_ids = np.flatnonzero(alive).astype(np.int32)
+        u_app = plant.actuate(line.push(u_cmd))
+        record(k, plant.R, plant.omega_body, u_cmd, u_app, plant.end, angle, rate, tnorm, R_rec, w_rec, cmd_rec, app_rec)
+        if plant.done:
+            break
         if progress is not None and k and k % PROGRESS_EVERY == 0:
             progress(PROGRESS_EVERY * B)
         if k == n:
             break
-        ctrl[:] = u_app
-        try:
-            sim.step(alive_ids)
-        except mujoco.batch.SimulationError as exc:
-            # MuJoCo rejected a state: that episode has diverged; the others ran on
-            failed = np.zeros(B, dtype=bool)
-            failed[exc.ids] = True
-            diverged |= failed
-            end[failed] = k
-            alive &= ~failed
-            if not alive.any():
-                break
-            alive_ids = np.flatnonzero(alive).astype(np.int32)
+        plant.step()
 
-    out = BatchResult(t=t, angle_rad=angle, rate=rate, torque_norm=tnorm, end=end, diverged=diverged, control_dt=control_dt)
+    end = np.minimum(plant.end, n)
+    out = BatchResult(
+        t=t, angle_rad=angle, rate=rate, torque_norm=tnorm, end=end, diverged=plant.diverged.copy(),
+        control_dt=control_dt, reason=[plant.reason(b) for b in range(B)],
+    )
     if record_full:
         out.R, out.omega, out.torque_cmd, out.torque_applied = R_rec, w_rec, cmd_rec, app_rec
     return out
@@ -253,6 +267,7 @@ def simulate(
     inertia: ArrayLike | None = None,
     torque_history: ArrayLike | None = None,
     control_dt: float = CONTROL_DT,
+    plant: PlantParams | None = None,
     **controller_options: Any,
 ) -> Trajectory:
     """Simulate one episode of the delayed attitude loop (eq. 1) on MuJoCo.
@@ -272,6 +287,9 @@ def simulate(
     inertia
         The plant's principal moments in kg m^2 (default: the paper's
         diag(0.082, 0.0845, 0.1377)).
+    plant
+        The whole plant as a :class:`~quadattitude.plant.PlantParams` (instead of
+        ``inertia``).
     torque_history
         Pre-history U(theta), theta in [-D, 0): (N, 3) in N m, oldest first; zeros if None.
     control_dt
@@ -297,7 +315,14 @@ def simulate(
     horizon_steps(horizon, control_dt)
     R0 = _validate.rotation(PAPER_R0 if R0 is None else R0, "R0")
     omega0 = _validate.finite_vector(PAPER_OMEGA0 if omega0 is None else omega0, (3,), "omega0")
-    plant_inertia = _validate.inertia(PAPER_INERTIA if inertia is None else inertia, "inertia")
+    if plant is not None:
+        if inertia is not None:
+            raise ValueError("pass either inertia or plant, not both")
+        if not isinstance(plant, PlantParams):
+            raise ValueError(f"plant must be a quadattitude.plant.PlantParams, got {plant!r}")
+    else:
+        plant = PlantParams(inertia=PAPER_INERTIA if inertia is None else inertia)
+    plant_inertia = plant.inertia_array
     history = None
     if torque_history is not None:
         history = _validate.finite_vector(torque_history, (n_delay, 3), "torque_history")
@@ -315,7 +340,7 @@ def simulate(
         ctrl_obj = controller
         name = repr(controller)
     res = run_batch(
-        [(ctrl_obj, [0])], delay, horizon, R0[None], omega0[None], plant_inertia[None],
+        [(ctrl_obj, [0])], delay, horizon, R0[None], omega0[None], [plant],
         torque_history=None if history is None else history[None],
         control_dt=control_dt, record_full=True,
     )
@@ -325,5 +350,5 @@ def simulate(
         t=res.t[:e].copy(), R=res.R[0, :e].copy(), omega=res.omega[0, :e].copy(),
         torque_cmd=res.torque_cmd[0, :e].copy(), torque_applied=res.torque_applied[0, :e].copy(),
         delay=delay, control_dt=control_dt, diverged=bool(res.diverged[0]), controller=name,
-        inertia=plant_inertia,
+        inertia=plant_inertia, reason=res.reason[0],
     )

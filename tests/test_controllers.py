@@ -114,7 +114,7 @@ def test_registry_builds_named_controllers_and_accepts_user_ones():
         (lambda: qa.Predictor(delay_model=-0.1), "delay_model must be >= 0 s"),
         (lambda: qa.Predictor(delay_model=0.0005), "nearest valid delays: 0 s and 0.001 s"),
         (lambda: qa.make_controller("nope", delay=0.1), "unknown controller 'nope'; registered: "),
-        (lambda: qa.make_controller("lee", delay=0.1, k_Rr=1.0), "rejected its options"),
+        (lambda: qa.make_controller("lee", delay=0.1, k_Rr=1.0), "controller 'lee' has no option 'k_Rr'; its options: k_R"),
     ],
 )
 def test_bad_controller_input_raises_clear_value_error(build, fragment):

@@ -19,7 +19,7 @@ from gymnasium.utils.env_checker import check_env
 
 import quadattitude
 from quadattitude import PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0, Lee, Predictor, PredictorOmega
-from quadattitude.controllers._kernels import quat_to_matrix
+from quadattitude.plant._kernels import quat_to_matrix
 from quadattitude.env import (
     DEFAULT_TORQUE_SCALE_NM,
     ENV_ID,

@@ -1,19 +1,49 @@
-"""The controller interface and the registry of controllers by name."""
+"""The controller interface, declared options and capabilities, and the registry by name.
+
+A controller is registered with a :class:`ControllerSpec`: its factory, its options (name,
+type, default, valid range, tunable or not) and its capabilities (does it compensate a
+model delay D_hat, does its factory want the true delay or the control period). The CLI,
+the sweep configuration and the tuner read the spec instead of building a controller to
+probe it, and options flow from them to the factory untouched.
+
+Third-party controllers come in three ways, all equivalent:
+
+* ``register(name, factory, options=[Option(...)], ...)`` in a script or a module;
+* ``--plugin MODULE`` on the command line imports a module that calls :func:`register`;
+* an installed distribution declares the entry point group ``quadattitude.controllers``
+  (``name = "module:factory"``); it is loaded the first time the name is looked up.
+
+Undeclared factories still work: their keyword parameters with defaults become options
+(type from the default, no range, not tunable), and parameters named ``delay`` and
+``control_dt`` are the capabilities.
+"""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import importlib
+import inspect
+import math
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from importlib.metadata import entry_points
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .. import _validate
+
 __all__ = [
     "Controller",
     "ControllerFactory",
+    "ControllerSpec",
+    "Option",
+    "ENTRY_POINT_GROUP",
     "register",
     "make_controller",
+    "controller_spec",
     "available_controllers",
+    "load_plugin",
     "as_batch",
     "uses_delay_model",
     "DEFAULT_K_R",
@@ -25,6 +55,8 @@ __all__ = [
 DEFAULT_K_R: float = 2.0
 #: Default rate gain k_Omega (N m s / rad).
 DEFAULT_K_OMEGA: float = 1.5
+#: Entry-point group of third-party controllers: ``name = "module:factory"``.
+ENTRY_POINT_GROUP: str = "quadattitude.controllers"
 
 
 @runtime_checkable
@@ -51,66 +83,358 @@ class Controller(Protocol):
         ...
 
 
-#: A factory builds a controller from keyword options. The harness always passes
-#: ``delay`` (the true input delay in s) and ``control_dt`` (s); a factory may ignore them.
+#: A factory builds a controller from keyword options (and ``delay`` / ``control_dt`` when
+#: its spec says it wants them).
 ControllerFactory = Callable[..., Controller]
 
-_REGISTRY: dict[str, ControllerFactory] = {}
+_REQUIRED = object()
+_TYPES = {"float": float, "int": int, "bool": bool, "str": str, "moments": tuple}
 
 
-def register(name: str, factory: ControllerFactory | None = None, *, overwrite: bool = False) -> Any:
+@dataclass(frozen=True)
+class Option:
+    """One option of a controller, as the CLI, the sweep and the tuner see it.
+
+    Parameters
+    ----------
+    name
+        Keyword of the factory.
+    type
+        ``"float"``, ``"int"``, ``"bool"``, ``"str"`` or ``"moments"`` (three principal
+        moments of inertia in kg m^2, written ``a/b/c`` on the command line).
+    default
+        The value used when the option is not set; ``None`` means "the factory decides"
+        (documented in ``doc``).
+    low, high
+        Valid range of a number (inclusive unless ``low_open``/``high_open``); ``None`` is
+        unbounded.
+    tunable
+        Whether a tuner searches it; then ``search`` is its search range.
+    search
+        ``(low, high)`` the tuner searches, inside the valid range.
+    log
+        Search on a log scale.
+    per_vehicle
+        The harness may pass one value per vehicle of a batch (an array), e.g. D_hat.
+    doc
+        One line, with the unit.
+    """
+
+    name: str
+    type: str = "float"
+    default: Any = None
+    low: float | None = None
+    high: float | None = None
+    low_open: bool = False
+    high_open: bool = False
+    tunable: bool = False
+    search: tuple[float, float] | None = None
+    log: bool = False
+    per_vehicle: bool = False
+    choices: tuple[Any, ...] | None = None
+    doc: str = ""
+
+    def __post_init__(self) -> None:
+        if self.type not in _TYPES:
+            raise ValueError(f"option {self.name!r}: type must be one of {', '.join(_TYPES)}, got {self.type!r}")
+        if self.tunable and (self.search is None or not all(math.isfinite(x) for x in self.search) or self.search[0] >= self.search[1]):
+            raise ValueError(f"option {self.name!r} is tunable and needs a finite search range (low, high), low < high")
+
+    @property
+    def required(self) -> bool:
+        return self.default is _REQUIRED
+
+    def describe(self) -> str:
+        """``name: type = default in [low, high]`` for messages and ``--help``."""
+        text = f"{self.name} ({self.type}"
+        if self.low is not None or self.high is not None:
+            lo = "-inf" if self.low is None else f"{self.low:g}"
+            hi = "inf" if self.high is None else f"{self.high:g}"
+            text += f" in {'(' if self.low_open or self.low is None else '['}{lo}, {hi}{')' if self.high_open or self.high is None else ']'}"
+        if self.choices is not None:
+            text += f", one of {', '.join(map(str, self.choices))}"
+        if not self.required:
+            text += f", default {self.default!r}"
+        return text + ")"
+
+    def parse(self, value: Any, controller: str) -> Any:
+        """Check (and, from a string, convert) ``value``; ``ValueError`` naming controller and option."""
+        where = f"{controller}.{self.name}"
+        if value is None and self.default is None:
+            return None
+        try:
+            if self.per_vehicle and isinstance(value, np.ndarray) and value.ndim == 1:
+                return np.array([self._scalar(v, where) for v in value])
+            return self._scalar(value, where)
+        except ValueError as exc:
+            raise ValueError(f"{exc}; valid: {self.describe()}") from None
+
+    def _scalar(self, value: Any, where: str) -> Any:
+        if self.type == "moments":
+            if isinstance(value, str):
+                parts = value.replace(",", "/").split("/")
+                try:
+                    value = [float(p) for p in parts]
+                except ValueError:
+                    raise ValueError(f"{where} = {value!r} is not three numbers a/b/c") from None
+            return tuple(float(x) for x in _validate.inertia(value, where))
+        if self.type == "bool":
+            if isinstance(value, str) and value.lower() in ("true", "false", "1", "0", "yes", "no"):
+                return value.lower() in ("true", "1", "yes")
+            return _validate.flag(value, where)
+        if self.type == "str":
+            if not isinstance(value, str):
+                raise ValueError(f"{where} must be a string, got {value!r}")
+            v: Any = value
+        else:
+            if isinstance(value, str):
+                try:
+                    value = int(value) if self.type == "int" else float(value)
+                except ValueError:
+                    raise ValueError(f"{where} = {value!r} is not {'an integer' if self.type == 'int' else 'a number'}") from None
+            if self.type == "int":
+                v = _validate.integer(value, where)
+                lo = None if self.low is None else math.ceil(self.low)
+                hi = None if self.high is None else math.floor(self.high)
+                _validate.integer(v, where, low=lo, high=hi)
+            else:
+                v = _validate.number(value, where, low=self.low, high=self.high, low_open=self.low_open, high_open=self.high_open)
+        if self.choices is not None and v not in self.choices:
+            raise ValueError(f"{where} = {v!r} is not one of {', '.join(map(str, self.choices))}")
+        return v
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """A registered controller: its factory, declared options and capabilities.
+
+    ``compensates_delay``: the controller takes a model delay D_hat (option
+    ``delay_model``), which the sweep varies with ``--delay-mismatch`` and sets per
+    episode. ``wants_delay`` / ``wants_control_dt``: the factory receives the true delay
+    ``delay`` (s) and the control period ``control_dt`` (s) as keywords.
+    ``accepts_any``: the factory takes ``**options`` beyond the declared ones.
+    """
+
+    name: str
+    factory: ControllerFactory = field(compare=False)
+    options: tuple[Option, ...] = ()
+    compensates_delay: bool = False
+    wants_delay: bool = False
+    wants_control_dt: bool = False
+    accepts_any: bool = False
+    summary: str = ""
+
+    def option(self, name: str) -> Option:
+        for o in self.options:
+            if o.name == name:
+                return o
+        raise ValueError(self._unknown(name))
+
+    def has_option(self, name: str) -> bool:
+        return any(o.name == name for o in self.options)
+
+    def tunable(self) -> tuple[Option, ...]:
+        return tuple(o for o in self.options if o.tunable)
+
+    def _unknown(self, name: str) -> str:
+        valid = ", ".join(o.describe() for o in self.options) or "none"
+        return f"controller {self.name!r} has no option {name!r}; its options: {valid}"
+
+    def resolve(self, options: Mapping[str, Any]) -> dict[str, Any]:
+        """Check ``options`` against the declaration; return them parsed (unset ones omitted)."""
+        out: dict[str, Any] = {}
+        for key, value in options.items():
+            if not self.has_option(key):
+                if self.accepts_any:
+                    out[key] = value
+                    continue
+                raise ValueError(self._unknown(key))
+            out[key] = self.option(key).parse(value, self.name)
+        missing = [o.name for o in self.options if o.required and o.name not in out]
+        if missing:
+            raise ValueError(f"controller {self.name!r} needs option(s) {', '.join(missing)}")
+        return out
+
+    def defaults(self) -> dict[str, Any]:
+        """Every declared option with its default (required ones omitted)."""
+        return {o.name: o.default for o in self.options if not o.required}
+
+    def build(self, *, delay: Any = None, control_dt: float | None = None, **options: Any) -> Controller:
+        """Validate ``options`` and call the factory (with delay / control_dt if it wants them)."""
+        kwargs = self.resolve(options)
+        if self.wants_delay:
+            if delay is None:
+                raise ValueError(f"controller {self.name!r} needs the true delay: pass delay=... (s)")
+            kwargs["delay"] = delay
+        if self.wants_control_dt:
+            from ..model import CONTROL_DT
+
+            kwargs["control_dt"] = CONTROL_DT if control_dt is None else control_dt
+        try:
+            controller = self.factory(**kwargs)
+        except TypeError as exc:
+            raise ValueError(f"controller {self.name!r} rejected its options {sorted(kwargs)}: {exc}") from None
+        if not isinstance(controller, Controller):
+            raise ValueError(f"factory for {self.name!r} returned {type(controller).__name__}, which lacks reset() or __call__()")
+        return controller
+
+
+_REGISTRY: dict[str, ControllerSpec] = {}
+_ENTRY_POINTS_LOADED = False
+
+
+def _infer(name: str, factory: ControllerFactory) -> ControllerSpec:
+    """A spec from the factory's signature (and its ``OPTIONS`` / ``COMPENSATES_DELAY`` attributes)."""
+    declared = getattr(factory, "OPTIONS", None)
+    try:
+        params = inspect.signature(factory).parameters
+    except (TypeError, ValueError):
+        params = {}
+    wants_delay = "delay" in params
+    wants_dt = "control_dt" in params
+    accepts_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
+    if declared is not None:
+        options = tuple(declared)
+    else:
+        opts = []
+        for p in params.values():
+            if p.name in ("delay", "control_dt", "self") or p.kind in (p.VAR_KEYWORD, p.VAR_POSITIONAL):
+                continue
+            default = _REQUIRED if p.default is inspect.Parameter.empty else p.default
+            kind = "float"
+            if isinstance(default, bool):
+                kind = "bool"
+            elif isinstance(default, int):
+                kind = "int"
+            elif isinstance(default, str):
+                kind = "str"
+            opts.append(Option(p.name, kind, default))
+        options = tuple(opts)
+    names = {o.name for o in options}
+    return ControllerSpec(
+        name=name,
+        factory=factory,
+        options=options,
+        compensates_delay=bool(getattr(factory, "COMPENSATES_DELAY", "delay_model" in names)),
+        wants_delay=wants_delay,
+        wants_control_dt=wants_dt,
+        accepts_any=accepts_any,
+        summary=(inspect.getdoc(factory) or "").split("\n")[0],
+    )
+
+
+def register(
+    name: str,
+    factory: ControllerFactory | None = None,
+    *,
+    options: Sequence[Option] | None = None,
+    compensates_delay: bool | None = None,
+    summary: str | None = None,
+    overwrite: bool = False,
+) -> Any:
     """Register a controller factory under ``name``; usable as a decorator.
 
-    The factory is called as ``factory(delay=..., control_dt=..., **options)`` and must
-    return an object following :class:`Controller`.
+    ``options`` declares the factory's keyword options; without it they are read from its
+    signature. The factory receives ``delay`` (true delay, s) and ``control_dt`` (s) only
+    if its signature names them. ``compensates_delay`` marks controllers with a model
+    delay ``delay_model`` (default: whether such an option exists).
 
     Examples
     --------
-    >>> @register("zero")
+    >>> @register("zero", options=[])
     ... class Zero:
-    ...     def __init__(self, **options): pass
     ...     def reset(self, torque_history=None): pass
     ...     def __call__(self, R, omega_body): return np.zeros((len(R), 3))
     """
-    if not isinstance(name, str) or not name:
-        raise ValueError(f"controller name must be a non-empty string, got {name!r}")
+    if not isinstance(name, str) or not name or any(c in name for c in ",=. \t\n"):
+        raise ValueError(f"controller name must be a non-empty string without ',', '=', '.' or spaces, got {name!r}")
 
     def _add(f: ControllerFactory) -> ControllerFactory:
         if not callable(f):
             raise ValueError(f"controller factory for {name!r} must be callable, got {f!r}")
         if name in _REGISTRY and not overwrite:
             raise ValueError(f"a controller named {name!r} is already registered; pass overwrite=True to replace it")
-        _REGISTRY[name] = f
+        spec = _infer(name, f)
+        changes: dict[str, Any] = {}
+        if options is not None:
+            changes["options"] = tuple(options)
+            if compensates_delay is None:
+                changes["compensates_delay"] = any(o.name == "delay_model" for o in options)
+        if compensates_delay is not None:
+            changes["compensates_delay"] = bool(compensates_delay)
+        if summary is not None:
+            changes["summary"] = summary
+        _REGISTRY[name] = ControllerSpec(**{**spec.__dict__, **changes})
         return f
 
     return _add if factory is None else _add(factory)
 
 
+def register_spec(spec: ControllerSpec) -> None:
+    """Register a complete spec (the harness sends specs to worker processes this way)."""
+    _REGISTRY[spec.name] = spec
+
+
+def _load_entry_points() -> None:
+    global _ENTRY_POINTS_LOADED
+    if _ENTRY_POINTS_LOADED:
+        return
+    _ENTRY_POINTS_LOADED = True
+    for ep in entry_points(group=ENTRY_POINT_GROUP):
+        if ep.name in _REGISTRY:
+            continue
+        try:
+            factory = ep.load()
+        except Exception as exc:  # a broken plugin must not break the built-ins
+            raise ValueError(f"controller plugin {ep.name!r} ({ep.value}, entry point group {ENTRY_POINT_GROUP}) failed to load: {exc}") from None
+        if isinstance(factory, ControllerSpec):
+            register_spec(factory)
+        elif ep.name not in _REGISTRY:  # the module may have registered itself on import
+            register(ep.name, factory)
+
+
+def load_plugin(module: str) -> None:
+    """Import ``module`` (``--plugin``), which registers controllers with :func:`register`."""
+    if not isinstance(module, str) or not module:
+        raise ValueError(f"--plugin takes a module name, got {module!r}")
+    try:
+        importlib.import_module(module)
+    except ImportError as exc:
+        raise ValueError(f"--plugin {module}: cannot import it ({exc}); is it on PYTHONPATH or installed?") from None
+
+
 def available_controllers() -> list[str]:
-    """Names of the registered controllers, sorted."""
+    """Names of the registered controllers (built-in, registered, entry points), sorted."""
+    _load_entry_points()
     return sorted(_REGISTRY)
 
 
-def make_controller(name: str, **options: Any) -> Controller:
-    """Build the registered controller ``name`` with keyword ``options``."""
+def controller_spec(name: str) -> ControllerSpec:
+    """The spec of the registered controller ``name``; ``ValueError`` naming the known ones."""
+    if name not in _REGISTRY:
+        _load_entry_points()
     if name not in _REGISTRY:
         raise ValueError(f"unknown controller {name!r}; registered: {', '.join(available_controllers())}")
-    try:
-        controller = _REGISTRY[name](**options)
-    except TypeError as exc:
-        raise ValueError(f"controller {name!r} rejected its options {sorted(options)}: {exc}") from None
-    if not isinstance(controller, Controller):
-        raise ValueError(f"factory for {name!r} returned {type(controller).__name__}, which lacks reset() or __call__()")
-    return controller
+    return _REGISTRY[name]
+
+
+def make_controller(name: str, *, delay: Any = None, control_dt: float | None = None, **options: Any) -> Controller:
+    """Build the registered controller ``name`` with keyword ``options`` (checked against its spec).
+
+    ``delay`` (the true delay, s) and ``control_dt`` (s) reach the factory when its spec
+    wants them and are ignored otherwise.
+    """
+    return controller_spec(name).build(delay=delay, control_dt=control_dt, **options)
 
 
 def uses_delay_model(name: str, control_dt: float = 0.001) -> bool:
-    """Whether registered controller ``name`` compensates a model delay D_hat.
+    """Whether registered controller ``name`` compensates a model delay D_hat (its spec says so)."""
+    return controller_spec(name).compensates_delay
 
-    Such controllers have a ``delay_model`` attribute; the sweep harness then builds them
-    with one D_hat per episode (an array) and varies it with ``--delay-mismatch``.
-    """
-    return hasattr(make_controller(name, delay=0.0, control_dt=control_dt), "delay_model")
+
+def specs_for(names: Iterable[str]) -> tuple[ControllerSpec, ...]:
+    """The specs of ``names`` (to send to worker processes)."""
+    return tuple(controller_spec(n) for n in names)
 
 
 def as_batch(R: ArrayLike, omega_body: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -127,3 +451,18 @@ def as_batch(R: ArrayLike, omega_body: ArrayLike) -> tuple[NDArray[np.float64], 
     if R.ndim != 3 or R.shape[1:] != (3, 3) or w.ndim != 2 or w.shape[1] != 3 or len(R) != len(w):
         raise ValueError(f"expected R (B, 3, 3) and omega_body (B, 3), got {R.shape} and {w.shape}")
     return R, w
+
+
+# Options shared by the built-in controllers (Lee's law kappa and the predictors).
+K_R_OPTION = Option(
+    "k_R", "float", DEFAULT_K_R, low=0.0, low_open=True, tunable=True, search=(0.05, 50.0), log=True,
+    doc="attitude gain k_R, N m per unit of e_R (eq. 2)",
+)
+K_OMEGA_OPTION = Option(
+    "k_Omega", "float", DEFAULT_K_OMEGA, low=0.0, low_open=True, tunable=True, search=(0.05, 20.0), log=True,
+    doc="rate gain k_Omega, N m s/rad",
+)
+INERTIA_MODEL_OPTION = Option(
+    "inertia_model", "moments", None,
+    doc="the controller's model inertia I_hat, principal moments in kg m^2 (None: the paper's, section 5)",
+)

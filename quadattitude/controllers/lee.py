@@ -8,7 +8,7 @@ from numpy.typing import ArrayLike, NDArray
 from .. import _validate
 from ..model import PAPER_INERTIA
 from . import _kernels
-from .base import DEFAULT_K_OMEGA, DEFAULT_K_R, as_batch
+from .base import DEFAULT_K_OMEGA, DEFAULT_K_R, INERTIA_MODEL_OPTION, K_OMEGA_OPTION, K_R_OPTION, as_batch, register
 
 __all__ = ["Lee"]
 
@@ -50,3 +50,9 @@ class Lee:
 
     def __repr__(self) -> str:
         return f"Lee(k_R={self.k_R:g}, k_Omega={self.k_Omega:g}, inertia_model={self.inertia_model.tolist()})"
+
+
+register(
+    "lee", Lee, options=[K_R_OPTION, K_OMEGA_OPTION, INERTIA_MODEL_OPTION], compensates_delay=False,
+    summary="Lee's geometric controller -k_R e_R - k_Omega Omega + Omega x I_hat Omega (Proposition 1); ignores the delay",
+)

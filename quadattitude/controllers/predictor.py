@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -10,7 +11,16 @@ from numpy.typing import ArrayLike, NDArray
 from .. import _validate
 from ..model import CONTROL_DT, PAPER_INERTIA
 from . import _kernels
-from .base import DEFAULT_K_OMEGA, DEFAULT_K_R, as_batch
+from .base import (
+    DEFAULT_K_OMEGA,
+    DEFAULT_K_R,
+    INERTIA_MODEL_OPTION,
+    K_OMEGA_OPTION,
+    K_R_OPTION,
+    Option,
+    as_batch,
+    register,
+)
 
 __all__ = ["Predictor", "PredictorOmega"]
 
@@ -178,3 +188,31 @@ class PredictorOmega(Predictor):
     """
 
     _mode = _kernels._MODE_OMEGA
+
+
+#: D_hat, per vehicle in a batch; None means "the true delay" (exact delay knowledge).
+DELAY_MODEL_OPTION = Option(
+    "delay_model", "float", None, low=0.0, per_vehicle=True,
+    doc="the model delay D_hat the predictor compensates, s, a whole number of control periods (None: the true delay D)",
+)
+
+
+def predictor_factory(*, delay: float, control_dt: float = CONTROL_DT, delay_model: float | None = None, **options: Any) -> Predictor:
+    """:class:`Predictor` compensating ``delay_model`` (default: the true ``delay``)."""
+    return Predictor(delay_model=delay if delay_model is None else delay_model, control_dt=control_dt, **options)
+
+
+def predictor_omega_factory(*, delay: float, control_dt: float = CONTROL_DT, delay_model: float | None = None, **options: Any) -> PredictorOmega:
+    """:class:`PredictorOmega` compensating ``delay_model`` (default: the true ``delay``)."""
+    return PredictorOmega(delay_model=delay if delay_model is None else delay_model, control_dt=control_dt, **options)
+
+
+_OPTIONS = [DELAY_MODEL_OPTION, K_R_OPTION, K_OMEGA_OPTION, INERTIA_MODEL_OPTION]
+register(
+    "predictor", predictor_factory, options=_OPTIONS, compensates_delay=True,
+    summary="predictor feedback kappa(R_p, Omega_p) on the state predicted D_hat ahead (eqs. 10-11, Proposition 5)",
+)
+register(
+    "predictor-omega", predictor_omega_factory, options=_OPTIONS, compensates_delay=True,
+    summary="Proposition 5 literally: -k_R e_R(R(t)) - k_Omega P + P x I_hat P, only Omega predicted",
+)

@@ -1,12 +1,12 @@
-"""The Gymnasium environment of the benchmark: the same MuJoCo plant and delay it scores.
+"""The attitude env: the benchmark's plant as a Gymnasium env (a :class:`BatchPlant` of one).
 
 ``gymnasium.make("quadattitude/Attitude-v0", delay=0.1)`` builds :class:`AttitudeEnv`, the
 undelayed plant of eq. (1) on ``models/quadrotor.xml`` (one env step = one 1 ms control
-period = one ``mj_step``), wrapped in :class:`~quadattitude.wrappers.InputDelay`, the
-core's FIFO delay line. Driving a controller through it reproduces
-:func:`quadattitude.simulate` sample for sample (``tests/test_env.py`` pins this).
-
-:func:`register_envs` registers the id; ``import quadattitude`` calls it.
+period = one ``mj_step``), wrapped in :class:`~quadattitude.env.wrappers.InputDelay`, the
+core's FIFO delay line. The env drives the same :class:`~quadattitude.plant.BatchPlant` as
+:func:`quadattitude.simulate` (sense, actuate, step; the same divergence rule), so driving a
+controller through it reproduces ``simulate`` sample for sample (``tests/test_env.py``).
+This module adds only what is the env's own: spaces, reward, reset options, rendering.
 """
 
 from __future__ import annotations
@@ -20,24 +20,15 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
-from . import _validate
-from .controllers import Controller
-from .controllers._kernels import quat_to_matrix
-from .metrics import DIVERGED_RATE
-from .model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0, load_model, set_inertia
-from .simulator import horizon_steps
-from .initial import RANDOM_RATE_MAX, sample_initial_state
-from .so3 import attitude_error_angle, matrix_to_quat_wxyz, psi
-from .wrappers import InputDelay
+from .. import _validate
+from ..initial import RANDOM_RATE_MAX, sample_initial_state
+from ..metrics import DIVERGED_RATE
+from ..model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0, load_model
+from ..plant import BatchPlant, PlantParams
+from ..so3 import attitude_error_angle, matrix_to_quat_wxyz, psi
 
 __all__ = [
-    "ENV_ID",
     "AttitudeEnv",
-    "ControllerPolicy",
-    "make_attitude_env",
-    "register_envs",
-    "state_from_observation",
-    "sample_initial_state",
     "DEFAULT_DELAY_S",
     "DEFAULT_HORIZON_S",
     "DEFAULT_TORQUE_SCALE_NM",
@@ -46,8 +37,6 @@ __all__ = [
     "DEFAULT_INIT_MAX_RATE",
 ]
 
-#: The registered id.
-ENV_ID: str = "quadattitude/Attitude-v0"
 #: Default input delay D in s: the paper's headline case (section 5).
 DEFAULT_DELAY_S: float = 0.1
 #: Episode length in s, the default of :func:`quadattitude.simulate`; the registered
@@ -72,36 +61,7 @@ _R_ENTRY_BOUND = 1.0 + 1e-9
 # An episode ends at the first |Omega| > DIVERGED_RATE; one 1 ms step adds |u| dt / I_min,
 # so a terminal observation stays below twice the threshold unless |u| > 8000 N m.
 _OMEGA_OBS_BOUND = 2.0 * DIVERGED_RATE
-# MuJoCo warnings after which it has replaced the state (reset) or the torque (zeroed).
-_REJECTED_STEP_WARNINGS = {
-    int(mujoco.mjtWarning.mjWARN_BADQPOS): "mjWARN_BADQPOS",
-    int(mujoco.mjtWarning.mjWARN_BADQVEL): "mjWARN_BADQVEL",
-    int(mujoco.mjtWarning.mjWARN_BADQACC): "mjWARN_BADQACC",
-    int(mujoco.mjtWarning.mjWARN_BADCTRL): "mjWARN_BADCTRL",
-}
 _RESET_OPTIONS = ("initial", "max_angle_rad", "max_rate_rad_s", "R0", "omega0")
-
-
-def _nonnegative(value: object, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a non-negative number, got {value!r}")
-    v = float(value)
-    if not (math.isfinite(v) and v >= 0):
-        raise ValueError(f"{name} must be a non-negative finite number, got {v!r}")
-    return v
-
-
-def _bounded(value: object, name: str, upper: float, unit: str, why: str) -> float:
-    v = _nonnegative(value, name)
-    if v > upper:
-        raise ValueError(f"{name} must be in [0, {upper:g}] {unit} ({why}), got {v!r}")
-    return v
-
-
-def _positive_int(value: object, name: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
-        raise ValueError(f"{name} must be a positive integer number of pixels, got {value!r}")
-    return int(value)
 
 
 def _inertia_scale(value: ArrayLike) -> NDArray[np.float64]:
@@ -114,18 +74,12 @@ def _inertia_scale(value: ArrayLike) -> NDArray[np.float64]:
     return np.broadcast_to(s, (3,)).copy()
 
 
-def state_from_observation(observation: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Split observations (..., 12 + 3N) into R (..., 3, 3) and omega_body (..., 3) in rad/s.
+def _angle_bound(value: object, name: str) -> float:
+    return _validate.nonnegative(value, name, high=math.pi, unit="rad", why="a rotation angle")
 
-    Works for one observation and for a vector env's batch (B, 12 + 3N); any commands in
-    flight after entry 12 are ignored.
-    """
-    obs = np.asarray(observation, dtype=float)
-    if obs.ndim < 1 or obs.shape[-1] < 12:
-        raise ValueError(f"an attitude observation has at least 12 entries (R row-major, omega_body), got shape {obs.shape}")
-    R = np.ascontiguousarray(obs[..., :9].reshape(obs.shape[:-1] + (3, 3)))
-    omega_body = np.ascontiguousarray(obs[..., 9:12])
-    return R, omega_body
+
+def _rate_bound(value: object, name: str) -> float:
+    return _validate.nonnegative(value, name, high=DIVERGED_RATE, unit="rad/s", why="faster starts count as diverged")
 
 
 class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
@@ -177,7 +131,9 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
     **Episode end**: ``terminated`` when the state diverges: |Omega| > 100 rad/s
     (:data:`quadattitude.metrics.DIVERGED_RATE`), a non-finite state, or MuJoCo rejecting
     the step (it would reset the state or zero the torque; the observation is then the
-    last accepted state and ``info["mujoco_warning"]`` names the warning). Truncation at
+    last accepted state and ``info["mujoco_warning"]`` names the warning): the plant's
+    divergence rule, the one :func:`quadattitude.simulate` applies; ``info["diverged_reason"]``
+    says which part of it fired. Truncation at
     the horizon is ``TimeLimit``'s: ``max_episode_steps = 10000`` (10 s); pass
     ``max_episode_steps`` to ``gymnasium.make`` for another horizon.
 
@@ -256,17 +212,15 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         nominal = _validate.inertia(PAPER_INERTIA if inertia is None else inertia, "inertia")
         plant = _validate.inertia(nominal * _inertia_scale(inertia_scale), "inertia * inertia_scale")
         self.torque_scale_Nm = _validate.gain(torque_scale_Nm, "torque_scale_Nm")
-        self.rate_weight = _nonnegative(rate_weight, "rate_weight")
-        self.torque_weight = _nonnegative(torque_weight, "torque_weight")
-        self.init_max_angle_rad = _bounded(init_max_angle_rad, "init_max_angle_rad", math.pi, "rad", "a rotation angle")
-        self.init_max_rate_rad_s = _bounded(
-            init_max_rate_rad_s, "init_max_rate_rad_s", DIVERGED_RATE, "rad/s", "faster starts count as diverged"
-        )
+        self.rate_weight = _validate.nonnegative(rate_weight, "rate_weight")
+        self.torque_weight = _validate.nonnegative(torque_weight, "torque_weight")
+        self.init_max_angle_rad = _angle_bound(init_max_angle_rad, "init_max_angle_rad")
+        self.init_max_rate_rad_s = _rate_bound(init_max_rate_rad_s, "init_max_rate_rad_s")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.render_mode = render_mode
-        self.width = _positive_int(width, "width")
-        self.height = _positive_int(height, "height")
+        self.width = _validate.positive_int(width, "width")
+        self.height = _validate.positive_int(height, "height")
         if not isinstance(camera, str):
             raise ValueError(f"camera must be the name of a camera in scene.xml, got {camera!r}")
         self.camera = camera
@@ -277,12 +231,10 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
                 raise ValueError(f"camera {camera!r} is not in scene.xml; cameras: {', '.join(names)}")
 
         # the simulator's model: the plant's inertia set only when it differs from the MJCF's
-        self.model = load_model()
-        if np.any(plant != self.model.body("quadrotor").inertia):
-            set_inertia(self.model, plant)
-        self.data = mujoco.MjData(self.model)
-        if abs(self.model.opt.timestep - CONTROL_DT) > 1e-12:
-            raise ValueError(f"the MJCF timestep {self.model.opt.timestep:g} s must equal the control period {CONTROL_DT:g} s")
+        # the simulator's plant, as a batch of one: same model, same ctrl write, same
+        # divergence rule as quadattitude.simulate
+        self.plant = BatchPlant([PlantParams(inertia=plant)], control_dt=CONTROL_DT)
+        self.model = self.plant.model
 
         R_bound = np.full(9, _R_ENTRY_BOUND)
         omega_bound = np.full(3, _OMEGA_OBS_BOUND)
@@ -290,7 +242,6 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         self.observation_space = spaces.Box(low=-high, high=high, dtype=np.float64)
         self.action_space = spaces.Box(low=-1.0, high=1.0, shape=(3,), dtype=np.float64)
 
-        self._R = np.empty((1, 3, 3))
         self._steps: int | None = None  # None until the first reset
         self._terminated = False
         self._renderer: mujoco.Renderer | None = None
@@ -302,29 +253,27 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
     @property
     def dt(self) -> float:
         """Duration of one step, s: the control period and MJCF timestep."""
-        return float(self.model.opt.timestep)
+        return self.plant.control_dt
 
     @property
     def inertia(self) -> NDArray[np.float64]:
         """The plant's principal moments, kg m^2, (3,)."""
-        return self.model.body("quadrotor").inertia.copy()
+        return self.plant.params[0].inertia_array
 
     @property
     def quat_wxyz(self) -> NDArray[np.float64]:
         """Attitude as a unit quaternion, scalar first, body to world (MuJoCo's qpos)."""
-        return self.data.qpos.copy()
+        return self.plant.quat_wxyz[0]
 
     @property
     def attitude(self) -> NDArray[np.float64]:
         """R, the rotation from the body frame to the world frame, (3, 3)."""
-        out = np.empty((1, 3, 3))
-        quat_to_matrix(self.data.qpos.reshape(1, 4), out)
-        return out[0]
+        return self.plant.R[0].copy()
 
     @property
     def omega_body(self) -> NDArray[np.float64]:
         """Omega, the body rate in the body frame, rad/s (MuJoCo's qvel)."""
-        return self.data.qvel.copy()
+        return self.plant.omega_body[0].copy()
 
     @property
     def time_s(self) -> float:
@@ -339,10 +288,8 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         """Start an episode from a random, given or the paper's initial state (see the class doc)."""
         super().reset(seed=seed)
         quat_wxyz, omega_body = self._initial_state({} if options is None else options)
-        mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[:] = quat_wxyz
-        self.data.qvel[:] = omega_body
-        mujoco.mj_forward(self.model, self.data)
+        self.plant.reset(quat_wxyz[None], omega_body[None])
+        self.plant.sense()
         self._steps = 0
         self._terminated = False
         obs = self._observation()
@@ -356,36 +303,25 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
             raise RuntimeError("the episode has terminated (the state diverged); call reset() to start a new one")
         a = _validate.finite_vector(action, (3,), "action")
         torque_Nm = a * self.torque_scale_Nm
-        warnings_before = [self.data.warning[i].number for i in _REJECTED_STEP_WARNINGS]
-        qpos_before, qvel_before = self.data.qpos.copy(), self.data.qvel.copy()
-
-        self.data.ctrl[:] = torque_Nm
-        mujoco.mj_step(self.model, self.data)
+        torque_applied = self.plant.actuate(torque_Nm[None])[0].copy()
+        self.plant.step()
+        self.plant.sense()
         self._steps += 1
-
-        rejected = [
-            name
-            for (i, name), n in zip(_REJECTED_STEP_WARNINGS.items(), warnings_before)
-            if self.data.warning[i].number > n
-        ]
-        if rejected:
-            # MuJoCo replaced the state or the torque: report the last state it accepted
-            mujoco.mj_resetData(self.model, self.data)
-            self.data.qpos[:] = qpos_before
-            self.data.qvel[:] = qvel_before
-            mujoco.mj_forward(self.model, self.data)
+        diverged = bool(self.plant.diverged[0])
+        reason = self.plant.reason(0)
 
         obs = self._observation()
         info = self._state_info(obs)
         omega_body = obs[9:12]
         cost_rate = self.rate_weight * float(omega_body @ omega_body)
-        cost_torque = self.torque_weight * float(torque_Nm @ torque_Nm)
+        cost_torque = self.torque_weight * float(torque_applied @ torque_applied)
         reward = -(info["psi"] + cost_rate + cost_torque)
-        diverged = bool(rejected) or not bool(np.all(np.isfinite(obs))) or info["rate_norm_rad_s"] > DIVERGED_RATE
         self._terminated = diverged
-        info.update(cost_rate=cost_rate, cost_torque=cost_torque, torque_applied_Nm=torque_Nm, diverged=diverged)
-        if rejected:
-            info["mujoco_warning"] = ", ".join(rejected)
+        info.update(cost_rate=cost_rate, cost_torque=cost_torque, torque_applied_Nm=torque_applied, diverged=diverged)
+        if diverged:
+            info["diverged_reason"] = reason
+            if reason.startswith("MuJoCo warning "):
+                info["mujoco_warning"] = reason[len("MuJoCo warning "):]
         return obs, float(reward), diverged, False, info
 
     def render(self) -> NDArray[np.uint8] | None:
@@ -411,7 +347,7 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
             self._scene_data = mujoco.MjData(scene)
         assert self._scene_model is not None and self._scene_data is not None
         # the scene is scenery around the same body: copy the attitude, compute kinematics
-        self._scene_data.qpos[:] = self.data.qpos
+        self._scene_data.qpos[:] = self.plant.quat_wxyz[0]
         mujoco.mj_kinematics(self._scene_model, self._scene_data)
         mujoco.mj_camlight(self._scene_model, self._scene_data)
         self._renderer.update_scene(self._scene_data, camera=self.camera)
@@ -429,8 +365,7 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
 
     def _observation(self) -> NDArray[np.float64]:
         # the simulator's kernel, so that R is bit-for-bit the one quadattitude.simulate records
-        quat_to_matrix(self.data.qpos.reshape(1, 4), self._R)
-        return np.concatenate([self._R.ravel(), self.data.qvel])
+        return np.concatenate([self.plant.R[0].ravel(), self.plant.omega_body[0]])
 
     def _state_info(self, obs: NDArray[np.float64]) -> dict[str, Any]:
         R, omega_body = obs[:9].reshape(3, 3), obs[9:12]
@@ -452,13 +387,8 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
             raise ValueError(f"options['initial'] must be 'random' or 'paper', got {initial!r}")
         if initial == "paper" and ("max_angle_rad" in options or "max_rate_rad_s" in options):
             raise ValueError("max_angle_rad and max_rate_rad_s bound the random start; they do not apply to initial='paper'")
-        max_angle = _bounded(
-            options.get("max_angle_rad", self.init_max_angle_rad), "max_angle_rad", math.pi, "rad", "a rotation angle"
-        )
-        max_rate = _bounded(
-            options.get("max_rate_rad_s", self.init_max_rate_rad_s), "max_rate_rad_s", DIVERGED_RATE, "rad/s",
-            "faster starts count as diverged",
-        )
+        max_angle = _angle_bound(options.get("max_angle_rad", self.init_max_angle_rad), "max_angle_rad")
+        max_rate = _rate_bound(options.get("max_rate_rad_s", self.init_max_rate_rad_s), "max_rate_rad_s")
         if initial == "random":
             quat_wxyz, omega_body = sample_initial_state(self.np_random, max_angle, max_rate)
         else:
@@ -476,98 +406,3 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         return quat_wxyz, omega_body
 
 
-class ControllerPolicy:
-    """Drive a quadattitude controller from the attitude env's observations.
-
-    ``policy(obs)`` splits the observation into (R, Omega) (:func:`state_from_observation`),
-    asks the controller for its torque U(t) in N m and returns the action
-    ``U / torque_scale_Nm``. One observation (12 + 3N,) gives an action (3,); a vector
-    env's batch (B, 12 + 3N) gives (B, 3). Call :meth:`reset` at every env reset.
-
-    Parameters
-    ----------
-    controller
-        An object following :class:`~quadattitude.controllers.Controller`: ``Lee(...)``,
-        ``Predictor(delay_model=...)``, ...
-    torque_scale_Nm
-        The env's torque per unit action (``env.unwrapped.torque_scale_Nm``).
-    """
-
-    def __init__(self, controller: Controller, torque_scale_Nm: float = DEFAULT_TORQUE_SCALE_NM) -> None:
-        if not isinstance(controller, Controller):
-            raise ValueError(f"controller must have reset() and __call__(R, omega_body), got {controller!r}")
-        self.controller = controller
-        self.torque_scale_Nm = _validate.gain(torque_scale_Nm, "torque_scale_Nm")
-
-    def reset(self, torque_history: ArrayLike | None = None) -> None:
-        """Reset the controller (``torque_history`` in N m, as :meth:`Controller.reset`)."""
-        self.controller.reset(torque_history)
-
-    def __call__(self, observation: ArrayLike) -> NDArray[np.float64]:
-        R, omega_body = state_from_observation(observation)
-        single = R.ndim == 2
-        torque_Nm = self.controller(R.reshape(-1, 3, 3), omega_body.reshape(-1, 3))
-        action = torque_Nm / self.torque_scale_Nm
-        return action[0] if single else action
-
-    def __repr__(self) -> str:
-        return f"ControllerPolicy({self.controller!r}, torque_scale_Nm={self.torque_scale_Nm:g})"
-
-
-def make_attitude_env(
-    *,
-    delay: float = DEFAULT_DELAY_S,
-    observe_in_flight: bool = False,
-    inertia: ArrayLike | None = None,
-    inertia_scale: float | ArrayLike = 1.0,
-    torque_scale_Nm: float = DEFAULT_TORQUE_SCALE_NM,
-    rate_weight: float = DEFAULT_RATE_WEIGHT,
-    torque_weight: float = DEFAULT_TORQUE_WEIGHT,
-    init_max_angle_rad: float = math.pi,
-    init_max_rate_rad_s: float = DEFAULT_INIT_MAX_RATE,
-    render_mode: str | None = None,
-    width: int = 640,
-    height: int = 480,
-    camera: str = "chase",
-) -> InputDelay:
-    """The registered entry point: :class:`AttitudeEnv` behind an ``InputDelay`` of ``delay`` s.
-
-    ``delay`` is D in s (default 0.1, the paper's): finite, >= 0 and a whole multiple of
-    the 1 ms control period. ``observe_in_flight`` appends the commands in flight to the
-    observation. The other arguments are :class:`AttitudeEnv`'s. The delay is recorded in
-    the env's kwargs, so ``gymnasium.make(env.spec)`` rebuilds the same env.
-    """
-    _validate.delay_steps(delay, CONTROL_DT, "delay")
-    env = AttitudeEnv(
-        inertia=inertia,
-        inertia_scale=inertia_scale,
-        torque_scale_Nm=torque_scale_Nm,
-        rate_weight=rate_weight,
-        torque_weight=torque_weight,
-        init_max_angle_rad=init_max_angle_rad,
-        init_max_rate_rad_s=init_max_rate_rad_s,
-        render_mode=render_mode,
-        width=width,
-        height=height,
-        camera=camera,
-    )
-    delayed = InputDelay(env, delay_s=delay, control_dt=CONTROL_DT, observe_in_flight=observe_in_flight)
-    delayed._recorded_in_env_kwargs = True
-    return delayed
-
-
-# gymnasium.make reads an entry point's metadata to offer render modes (and "human" via
-# its HumanRendering wrapper); the factory has the env's.
-make_attitude_env.metadata = AttitudeEnv.metadata  # type: ignore[attr-defined]
-
-
-def register_envs() -> None:
-    """Register ``quadattitude/Attitude-v0`` with Gymnasium; calling it again does nothing."""
-    if ENV_ID in gymnasium.registry:
-        return
-    gymnasium.register(
-        id=ENV_ID,
-        entry_point="quadattitude.env:make_attitude_env",
-        max_episode_steps=horizon_steps(DEFAULT_HORIZON_S, CONTROL_DT),
-        nondeterministic=False,
-    )

@@ -1,0 +1,42 @@
+"""The Gymnasium environment of the benchmark: the same plant and delay it scores.
+
+``gymnasium.make("quadattitude/Attitude-v0", delay=0.1)`` builds
+:class:`~quadattitude.env.attitude.AttitudeEnv` (the plant of eq. 1, a
+:class:`~quadattitude.plant.BatchPlant` of one) behind
+:class:`~quadattitude.env.wrappers.InputDelay` (the core's FIFO delay line). Modules:
+``attitude`` (the env), ``wrappers`` (the delay), ``policy`` (controllers as policies),
+``registration`` (the id; ``import quadattitude`` registers it).
+"""
+
+from __future__ import annotations
+
+from ..initial import sample_initial_state
+from .attitude import (
+    DEFAULT_DELAY_S,
+    DEFAULT_HORIZON_S,
+    DEFAULT_INIT_MAX_RATE,
+    DEFAULT_RATE_WEIGHT,
+    DEFAULT_TORQUE_SCALE_NM,
+    DEFAULT_TORQUE_WEIGHT,
+    AttitudeEnv,
+)
+from .policy import ControllerPolicy, state_from_observation
+from .registration import ENV_ID, make_attitude_env, register_envs
+from .wrappers import InputDelay
+
+__all__ = [
+    "ENV_ID",
+    "AttitudeEnv",
+    "ControllerPolicy",
+    "InputDelay",
+    "make_attitude_env",
+    "register_envs",
+    "state_from_observation",
+    "sample_initial_state",
+    "DEFAULT_DELAY_S",
+    "DEFAULT_HORIZON_S",
+    "DEFAULT_TORQUE_SCALE_NM",
+    "DEFAULT_RATE_WEIGHT",
+    "DEFAULT_TORQUE_WEIGHT",
+    "DEFAULT_INIT_MAX_RATE",
+]

@@ -1,0 +1,155 @@
+"""Gymnasium wrappers. :class:`InputDelay` is the benchmark's FIFO input delay.
+
+It delays every action by ``D`` seconds with the core's :class:`~quadattitude.delay.DelayLine`,
+the one delay line of the simulator and the sweeps: the inner env receives at step k the
+action issued at step ``k - N``, ``N = D / dt`` (the sampled transport PDE of eq. 6, giving
+the plant ``U(t - D)`` of eq. 1). It works on any env with a ``Box`` action space.
+"""
+
+from __future__ import annotations
+
+from typing import Any, SupportsFloat
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import ArrayLike, NDArray
+
+from .. import _validate
+from ..delay import DelayLine
+
+__all__ = ["InputDelay"]
+
+
+class InputDelay(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
+    """Delay the actions of ``env`` by ``delay_s`` seconds (a FIFO of N = D / dt actions).
+
+    At step k the wrapper records the action ``a_k`` and steps the inner env with
+    ``a_{k-N}``; for ``k < N`` it uses the pre-history loaded at reset (zeros by default,
+    the paper's ``U(theta)``, ``theta in [-D, 0)``). With ``N = 0`` it passes actions through.
+
+    The delayed system's state is the inner state *and* the N actions in flight; with
+    ``observe_in_flight=True`` they are appended to a flat ``Box`` observation, oldest
+    first (the next one applied first), so the observation is Markov.
+
+    Parameters
+    ----------
+    env
+        The env to delay; its action space must be a ``Box``.
+    delay_s
+        Delay D in s: finite, >= 0 and a whole multiple of ``control_dt``; rejected with
+        the core's message otherwise.
+    control_dt
+        Duration of one env step in s. ``None`` takes ``env.unwrapped.dt`` (the attitude
+        env's 1 ms control period, or a Gymnasium MuJoCo env's ``dt``).
+    observe_in_flight
+        Append the actions in flight, flattened (N x action size), to the observation.
+        Needs a one-dimensional ``Box`` observation space. Their bounds are the action
+        space's: an out-of-bounds action leaves the observation space while it is in flight.
+
+    Notes
+    -----
+    ``reset(options={"action_history": h, ...})`` loads the pre-history, ``h`` of shape
+    (N, *action_shape), oldest first; the remaining options go to the inner env.
+    ``info`` gains ``"action_issued"`` (``a_k``) and ``"action_applied"`` (``a_{k-N}``).
+
+    Examples
+    --------
+    >>> import gymnasium as gym
+    >>> env = InputDelay(gym.make("Pendulum-v1"), delay_s=0.1)  # Pendulum: dt = 0.05 s
+    >>> env.delay_steps
+    2
+    """
+
+    def __init__(
+        self,
+        env: gymnasium.Env,
+        delay_s: float,
+        *,
+        control_dt: float | None = None,
+        observe_in_flight: bool = False,
+    ) -> None:
+        gymnasium.utils.RecordConstructorArgs.__init__(
+            self, delay_s=delay_s, control_dt=control_dt, observe_in_flight=observe_in_flight
+        )
+        gymnasium.Wrapper.__init__(self, env)
+        if not isinstance(env.action_space, spaces.Box):
+            raise ValueError(f"InputDelay needs a Box action space, got {env.action_space!r}")
+        if control_dt is None:
+            control_dt = getattr(env.unwrapped, "dt", None)
+            if control_dt is None:
+                raise ValueError(
+                    f"{env.unwrapped!r} has no `dt`; pass control_dt, the duration of one step in s"
+                )
+        if not isinstance(observe_in_flight, (bool, np.bool_)):
+            raise ValueError(f"observe_in_flight must be True or False, got {observe_in_flight!r}")
+        self.control_dt = _validate.control_period(control_dt)
+        self._action_shape: tuple[int, ...] = tuple(env.action_space.shape)
+        n_inputs = int(np.prod(self._action_shape))
+        # DelayLine validates the delay with the core's message (name "delay")
+        self._line = DelayLine(delay_s, control_dt=self.control_dt, n_inputs=n_inputs)
+        self.delay_steps: int = int(self._line.delay_steps)
+        self.delay_s: float = self.delay_steps * self.control_dt
+        self.observe_in_flight = bool(observe_in_flight)
+        # set by quadattitude.env.make_attitude_env: the delay is then already one of the
+        # registered env's kwargs, so this wrapper must not add itself to env.spec again
+        self._recorded_in_env_kwargs = False
+
+        if self.observe_in_flight:
+            inner = env.observation_space
+            if not (isinstance(inner, spaces.Box) and len(inner.shape) == 1):
+                raise ValueError(
+                    f"observe_in_flight needs a one-dimensional Box observation space, got {inner!r}"
+                )
+            a_low = np.asarray(env.action_space.low, dtype=inner.dtype).ravel()
+            a_high = np.asarray(env.action_space.high, dtype=inner.dtype).ravel()
+            self.observation_space = spaces.Box(
+                low=np.concatenate([inner.low, np.tile(a_low, self.delay_steps)]),
+                high=np.concatenate([inner.high, np.tile(a_high, self.delay_steps)]),
+                dtype=inner.dtype,
+            )
+
+    @property
+    def spec(self) -> gymnasium.envs.registration.EnvSpec | None:
+        """The env spec; for the registered attitude env the delay is in its kwargs."""
+        if self._recorded_in_env_kwargs:
+            return self.env.spec
+        return super().spec
+
+    def in_flight(self) -> NDArray[np.float64]:
+        """Actions issued but not yet applied, oldest first, shape (N, *action_shape)."""
+        return self._line.in_flight().reshape((self.delay_steps,) + self._action_shape)
+
+    def _augment(self, observation: Any) -> Any:
+        if not self.observe_in_flight:
+            return observation
+        pending = self._line.in_flight().ravel().astype(self.observation_space.dtype)
+        return np.concatenate([np.asarray(observation), pending])
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[Any, dict[str, Any]]:
+        """Reset the inner env and load the delay line's pre-history (zeros by default)."""
+        inner_options = None if options is None else dict(options)
+        history: ArrayLike | None = None
+        if inner_options is not None and "action_history" in inner_options:
+            history = _validate.finite_vector(
+                inner_options.pop("action_history"),
+                (self.delay_steps,) + self._action_shape,
+                "action_history",
+            ).reshape(self.delay_steps, -1)
+        obs, info = self.env.reset(seed=seed, options=inner_options)
+        self._line.reset(history)
+        return self._augment(obs), info
+
+    def step(self, action: ArrayLike) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
+        """Issue ``action`` now; step the inner env with the action issued N steps ago."""
+        # checked here, not when it comes out of the line N steps later
+        issued = _validate.finite_vector(action, self._action_shape, "action")
+        # in the action space's dtype, as the inner env would receive it undelayed
+        applied = self._line.push(issued.ravel()).reshape(self._action_shape).astype(self.action_space.dtype)
+        obs, reward, terminated, truncated, info = self.env.step(applied)
+        info = dict(info)
+        info["action_issued"] = issued.copy()
+        info["action_applied"] = applied.copy()
+        return self._augment(obs), reward, terminated, truncated, info

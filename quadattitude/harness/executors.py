@@ -1,0 +1,192 @@
+"""Executors: where the batches of a sweep run. Writing, resuming and progress stay in the harness.
+
+The protocol is small. The harness builds a :class:`BatchJob` (a picklable callable that
+runs one batch of episodes and returns its CSV rows, plus ``prepare()`` to run once per
+worker), hands it to :meth:`Executor.start` as early as it can (workers then warm up while
+the harness prepares its output directory), and iterates :meth:`Executor.run` over the
+batches, writing each batch's rows as they arrive, in any order.
+
+* :class:`InProcess`: the batches one after another in this process (``--jobs 1``);
+* :class:`ProcessPool`: a ``concurrent.futures`` process pool (``--jobs N``), start method
+  ``fork`` (default on Linux) or ``spawn``/``forkserver``; the job (configuration, the
+  controllers' specs and the ``--plugin`` modules) is sent to every worker, so controllers
+  registered at run time, by a plugin or by an entry point all reach it.
+
+A new executor (a cluster, say) is one class with ``start``, ``run`` and ``close``.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from typing import Any, Protocol
+
+__all__ = ["BatchJob", "Executor", "InProcess", "ProcessPool", "make_executor", "START_METHODS"]
+
+Rows = list[dict[str, str]]
+#: Start methods a :class:`ProcessPool` accepts.
+START_METHODS: tuple[str, ...] = ("fork", "spawn", "forkserver")
+
+
+class BatchJob(Protocol):
+    """A picklable unit of work: one batch of episodes in, its CSV rows out."""
+
+    def prepare(self) -> None:
+        """Run once in each worker before its first batch (imports, compiled kernels)."""
+        ...
+
+    def __call__(self, batch: Sequence[Any], tick: Callable[[int], None] | None) -> Rows:
+        """Run ``batch``; call ``tick(n)`` as n episode-steps advance; return its rows."""
+        ...
+
+
+class Executor(Protocol):
+    """Runs the batches of a :class:`BatchJob` and yields each batch's rows as it finishes."""
+
+    #: How many batches it runs at once (the harness splits the work accordingly).
+    workers: int
+
+    def start(self, job: BatchJob) -> None:
+        """Get ready to run ``job`` (start and warm up workers); may return before they are."""
+        ...
+
+    def run(
+        self,
+        batches: Sequence[Sequence[Any]],
+        *,
+        progress: Callable[[int], None] | None = None,
+        idle: Callable[[], None] | None = None,
+    ) -> Iterator[Rows]:
+        """Yield the rows of every batch, in completion order.
+
+        ``progress(n)`` is called with the episode-steps advanced since its last call;
+        ``idle()``, if given, is called once in this process while workers compute.
+        """
+        ...
+
+    def close(self) -> None:
+        """Stop workers; pending batches are cancelled."""
+        ...
+
+
+class InProcess:
+    """Every batch in this process, one after another."""
+
+    workers = 1
+
+    def __init__(self) -> None:
+        self._job: BatchJob | None = None
+
+    def start(self, job: BatchJob) -> None:
+        self._job = job
+        job.prepare()
+
+    def run(
+        self,
+        batches: Sequence[Sequence[Any]],
+        *,
+        progress: Callable[[int], None] | None = None,
+        idle: Callable[[], None] | None = None,
+    ) -> Iterator[Rows]:
+        assert self._job is not None, "start() first"
+        for batch in batches:
+            yield self._job(batch, progress)
+
+    def close(self) -> None:
+        self._job = None
+
+
+_worker_job: Any = None
+_worker_counter: Any = None
+
+
+def _init_worker(job: BatchJob, counter: Any) -> None:
+    global _worker_job, _worker_counter
+    _worker_job, _worker_counter = job, counter
+    job.prepare()
+
+
+def _tick(steps: int) -> None:
+    with _worker_counter.get_lock():
+        _worker_counter.value += steps
+
+
+def _run_in_worker(batch: Sequence[Any]) -> Rows:
+    return _worker_job(batch, _tick)
+
+
+class ProcessPool:
+    """Batches on a pool of ``workers`` processes; at most ``2 * workers`` batches in flight.
+
+    Parameters
+    ----------
+    workers
+        Number of processes (>= 1).
+    start_method
+        ``"fork"`` (Linux default: workers start in milliseconds and inherit the loaded
+        kernels), ``"spawn"`` or ``"forkserver"`` (workers import the package afresh and get
+        the job pickled: every controller must be importable by name).
+    """
+
+    def __init__(self, workers: int, start_method: str = "fork") -> None:
+        if start_method not in START_METHODS:
+            raise ValueError(f"--start-method must be one of {', '.join(START_METHODS)}, got {start_method!r}")
+        self.workers = int(workers)
+        self.start_method = start_method
+        self._pool: ProcessPoolExecutor | None = None
+        self._counter: Any = None
+
+    def start(self, job: BatchJob) -> None:
+        ctx = mp.get_context(self.start_method)
+        self._counter = ctx.Value("q", 0)
+        # each worker loads the compiled kernels in its initializer, all in parallel,
+        # while the harness prepares its output
+        self._pool = ProcessPoolExecutor(
+            max_workers=self.workers, mp_context=ctx, initializer=_init_worker, initargs=(job, self._counter)
+        )
+
+    def run(
+        self,
+        batches: Sequence[Sequence[Any]],
+        *,
+        progress: Callable[[int], None] | None = None,
+        idle: Callable[[], None] | None = None,
+    ) -> Iterator[Rows]:
+        assert self._pool is not None, "start() first"
+        queue = list(batches)
+        pending: set[Future[Rows]] = set()
+        reported = self._counter.value
+
+        def fill() -> None:
+            while queue and len(pending) < 2 * self.workers:
+                pending.add(self._pool.submit(_run_in_worker, queue.pop(0)))  # type: ignore[union-attr]
+
+        fill()
+        if idle is not None:
+            idle()  # with fork, the workers were started before: they inherit none of it
+        while pending:
+            ready, _ = wait(pending, timeout=0.2, return_when=FIRST_COMPLETED)
+            for fut in ready:
+                pending.discard(fut)
+                yield fut.result()
+            fill()
+            if progress is not None:
+                now = self._counter.value
+                if now > reported:
+                    progress(now - reported)
+                    reported = now
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(cancel_futures=True)
+            self._pool = None
+
+
+def make_executor(jobs: int, n_batches_max: int, start_method: str = "fork") -> Executor:
+    """:class:`InProcess` for one job (or one batch), else a :class:`ProcessPool` of at most
+    ``n_batches_max`` workers: never more processes than there is work for."""
+    workers = min(int(jobs), int(n_batches_max))
+    if workers <= 1:
+        return InProcess()
+    return ProcessPool(workers, start_method)

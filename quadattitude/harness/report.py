@@ -1,0 +1,98 @@
+"""Tables from sweep results: settling time over delay x inertia scale, per controller."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .sweep import SweepConfig
+
+__all__ = ["SettlingTable", "settling_tables", "tables_markdown", "scale_label"]
+
+
+def scale_label(scale: Sequence[float]) -> str:
+    """'0.8' for a uniform scale, 'sx/sy/sz' per axis."""
+    if scale[0] == scale[1] == scale[2]:
+        return f"{scale[0]:g}"
+    return "/".join(f"{s:g}" for s in scale)
+
+
+@dataclass
+class SettlingTable:
+    """Median settling time (s) over initial conditions, NaN where none converged."""
+
+    title: str
+    delays: list[float]
+    scales: list[str]
+    median: NDArray[np.float64]
+    converged: NDArray[np.int64]
+    total: NDArray[np.int64]
+
+    def cell(self, i: int, j: int) -> str:
+        if self.total[i, j] == 0:
+            return ""
+        if self.converged[i, j] == 0:
+            return "-"
+        text = f"{self.median[i, j]:.2f}"
+        if self.total[i, j] > 1:
+            text += f" ({self.converged[i, j]}/{self.total[i, j]})"
+        return text
+
+    def markdown(self) -> str:
+        head = "| D (s) \\ scale | " + " | ".join(self.scales) + " |"
+        rule = "|---|" + "---|" * len(self.scales)
+        body = [
+            f"| {d:g} | " + " | ".join(self.cell(i, j) for j in range(len(self.scales))) + " |"
+            for i, d in enumerate(self.delays)
+        ]
+        return "\n".join([f"**{self.title}**", "", head, rule, *body])
+
+
+def settling_tables(rows: list[dict[str, str]], config: SweepConfig) -> list[SettlingTable]:
+    """One table per controller (and per delay mismatch when there are several)."""
+    delays = [float(d) for d in config.delays]
+    labels = [scale_label(s) for s in config.inertia_scales]
+    keys: dict[tuple[str, str], list[dict[str, str]]] = {}
+    for r in rows:
+        mism = ""
+        if r["delay_model"] and len(config.delay_mismatch) > 1:
+            ratio = float(r["delay_model"]) / float(r["delay"]) if float(r["delay"]) else 1.0
+            mism = f", D_hat/D = {ratio:.3g}"
+        keys.setdefault((r["controller"], mism), []).append(r)
+    tables = []
+    for (name, mism), rs in sorted(keys.items(), key=lambda kv: (config.controllers.index(kv[0][0]), kv[0][1])):
+        shape = (len(delays), len(labels))
+        times: dict[tuple[int, int], list[float]] = {}
+        conv = np.zeros(shape, dtype=np.int64)
+        total = np.zeros(shape, dtype=np.int64)
+        for r in rs:
+            i = int(np.argmin(np.abs(np.array(delays) - float(r["delay"]))))
+            s = (float(r["inertia_scale_x"]), float(r["inertia_scale_y"]), float(r["inertia_scale_z"]))
+            j = labels.index(scale_label(s))
+            total[i, j] += 1
+            if r["converged"] == "true":
+                conv[i, j] += 1
+                times.setdefault((i, j), []).append(float(r["settling_time"]))
+        med = np.full(shape, np.nan)
+        for (i, j), ts in times.items():
+            med[i, j] = float(np.median(ts))
+        tables.append(SettlingTable(f"{name}{mism}", delays, labels, med, conv, total))
+    return tables
+
+
+def tables_markdown(tables: list[SettlingTable], config: SweepConfig) -> str:
+    ic = "the paper's initial condition" if config.initial == "paper" else f"{config.n_initial} random initial conditions (seed {config.seed}; cells: median (converged/total))"
+    lines = [
+        "# Sweep summary",
+        "",
+        f"Settling time in s (theta < 1 deg and |Omega| < 0.01 rad/s until t = {config.horizon:g} s); "
+        f"'-' = did not converge. Gains k_R = {config.k_R:g}, k_Omega = {config.k_Omega:g}; {ic}. "
+        "Inertia scale = plant inertia / controller model inertia.",
+        "",
+    ]
+    for t in tables:
+        lines += [t.markdown(), ""]
+    return "\n".join(lines)

@@ -1,0 +1,380 @@
+"""The benchmark harness: a grid of episodes over controller x delay x inertia x initial state.
+
+A :class:`SweepConfig` names the grid (and each controller's options); :func:`episodes`
+expands it; :func:`run_sweep` splits the episodes into lockstep batches, hands them to an
+executor (:mod:`quadattitude.harness.executors`), and appends one durable CSV row per
+finished episode (:mod:`quadattitude.harness.store`); ``resume=True`` finishes a killed
+sweep. Each batch runs through :func:`quadattitude.simulator.run_batch`, the loop of
+:func:`quadattitude.simulate`.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .. import _validate
+from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, _kernels, controller_spec, load_plugin, make_controller
+from ..controllers.base import ControllerSpec, register_spec
+from ..initial import RANDOM_RATE_MAX, initial_conditions
+from ..metrics import EpisodeMetrics
+from ..model import CONTROL_DT
+from ..plant import PlantParams
+from ..simulator import controller_groups, horizon_steps, run_batch
+from .executors import Executor, make_executor
+from .grid import check_scales
+from .store import CSV_COLUMNS, ResultsCsv, SweepRefused, prepare_output, read_results
+
+__all__ = [
+    "SweepConfig",
+    "Episode",
+    "SweepJob",
+    "RANDOM_RATE_MAX",
+    "STANDARD_DELAYS",
+    "STANDARD_SCALES",
+    "CSV_COLUMNS",
+    "initial_conditions",
+    "episodes",
+    "run_episodes",
+    "run_sweep",
+    "read_results",
+    "SweepRefused",
+]
+
+STANDARD_DELAYS: tuple[float, ...] = (0.05, 0.10, 0.15, 0.20, 0.25, 0.30)
+STANDARD_SCALES: tuple[float, ...] = (0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3)
+#: Episodes per lockstep batch at most: bounds the work a kill can lose.
+MAX_BATCH: int = 64
+
+_Options = tuple[tuple[str, tuple[tuple[str, Any], ...]], ...]
+
+
+def _freeze_options(options: Mapping[str, Mapping[str, Any]] | _Options) -> _Options:
+    items = options.items() if isinstance(options, Mapping) else options
+    out = []
+    for name, opts in items:
+        pairs = opts.items() if isinstance(opts, Mapping) else opts
+        out.append((str(name), tuple(sorted((str(k), tuple(v) if isinstance(v, list) else v) for k, v in pairs))))
+    return tuple(sorted(out))
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """A benchmark grid. Inertia scale = true plant inertia / controller's model inertia.
+
+    The controllers' model inertia is the paper's; the plant's is ``scale * PAPER_INERTIA``
+    per axis. ``delay_mismatch`` is D_hat / D for controllers that compensate a delay
+    (their spec says so); D_hat is rounded to the nearest control period and recorded.
+
+    ``k_R``, ``k_Omega`` are the shorthand for every controller that declares those
+    options; ``controller_options`` (``{name: {option: value}}``, the CLI's ``--set``) sets
+    any declared option of one controller and wins over the shorthand. ``plugins`` are
+    modules imported (in every worker too) before the controllers are looked up.
+    """
+
+    controllers: tuple[str, ...] = ("lee", "predictor")
+    delays: tuple[float, ...] = STANDARD_DELAYS
+    inertia_scales: tuple[tuple[float, float, float], ...] = tuple((s, s, s) for s in STANDARD_SCALES)
+    delay_mismatch: tuple[float, ...] = (1.0,)
+    initial: str = "paper"
+    n_initial: int = 1
+    seed: int = 0
+    k_R: float = DEFAULT_K_R
+    k_Omega: float = DEFAULT_K_OMEGA
+    horizon: float = 10.0
+    control_dt: float = CONTROL_DT
+    controller_options: _Options = field(default=())
+    plugins: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "controller_options", _freeze_options(self.controller_options))
+        object.__setattr__(self, "plugins", tuple(self.plugins))
+
+    def load_plugins(self) -> None:
+        """Import the ``plugins`` modules (they register controllers)."""
+        for module in self.plugins:
+            load_plugin(module)
+
+    def options_for(self, name: str) -> dict[str, Any]:
+        """The options controller ``name`` is built with: the ``--gains`` shorthand where it
+        declares ``k_R`` / ``k_Omega``, then its ``controller_options``, all checked by its spec."""
+        spec = controller_spec(name)
+        opts: dict[str, Any] = {}
+        for key, value in (("k_R", self.k_R), ("k_Omega", self.k_Omega)):
+            if spec.has_option(key):
+                opts[key] = value
+        opts.update(dict(dict(self.controller_options).get(name, ())))
+        return spec.resolve(opts)
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` with a one-line reason for any invalid axis or value."""
+        self.load_plugins()
+        if not self.controllers:
+            raise ValueError("--controllers is empty")
+        if len(set(self.controllers)) != len(self.controllers):
+            raise ValueError("--controllers has repeated names")
+        for axis, values in (("--delays", self.delays), ("--inertia-scales", self.inertia_scales), ("--delay-mismatch", self.delay_mismatch)):
+            if not values:
+                raise ValueError(f"{axis} is empty")
+        for d in self.delays:
+            _validate.delay_steps(d, self.control_dt, "--delays value")
+        check_scales(list(self.inertia_scales), "--inertia-scales")
+        for m in self.delay_mismatch:
+            if not (math.isfinite(m) and m >= 0):
+                raise ValueError(f"--delay-mismatch values must be finite and >= 0, got {m!r}")
+        _validate.gain(self.k_R, "k_R (--gains)")
+        _validate.gain(self.k_Omega, "k_Omega (--gains)")
+        horizon_steps(self.horizon, self.control_dt)
+        if self.initial not in ("paper", "random") or self.n_initial < 1:
+            raise ValueError(f"--initial must be 'paper' or 'random:N', got {self.initial}:{self.n_initial}")
+        for name, opts in self.controller_options:
+            if name not in self.controllers:
+                raise ValueError(f"--set names controller {name!r}, which is not in --controllers ({', '.join(self.controllers)})")
+            if controller_spec(name).compensates_delay and any(k == "delay_model" for k, _ in opts):
+                raise ValueError(f"--set {name}.delay_model: the sweep sets D_hat per episode; use --delay-mismatch")
+        for name in self.controllers:
+            make_controller(name, delay=self.delays[0], control_dt=self.control_dt, **self.options_for(name))
+
+    def as_dict(self) -> dict[str, Any]:
+        """The configuration as JSON data, with each controller's resolved options and factory."""
+        d: dict[str, Any] = {f: getattr(self, f) for f in self.__dataclass_fields__}
+        d["controller_options"] = {name: dict(opts) for name, opts in self.controller_options}
+        specs = {}
+        for name in self.controllers:
+            spec = controller_spec(name)
+            specs[name] = {
+                "factory": f"{getattr(spec.factory, '__module__', '?')}:{getattr(spec.factory, '__qualname__', repr(spec.factory))}",
+                "compensates_delay": spec.compensates_delay,
+                "options": self.options_for(name),
+            }
+        d["controller_specs"] = specs
+        return json.loads(json.dumps(d, default=_json_default))
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, (np.floating, np.integer)):
+        return obj.item()
+    raise TypeError(f"{obj!r} is not JSON data")
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One cell of the grid with its initial state."""
+
+    index: int
+    controller: str
+    delay: float
+    delay_model: float | None  # None for controllers without a model delay
+    scale: tuple[float, float, float]
+    initial: str
+    R0: NDArray[np.float64] = field(repr=False, compare=False)
+    omega0: NDArray[np.float64] = field(repr=False, compare=False)
+
+
+def episodes(config: SweepConfig) -> list[Episode]:
+    """All episodes of the grid, in a fixed order; ``index`` is the row's id."""
+    config.load_plugins()
+    ics = initial_conditions(config.initial, config.n_initial, config.seed)
+    out: list[Episode] = []
+    dt = config.control_dt
+    for name in config.controllers:
+        mismatches: Sequence[float | None] = config.delay_mismatch if controller_spec(name).compensates_delay else (None,)
+        for d in config.delays:
+            delay = _validate.delay_steps(d, dt) * dt
+            for m in mismatches:
+                d_model = None if m is None else round(m * delay / dt) * dt
+                for scale in config.inertia_scales:
+                    for ic_id, R0, w0 in ics:
+                        out.append(Episode(len(out), name, delay, d_model, scale, ic_id, R0, w0))
+    return out
+
+
+def _fmt(x: float | None) -> str:
+    return "" if x is None else repr(float(x))
+
+
+def _row(ep: Episode, m: EpisodeMetrics, wall_s: float) -> dict[str, str]:
+    uniform = ep.scale[0] == ep.scale[1] == ep.scale[2]
+    return {
+        "episode": str(ep.index),
+        "controller": ep.controller,
+        "delay": _fmt(ep.delay),
+        "delay_model": _fmt(ep.delay_model),
+        "inertia_scale": _fmt(ep.scale[0]) if uniform else "",
+        "inertia_scale_x": _fmt(ep.scale[0]),
+        "inertia_scale_y": _fmt(ep.scale[1]),
+        "inertia_scale_z": _fmt(ep.scale[2]),
+        "initial": ep.initial,
+        "converged": str(m.converged).lower(),
+        "settling_time": _fmt(m.settling_time),
+        "final_angle_deg": _fmt(m.final_angle_deg),
+        "final_rate": _fmt(m.final_rate),
+        "max_angle_deg": _fmt(m.max_angle_deg),
+        "peak_torque": _fmt(m.peak_torque),
+        "effort": _fmt(m.effort),
+        "diverged": str(m.diverged).lower(),
+        "end_time": _fmt(m.end_time),
+        "wall_s": f"{wall_s:.6f}",
+    }
+
+
+def run_episodes(config: SweepConfig, batch: Sequence[Episode], progress: Callable[[int], None] | None = None) -> list[dict[str, str]]:
+    """Run ``batch`` in lockstep (one plant batch, one controller per name); CSV rows.
+
+    ``wall_s`` of each row is the batch's wall time divided by its number of episodes.
+    """
+    t0 = time.perf_counter()
+    options = {name: config.options_for(name) for name in dict.fromkeys(e.controller for e in batch)}
+    order, groups = controller_groups(
+        [(e.controller, e.delay, e.delay_model) for e in batch], options, control_dt=config.control_dt, rank=config.controllers
+    )
+    eps = [batch[i] for i in order]
+    plants: dict[tuple[float, float, float], PlantParams] = {}
+    for e in eps:
+        if e.scale not in plants:
+            plants[e.scale] = PlantParams.scaled(e.scale)
+    res = run_batch(
+        groups,
+        np.array([e.delay for e in eps]),
+        config.horizon,
+        np.array([e.R0 for e in eps]),
+        np.array([e.omega0 for e in eps]),
+        [plants[e.scale] for e in eps],
+        control_dt=config.control_dt,
+        progress=progress,
+    )
+    wall = (time.perf_counter() - t0) / len(eps)
+    return [_row(ep, res.metrics(b), wall) for b, ep in enumerate(eps)]
+
+
+@dataclass(frozen=True)
+class SweepJob:
+    """The picklable :class:`~quadattitude.harness.executors.BatchJob` of a sweep.
+
+    It carries the configuration and the specs of its controllers, so a worker started
+    with ``spawn`` knows controllers registered at run time; ``prepare`` imports the
+    plugins and loads the compiled kernels.
+    """
+
+    config: SweepConfig
+    specs: tuple[ControllerSpec, ...] = ()
+
+    def prepare(self) -> None:
+        from ..controllers.base import _REGISTRY
+        from ..plant import _kernels as plant_kernels
+
+        self.config.load_plugins()
+        for spec in self.specs:
+            known = _REGISTRY.get(spec.name)
+            if known is None or known.factory is not spec.factory:
+                register_spec(spec)
+        _kernels.warm_up()
+        plant_kernels.warm_up()
+
+    def __call__(self, batch: Sequence[Episode], tick: Callable[[int], None] | None) -> list[dict[str, str]]:
+        return run_episodes(self.config, batch, tick)
+
+
+def _chunks(todo: list[Episode], jobs: int) -> list[list[Episode]]:
+    """Split episodes into lockstep batches with balanced work, at most MAX_BATCH each.
+
+    Predictor episodes go in pieces of one (controller, D_hat) cell, up to LANES long, so a
+    piece fills one vector block of the predictor with a single horizon; pieces are dealt
+    longest horizon first to the batch with the least horizon work (LPT). The other
+    episodes are then dealt round-robin in order of (controller, delay), so that similar
+    ones spread evenly, which balances physics without a cost model (a Lee episode's
+    length depends on when it diverges, unknown in advance).
+    """
+    n_batches = min(len(todo), max(jobs, math.ceil(len(todo) / MAX_BATCH)))
+    out: list[list[Episode]] = [[] for _ in range(n_batches)]
+    horizon_work = [0] * n_batches
+    cells: dict[tuple[str, float], list[Episode]] = {}
+    others = []
+    for e in todo:
+        if e.delay_model is None:
+            others.append(e)
+        else:
+            cells.setdefault((e.controller, e.delay_model), []).append(e)
+    pieces = [eps[i : i + _kernels.LANES] for eps in cells.values() for i in range(0, len(eps), _kernels.LANES)]
+    for piece in sorted(pieces, key=lambda p: -(p[0].delay_model or 0.0)):
+        fits = [i for i in range(n_batches) if len(out[i]) + len(piece) <= MAX_BATCH] or list(range(n_batches))
+        i = min(fits, key=lambda j: (horizon_work[j], len(out[j])))
+        out[i].extend(piece)
+        horizon_work[i] += round((piece[0].delay_model or 0.0) / CONTROL_DT)
+    # similar episodes (same controller and delay) alternate between batches; an odd one
+    # goes to the batch with less predictor work
+    dealt = [0] * n_batches
+    for e in sorted(others, key=lambda e: (e.controller, e.delay, e.index)):
+        i = min(range(n_batches), key=lambda j: (dealt[j], horizon_work[j], len(out[j])))
+        out[i].append(e)
+        dealt[i] += 1
+    return [sorted(c, key=lambda e: e.index) for c in out if c]
+
+
+def run_sweep(
+    config: SweepConfig,
+    out_dir: str | os.PathLike[str],
+    *,
+    jobs: int = 1,
+    resume: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+    while_waiting: Callable[[], None] | None = None,
+    executor: Executor | None = None,
+    start_method: str = "fork",
+) -> list[dict[str, str]]:
+    """Run the grid into ``out_dir`` (config.json, results.csv); return all rows by episode.
+
+    ``progress(done_steps, total_steps)`` is called as episodes advance. Rows are appended
+    to results.csv, flushed and fsync'd as each batch finishes; ``resume=True`` runs only
+    the episodes missing from it. ``executor`` runs the batches (default: in this process
+    for ``jobs=1``, else a process pool of ``jobs`` workers with ``start_method``);
+    ``while_waiting()`` runs once in this process while workers compute (the CLI loads
+    matplotlib there).
+    """
+    config.validate()
+    jobs = _validate.positive_int(jobs, "--jobs")
+    out = Path(out_dir)
+    all_eps = episodes(config)
+    if executor is None:
+        executor = make_executor(jobs, len(all_eps), start_method)
+    # workers start (and load their kernels) while the output is prepared
+    executor.start(SweepJob(config, tuple(controller_spec(n) for n in config.controllers)))
+    try:
+        done = prepare_output(config, out, resume)
+        todo = [e for e in all_eps if e.index not in done]
+        csv_path = out / "results.csv"
+        n_steps = horizon_steps(config.horizon, config.control_dt)
+        total = len(todo) * n_steps
+        ticked = finished = 0
+
+        def tick(steps: int) -> None:
+            nonlocal ticked
+            ticked += steps
+            if progress:
+                progress(min(total, max(ticked, finished)), total)
+
+        with ResultsCsv(csv_path) as sink:
+            if todo:
+                batches = _chunks(todo, executor.workers)
+                for rows in executor.run(batches, progress=tick, idle=while_waiting):
+                    sink.append(rows)
+                    finished += len(rows) * n_steps
+                    if progress:
+                        progress(min(total, max(ticked, finished)), total)
+        if progress:
+            progress(total, total)
+    finally:
+        executor.close()
+    rows = read_results(csv_path)
+    return sorted(rows, key=lambda r: int(r["episode"]))

@@ -1,0 +1,13 @@
+"""The plant layer: parameters, the MuJoCo batch that simulates them, its compiled helpers.
+
+:class:`BatchPlant` is the only code that touches MuJoCo state during an episode; the
+batched simulator (:func:`quadattitude.run_batch`), the sweep harness and the Gymnasium env
+all drive it. :class:`PlantParams` is its validated, frozen per-vehicle record.
+"""
+
+from __future__ import annotations
+
+from .mujoco_plant import NOT_ENDED, BatchPlant
+from .params import DIVERGED_RATE, PlantParams
+
+__all__ = ["BatchPlant", "PlantParams", "DIVERGED_RATE", "NOT_ENDED"]

@@ -1,0 +1,136 @@
+"""Compiled helpers of the plant: the quaternion -> matrix map, the state check, the recorder.
+
+They run once per control step on the whole batch, so they are fused loops that allocate
+nothing. ``quat_to_matrix`` is the arithmetic of :func:`quadattitude.so3.quat_wxyz_to_matrix`
+(``tests/test_so3.py`` ties the two); the env and the batched simulator both read the state
+through :func:`sense`, so their R is bit for bit the same.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+#: Reason codes written by :func:`sense` and the plant (index into ``REASONS``).
+OK = 0
+NONFINITE_STATE = 1
+RATE_BOUND = 2
+NONFINITE_TORQUE = 3
+MUJOCO_WARNING = 4
+MUJOCO_ERROR = 5
+
+
+@njit(cache=True, inline="always")
+def _quat_row(q, b, out):  # pragma: no cover - compiled
+    qw = q[b, 0]
+    qx = q[b, 1]
+    qy = q[b, 2]
+    qz = q[b, 3]
+    n = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+    qw /= n
+    qx /= n
+    qy /= n
+    qz /= n
+    out[b, 0, 0] = 1.0 - 2.0 * (qy * qy + qz * qz)
+    out[b, 0, 1] = 2.0 * (qx * qy - qw * qz)
+    out[b, 0, 2] = 2.0 * (qx * qz + qw * qy)
+    out[b, 1, 0] = 2.0 * (qx * qy + qw * qz)
+    out[b, 1, 1] = 1.0 - 2.0 * (qx * qx + qz * qz)
+    out[b, 1, 2] = 2.0 * (qy * qz - qw * qx)
+    out[b, 2, 0] = 2.0 * (qx * qz - qw * qy)
+    out[b, 2, 1] = 2.0 * (qy * qz + qw * qx)
+    out[b, 2, 2] = 1.0 - 2.0 * (qx * qx + qy * qy)
+
+
+@njit(cache=True)
+def quat_to_matrix(quat_wxyz, out):  # pragma: no cover - compiled
+    """Rotation matrices out (B,3,3) of unit quaternions quat_wxyz (B,4), normalised first."""
+    for b in range(quat_wxyz.shape[0]):
+        _quat_row(quat_wxyz, b, out)
+
+
+@njit(cache=True)
+def sense(qpos, qvel, R, omega, alive, bound, code):  # pragma: no cover - compiled
+    """Read the true state of the live rows and flag the ones that diverged; return how many.
+
+    R (B,3,3) from the quaternions qpos (B,4), omega (B,3) = qvel. A row diverges when its
+    state is non-finite (code NONFINITE_STATE) or |Omega| > bound (RATE_BOUND); code[b]
+    is set for those rows only.
+    """
+    nbad = 0
+    for b in range(qpos.shape[0]):
+        if not alive[b]:
+            continue
+        _quat_row(qpos, b, R)
+        w0 = qvel[b, 0]
+        w1 = qvel[b, 1]
+        w2 = qvel[b, 2]
+        omega[b, 0] = w0
+        omega[b, 1] = w1
+        omega[b, 2] = w2
+        wn = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+        tr = R[b, 0, 0] + R[b, 1, 1] + R[b, 2, 2]
+        if not math.isfinite(tr) or not math.isfinite(wn):
+            code[b] = NONFINITE_STATE
+            nbad += 1
+        elif not wn <= bound:
+            code[b] = RATE_BOUND
+            nbad += 1
+    return nbad
+
+
+@njit(cache=True)
+def check_torque(u, alive, code):  # pragma: no cover - compiled
+    """Flag live rows whose torque u (B,3) is not finite (NONFINITE_TORQUE); return how many."""
+    nbad = 0
+    for b in range(u.shape[0]):
+        if alive[b] and not (math.isfinite(u[b, 0]) and math.isfinite(u[b, 1]) and math.isfinite(u[b, 2])):
+            code[b] = NONFINITE_TORQUE
+            nbad += 1
+    return nbad
+
+
+@njit(cache=True)
+def record(k, R, omega, u_cmd, u_app, end, angle, rate, tnorm, R_rec, w_rec, cmd_rec, app_rec):  # pragma: no cover - compiled
+    """Record sample k of the rows still running at k (``end[b] >= k``).
+
+    Series: error angle arccos((tr R - 1) / 2), |Omega|, |U_applied|. Full records are
+    written when R_rec has k's slot (pass (B, 0, 3, 3)-shaped arrays to skip them).
+    """
+    full = R_rec.shape[1] > k
+    for b in range(R.shape[0]):
+        if end[b] < k:
+            continue
+        tr = R[b, 0, 0] + R[b, 1, 1] + R[b, 2, 2]
+        c = 0.5 * (tr - 1.0)
+        if c > 1.0:
+            c = 1.0
+        elif c < -1.0:
+            c = -1.0
+        angle[b, k] = math.acos(c)
+        rate[b, k] = math.sqrt(omega[b, 0] ** 2 + omega[b, 1] ** 2 + omega[b, 2] ** 2)
+        tnorm[b, k] = math.sqrt(u_app[b, 0] ** 2 + u_app[b, 1] ** 2 + u_app[b, 2] ** 2)
+        if full:
+            for i in range(3):
+                w_rec[b, k, i] = omega[b, i]
+                cmd_rec[b, k, i] = u_cmd[b, i]
+                app_rec[b, k, i] = u_app[b, i]
+                for j in range(3):
+                    R_rec[b, k, i, j] = R[b, i, j]
+
+
+def warm_up() -> None:
+    """Compile (or load from cache) every plant kernel once."""
+    q = np.array([[1.0, 0.0, 0.0, 0.0]])
+    w = np.zeros((1, 3))
+    R = np.empty((1, 3, 3))
+    alive = np.ones(1, dtype=np.bool_)
+    code = np.zeros(1, dtype=np.int8)
+    quat_to_matrix(q, R)
+    sense(q, w, R, w.copy(), alive, 1.0, code)
+    check_torque(w, alive, code)
+    end = np.zeros(1, dtype=np.int64)
+    s = np.empty((1, 1))
+    record(0, R, w, w, w, end, s, s.copy(), s.copy(), np.empty((1, 1, 3, 3)), np.empty((1, 1, 3)), np.empty((1, 1, 3)), np.empty((1, 1, 3)))
