@@ -1,0 +1,39 @@
+"""The ``quadattitude`` command: sweep, reproduce, episode, margin (one module per command).
+
+Every error a user can cause ends with one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from . import episode, margin, reproduce, sweep
+from ._common import Parser, Progress
+
+__all__ = ["main", "build_parser", "Progress"]
+
+_COMMANDS = {"sweep": sweep, "reproduce": reproduce, "episode": episode, "margin": margin}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = Parser(prog="quadattitude", description="Quadrotor attitude control under input delay: MuJoCo benchmark.")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
+    for module in _COMMANDS.values():
+        module.add_parser(sub)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``quadattitude`` console script."""
+    args = build_parser().parse_args(argv)
+    try:
+        return _COMMANDS[args.command].run(args)
+    except (ValueError, OSError) as exc:
+        message = " ".join(str(exc).split())
+        sys.stderr.write(f"quadattitude {args.command}: error: {message}\n")
+        return 2
+    except KeyboardInterrupt:
+        sys.stderr.write("quadattitude: interrupted\n")
+        return 130

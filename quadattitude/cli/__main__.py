@@ -1,0 +1,5 @@
+"""``python -m quadattitude.cli``."""
+
+from . import main
+
+raise SystemExit(main())

@@ -1,0 +1,192 @@
+"""What every ``quadattitude`` command shares: the parser, the progress bar, and the options
+declared once (controllers and their ``--set`` options, plugins, delays, initial state,
+seed, horizon, gains, output, quiet)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+__all__ = [
+    "Parser",
+    "Progress",
+    "add_controllers",
+    "add_plugins",
+    "add_set",
+    "add_delays",
+    "add_initial",
+    "add_horizon",
+    "add_gains",
+    "add_out",
+    "add_quiet",
+    "load_plugins",
+    "controller_options",
+    "gains",
+    "default_jobs",
+    "timestamped",
+    "positive_int",
+    "finite",
+]
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse with one-line errors and exit code 2."""
+
+    def error(self, message: str) -> NoReturn:
+        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        raise SystemExit(2)
+
+
+class Progress:
+    """A progress bar on stderr, shown once a task has run for more than a second."""
+
+    def __init__(self, label: str, quiet: bool = False) -> None:
+        self.label = label
+        self.quiet = quiet
+        self.t0 = time.perf_counter()
+        self.last = 0.0
+        self.last_done = -1
+        self.shown = False
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.quiet:
+            return
+        now = time.perf_counter()
+        if now - self.t0 < 1.0 or done == self.last_done or (now - self.last < 0.2 and done < total):
+            return
+        self.last = now
+        self.last_done = done
+        frac = done / total if total else 1.0
+        bar = "#" * int(30 * frac)
+        sys.stderr.write(f"\r{self.label} [{bar:<30}] {100 * frac:5.1f}%  {now - self.t0:6.1f} s")
+        sys.stderr.flush()
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+def positive_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {n}")
+    return n
+
+
+def finite(text: str) -> float:
+    try:
+        x = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(x):
+        raise argparse.ArgumentTypeError(f"{text!r} is not finite")
+    return x
+
+
+# -- shared options ------------------------------------------------------------------------
+
+
+def add_controllers(p: argparse.ArgumentParser, default: str, what: str = "") -> None:
+    p.add_argument("--controllers", default=default, help=f"comma list of registered controllers{what} (default: {default}); see --set and --plugin")
+
+
+def add_plugins(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--plugin", action="append", default=[], metavar="MODULE",
+                   help="import MODULE first (it registers controllers with quadattitude.register); repeatable")
+
+
+def add_set(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--set", action="append", default=[], metavar="CONTROLLER.OPTION=VALUE", dest="set_options",
+                   help="a declared option of one controller, e.g. --set lee.k_R=1 --set damper.gain=0.3; repeatable")
+
+
+def add_gains(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--gains", default=None, metavar="K_R,K_OMEGA",
+                   help="k_R,k_Omega for every controller that has these options (default 2,1.5); --set overrides it per controller")
+
+
+def add_delays(p: argparse.ArgumentParser, default: str = "0.05:0.3:0.05") -> None:
+    p.add_argument("--delays", default=default, help=f"delays D in s: comma list and start:stop:step ranges (default: {default})")
+
+
+def add_initial(p: argparse.ArgumentParser, help_text: str = "'paper' or 'random:N' (uniform on SO(3), |Omega| <= 1 rad/s)") -> None:
+    p.add_argument("--initial", default="paper", help=help_text)
+    p.add_argument("--seed", type=int, default=0, help="seed of the random initial conditions (default 0)")
+
+
+def add_horizon(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--horizon", type=finite, default=10.0, help="episode length in s (default 10)")
+
+
+def add_out(p: argparse.ArgumentParser, what: str) -> None:
+    p.add_argument("--out", default=None, help=f"output directory (default results/{what}-<timestamp>)")
+
+
+def add_quiet(p: argparse.ArgumentParser, help_text: str = "no progress bar or table") -> None:
+    p.add_argument("--quiet", action="store_true", help=help_text)
+
+
+# -- their meaning ------------------------------------------------------------------------
+
+
+def load_plugins(args: argparse.Namespace) -> tuple[str, ...]:
+    """Import the ``--plugin`` modules; return their names."""
+    from ..controllers import load_plugin
+
+    modules = tuple(getattr(args, "plugin", []) or [])
+    for m in modules:
+        load_plugin(m)
+    return modules
+
+
+def gains(text: str | None) -> tuple[float, float] | None:
+    """``--gains K_R,K_OMEGA`` -> (k_R, k_Omega), or None when not given."""
+    if text is None:
+        return None
+    from ..harness.grid import parse_gain_pair
+
+    return parse_gain_pair(text)
+
+
+def controller_options(args: argparse.Namespace, controllers: Sequence[str]) -> dict[str, dict[str, Any]]:
+    """``--gains`` (for the controllers declaring k_R/k_Omega) then ``--set``, checked by each spec."""
+    from ..controllers import controller_spec
+    from ..harness.grid import parse_set
+
+    out: dict[str, dict[str, Any]] = {}
+    pair = gains(getattr(args, "gains", None))
+    if pair is not None:
+        for name in controllers:
+            spec = controller_spec(name)
+            for key, value in zip(("k_R", "k_Omega"), pair):
+                if spec.has_option(key):
+                    out.setdefault(name, {})[key] = value
+    for name, opts in parse_set(getattr(args, "set_options", []) or [], controllers).items():
+        out.setdefault(name, {}).update(opts)
+    return out
+
+
+def default_jobs() -> int:
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def timestamped(prefix: str) -> Path:
+    return Path("results") / f"{prefix}-{time.strftime('%Y%m%d-%H%M%S')}"
+
+
+def split_names(text: str) -> tuple[str, ...]:
+    return tuple(c.strip() for c in str(text).split(",") if c.strip())

@@ -1,0 +1,80 @@
+"""``quadattitude episode``: one episode, its metrics and its figure."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .. import _validate
+from . import _common as c
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub: Any) -> argparse.ArgumentParser:
+    e = sub.add_parser("episode", help="one episode: metrics and figure")
+    e.add_argument("--controller", required=True, help="registered controller name (see --plugin)")
+    c.add_set(e)
+    c.add_plugins(e)
+    e.add_argument("--delay", type=c.finite, required=True, help="true input delay D in s")
+    e.add_argument("--delay-model", type=c.finite, default=None, help="D_hat in s for controllers that compensate a delay (default: D)")
+    e.add_argument("--inertia-scale", default="1", help="plant/model inertia scale, s or sx/sy/sz (default 1)")
+    c.add_gains(e)
+    c.add_horizon(e)
+    c.add_initial(e, "'paper' or 'random:1' with --seed")
+    e.add_argument("--json", action="store_true", help="print the metrics as JSON")
+    e.add_argument("--plot", default=None, help="figure path (default results/episode-<controller>-<D>.png)")
+    e.add_argument("--no-plot", action="store_true", help="write no figure")
+    c.add_quiet(e, "print nothing")
+    return e
+
+
+def _episode_scale(text: str) -> tuple[float, float, float]:
+    from ..harness.grid import parse_inertia_scales
+
+    scales = parse_inertia_scales(text, "--inertia-scale")
+    if len(scales) != 1:
+        raise ValueError(f"--inertia-scale takes one value, got {text!r}")
+    return scales[0]
+
+
+def run(a: argparse.Namespace) -> int:
+    from .. import simulate
+    from ..controllers import controller_spec
+    from ..harness.grid import parse_initial
+    from ..initial import initial_conditions
+    from ..plant import PlantParams
+
+    c.load_plugins(a)
+    spec = controller_spec(a.controller)
+    scale = _episode_scale(a.inertia_scale)
+    kind, n = parse_initial(a.initial)
+    if n != 1:
+        raise ValueError("episode runs one initial condition: use --initial paper or random:1 with --seed")
+    _, R0, w0 = initial_conditions(kind, 1, a.seed)[0]
+    options: dict[str, Any] = c.controller_options(a, (a.controller,)).get(a.controller, {})
+    if a.delay_model is not None:
+        if not spec.compensates_delay:
+            raise ValueError(f"--delay-model {a.delay_model:g}: controller {a.controller!r} does not compensate a delay")
+        options["delay_model"] = a.delay_model
+    plot = None if a.no_plot else Path(a.plot) if a.plot else Path("results") / f"episode-{a.controller}-{a.delay:g}.png"
+    if plot is not None:
+        _validate.writable_dir(plot.parent, "--plot: directory")
+    traj = simulate(a.controller, a.delay, a.horizon, R0=R0, omega0=w0, plant=PlantParams.scaled(np.asarray(scale)), **options)
+    m = traj.metrics()
+    if plot is not None:
+        from ..plots import plot_trajectories
+
+        plot_trajectories({a.controller: traj}, plot, title=f"{a.controller}, D = {a.delay:g} s, scale {'/'.join(f'{s:g}' for s in scale)}")
+    if a.json:
+        print(json.dumps(m.as_dict()))
+    elif not a.quiet:
+        for k, v in m.as_dict().items():
+            print(f"{k:>16}: {v}")
+        if plot is not None:
+            print(f"{'figure':>16}: {plot}")
+    return 0

@@ -1,0 +1,88 @@
+"""``quadattitude sweep``: the grid of episodes, its CSV, summary and heatmap."""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+from typing import Any
+
+from . import _common as c
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub: Any) -> argparse.ArgumentParser:
+    s = sub.add_parser("sweep", help="run a grid of episodes (default: the standard 84-episode grid)")
+    c.add_controllers(s, "lee,predictor")
+    c.add_set(s)
+    c.add_plugins(s)
+    c.add_delays(s)
+    s.add_argument("--inertia-scales", default="0.7:1.3:0.1", help="plant/model inertia scale: numbers, ranges, or per-axis sx/sy/sz (default: 0.7:1.3:0.1)")
+    s.add_argument("--delay-mismatch", default="1", help="D_hat / D for the controllers that compensate a delay (default: 1)")
+    c.add_initial(s)
+    c.add_gains(s)
+    c.add_horizon(s)
+    s.add_argument("--jobs", type=c.positive_int, default=None, help="worker processes (default: all cores)")
+    s.add_argument("--start-method", default="fork", choices=("fork", "spawn", "forkserver"),
+                   help="how worker processes start (default fork; spawn re-imports the package and the plugins)")
+    c.add_out(s, "sweep")
+    s.add_argument("--resume", action="store_true", help="finish an interrupted sweep in --out")
+    c.add_quiet(s)
+    return s
+
+
+def _load_plotting() -> None:
+    """Import matplotlib and load its fonts: done while sweep workers compute."""
+    from ..plots import warm_up
+
+    warm_up()
+
+
+def run(a: argparse.Namespace) -> int:
+    from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R
+    from ..harness.grid import parse_inertia_scales, parse_initial, parse_numbers, parse_set
+    from ..harness.report import settling_tables, tables_markdown
+    from ..harness.sweep import SweepConfig, run_sweep
+
+    if a.resume and a.out is None:
+        raise ValueError("--resume needs --out DIR, the directory of the sweep to finish")
+    plugins = c.load_plugins(a)
+    controllers = c.split_names(a.controllers)
+    k_R, k_O = c.gains(a.gains) or (DEFAULT_K_R, DEFAULT_K_OMEGA)
+    kind, n_ic = parse_initial(a.initial)
+    config = SweepConfig(
+        controllers=controllers,
+        delays=tuple(parse_numbers(a.delays, "--delays")),
+        inertia_scales=tuple(parse_inertia_scales(a.inertia_scales)),
+        delay_mismatch=tuple(parse_numbers(a.delay_mismatch, "--delay-mismatch")),
+        initial=kind,
+        n_initial=n_ic,
+        seed=a.seed,
+        horizon=a.horizon,
+        k_R=k_R,
+        k_Omega=k_O,
+        controller_options=parse_set(a.set_options, controllers),
+        plugins=plugins,
+    )
+    config.validate()
+    out = Path(a.out) if a.out else c.timestamped("sweep")
+    jobs = a.jobs or c.default_jobs()
+    bar = c.Progress("sweep", a.quiet)
+    t0 = time.perf_counter()
+    try:
+        rows = run_sweep(config, out, jobs=jobs, resume=a.resume, progress=bar, while_waiting=_load_plotting, start_method=a.start_method)
+    finally:
+        bar.close()
+    wall = time.perf_counter() - t0
+    tables = settling_tables(rows, config)
+    text = tables_markdown(tables, config)
+    (out / "summary.md").write_text(text + "\n")
+    from ..plots import plot_settling_heatmaps  # matplotlib: loaded while workers ran
+
+    heat = {t.title: t.median for t in tables}
+    plot_settling_heatmaps(heat, list(config.delays), tables[0].scales, out / "heatmap_settling.png")
+    if not a.quiet:
+        print(text)
+        print(f"{len(rows)} episodes in {wall:.2f} s with {jobs} job(s); wrote {out}/results.csv, config.json, summary.md, heatmap_settling.png")
+    return 0
