@@ -1,0 +1,129 @@
+"""Stability analysis: Lee's delay margin simulated, predictor robustness maps, Monte Carlo.
+
+Three questions behind the paper's qualitative claims ("Lee fails at 0.1 s", "robust to
+inertia variations and delay mismatch", section 5 and 6), answered with numbers:
+
+* :func:`critical_delay` / :func:`margin_table` (:mod:`.critical`): the delay at which
+  Lee's small-angle response stops decaying on the MuJoCo plant, next to the analytic
+  margin of the linearised loop (:func:`lee_delay_margin`, :mod:`.margins`).
+* :func:`inertia_scale_map` / :func:`delay_mismatch_map` (:mod:`.robustness`): at each
+  delay D, the range of inertia scale (plant / model) and of delay mismatch D_hat / D in
+  which an episode from the paper's initial condition still converges.
+* :func:`monte_carlo` (:mod:`.montecarlo`): fraction converged (Wilson interval,
+  :mod:`.stats`) and settling-time distribution (median with an order-statistic interval,
+  quartiles) over random initial conditions.
+
+Computation returns frozen dataclasses with ``markdown()`` and ``as_dict()``; the
+``plot_*`` functions (:mod:`quadattitude.plots.stability`) draw them and return the Figure.
+Everything runs many episodes per :func:`quadattitude.simulator.run_batch` call: the
+searches (:mod:`._search`) evaluate a whole grid of candidate values per pass ("batched
+bisection"), judged by :func:`envelope_growth_rate` (:mod:`.envelope`) for the critical
+delay.
+
+The ``margin`` command is :func:`add_margin_parser` and :func:`cmd_margin` (:mod:`.command`).
+
+Importing this package is cheap: the names below are loaded from their submodule on first
+use (PEP 562), so neither the simulator nor matplotlib is imported until needed, and
+``quadattitude.margins`` (imported by ``quadattitude`` itself) loads only :mod:`.margins`.
+"""
+
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING, Any
+
+from .margins import crossover_frequency, lee_delay_margin
+
+if TYPE_CHECKING:
+    from ..grid import parse_gain_pair
+    from ..plots.stability import plot_growth_rates, plot_monte_carlo, plot_stability_region
+    from ._common import AXIS_NAMES, DEFAULT_DELAYS, MAX_BATCH, ProgressCallback
+    from .command import add_margin_parser, cmd_margin
+    from .critical import (
+        CRITICAL_AMPLITUDE_DEG,
+        CRITICAL_PERIODS,
+        POINTS_PER_PASS,
+        CriticalDelay,
+        MarginTable,
+        critical_delay,
+        critical_delays,
+        margin_table,
+    )
+    from .envelope import PEAK_CAP, PEAK_FLOOR, SKIP_PERIODS, envelope_growth_rate
+    from .montecarlo import MonteCarloCell, MonteCarloResult, monte_carlo
+    from .robustness import (
+        MISMATCH_RANGE,
+        SCALE_RANGE,
+        SCALE_REL_TOL,
+        Bound,
+        RobustnessCell,
+        RobustnessMap,
+        delay_mismatch_map,
+        inertia_scale_map,
+    )
+    from .stats import median_interval, wilson_interval
+
+__all__ = [
+    "AXIS_NAMES",
+    "CriticalDelay",
+    "MarginTable",
+    "Bound",
+    "RobustnessCell",
+    "RobustnessMap",
+    "MonteCarloCell",
+    "MonteCarloResult",
+    "envelope_growth_rate",
+    "critical_delay",
+    "critical_delays",
+    "margin_table",
+    "inertia_scale_map",
+    "delay_mismatch_map",
+    "monte_carlo",
+    "wilson_interval",
+    "median_interval",
+    "plot_growth_rates",
+    "plot_stability_region",
+    "plot_monte_carlo",
+    "parse_gain_pair",
+    "add_margin_parser",
+    "cmd_margin",
+]
+
+#: Where each lazily loaded name lives (module relative to this package). Besides
+#: __all__, the constants, ProgressCallback and (imported above) lee_delay_margin and
+#: crossover_frequency are importable from here, as before the split.
+_WHERE: dict[str, str] = {
+    **dict.fromkeys(("AXIS_NAMES", "DEFAULT_DELAYS", "MAX_BATCH", "ProgressCallback"), "._common"),
+    **dict.fromkeys(("add_margin_parser", "cmd_margin"), ".command"),
+    **dict.fromkeys(
+        ("CRITICAL_AMPLITUDE_DEG", "CRITICAL_PERIODS", "POINTS_PER_PASS", "CriticalDelay", "MarginTable",
+         "critical_delay", "critical_delays", "margin_table"),
+        ".critical",
+    ),
+    **dict.fromkeys(("PEAK_CAP", "PEAK_FLOOR", "SKIP_PERIODS", "envelope_growth_rate"), ".envelope"),
+    **dict.fromkeys(("MonteCarloCell", "MonteCarloResult", "monte_carlo"), ".montecarlo"),
+    **dict.fromkeys(
+        ("MISMATCH_RANGE", "SCALE_RANGE", "SCALE_REL_TOL", "Bound", "RobustnessCell", "RobustnessMap",
+         "delay_mismatch_map", "inertia_scale_map"),
+        ".robustness",
+    ),
+    **dict.fromkeys(("median_interval", "wilson_interval"), ".stats"),
+    "parse_gain_pair": "..grid",
+    # the figures need matplotlib
+    **dict.fromkeys(("plot_growth_rates", "plot_stability_region", "plot_monte_carlo"), "..plots.stability"),
+}
+_SUBMODULES = ("_common", "_search", "command", "critical", "envelope", "margins", "montecarlo", "robustness", "stats")
+
+
+def __getattr__(name: str) -> Any:
+    if name in _WHERE:
+        value = getattr(importlib.import_module(_WHERE[name], __name__), name)
+        globals()[name] = value  # later look-ups skip this function
+        return value
+    if name in _SUBMODULES:
+        return importlib.import_module(f".{name}", __name__)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_WHERE) | set(_SUBMODULES))

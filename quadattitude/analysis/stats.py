@@ -1,0 +1,58 @@
+"""Interval estimates of the Monte Carlo: a binomial proportion and a median."""
+
+from __future__ import annotations
+
+import math
+import statistics
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+__all__ = ["wilson_interval", "median_interval"]
+
+
+def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """Wilson score interval for a binomial proportion ``successes / n``."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ValueError(f"n must be a positive integer, got {n!r}")
+    if isinstance(successes, bool) or not isinstance(successes, (int, np.integer)) or not 0 <= successes <= n:
+        raise ValueError(f"successes must be an integer in [0, n = {n}], got {successes!r}")
+    conf = _confidence(confidence)
+    z = statistics.NormalDist().inv_cdf(0.5 + conf / 2)
+    p = successes / n
+    denom = 1 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    # at p = 0 or 1 the interval touches the boundary exactly; round-off must not cross it
+    lo = 0.0 if successes == 0 else max(0.0, centre - half)
+    hi = 1.0 if successes == n else min(1.0, centre + half)
+    return lo, hi
+
+
+def median_interval(values: ArrayLike, confidence: float = 0.95) -> tuple[float, float, float]:
+    """Distribution-free interval for the median from order statistics.
+
+    Returns ``(low, high, coverage)``: ``[x_(j), x_(n - j + 1)]`` with the largest j whose
+    coverage ``P(j <= Binomial(n, 1/2) <= n - j)`` is at least ``confidence``; with too few
+    values for that (n < 6 at 95 %) it is the full range and ``coverage`` says what it has.
+    """
+    x = np.sort(np.asarray(values, dtype=float).ravel())
+    if x.size == 0 or not np.all(np.isfinite(x)):
+        raise ValueError("median_interval needs one or more finite values")
+    conf = _confidence(confidence)
+    n = x.size
+    cdf = np.cumsum([math.comb(n, k) for k in range(n + 1)]) / 2.0**n  # P(B <= k)
+    j_best, cov_best = 1, 1.0 - 2 * (cdf[0] if n >= 1 else 0.0)
+    for j in range(1, n // 2 + 1):
+        cov = 1.0 - 2 * cdf[j - 1]  # P(j <= B <= n - j)
+        if cov >= conf:
+            j_best, cov_best = j, cov
+        else:
+            break
+    return float(x[j_best - 1]), float(x[n - j_best]), float(cov_best)
+
+
+def _confidence(confidence: object) -> float:
+    if isinstance(confidence, bool) or not isinstance(confidence, (int, float, np.floating)) or not 0 < float(confidence) < 1:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
+    return float(confidence)

@@ -1,0 +1,42 @@
+"""Shared look of the figures: the Agg backend, controller colours, saving."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+__all__ = ["plt", "Figure", "save_figure", "warm_up"]
+
+_COLOURS = {"lee": "tab:red", "predictor": "tab:blue", "predictor-omega": "tab:green"}
+
+
+def _colour(name: str, i: int) -> str:
+    return _COLOURS.get(name, f"C{i + 3}")
+
+
+def save_figure(fig: Figure, path: str | Path, *, dpi: float = 120, **savefig_kw: Any) -> Path:
+    """Write ``fig`` to ``path`` as a PNG and close it (free its pyplot slot); returns the path.
+
+    ``dpi`` and any other keyword go to :meth:`matplotlib.figure.Figure.savefig`. The closed
+    Figure stays usable: it can be saved again, e.g. in another format.
+    """
+    path = Path(path)
+    fig.savefig(path, dpi=dpi, **savefig_kw)
+    plt.close(fig)
+    return path
+
+
+def warm_up() -> None:
+    """Draw a throwaway figure with text, so fonts and the Agg canvas are loaded."""
+    import io
+
+    fig, ax = plt.subplots(figsize=(1, 1))
+    ax.text(0.5, 0.5, "0.0")
+    fig.savefig(io.BytesIO(), format="png", dpi=20)
+    plt.close(fig)
