@@ -231,12 +231,33 @@ def test_monte_carlo_intervals_are_sane_and_reproducible():
         (lambda: an.median_interval([]), "one or more"),
         (lambda: an.parse_gain_pair("2"), "k_R,k_Omega"),
         (lambda: an.parse_gain_pair("2,x"), "not a number"),
+        (lambda: an.critical_delay(axis=True), "axis must be"),
     ],
 )
 def test_bad_input_raises_a_clear_value_error(call, message):
     with pytest.raises(ValueError, match=None) as info:
         call()
     assert message in str(info.value)
+
+
+@pytest.mark.parametrize(
+    "call, name, value",
+    [
+        (lambda: an.critical_delay(points_per_pass=0), "points_per_pass", "0"),
+        (lambda: an.inertia_scale_map(points_per_pass=2.0), "points_per_pass", "2.0"),
+        (lambda: an.monte_carlo(seed=1.5), "seed", "1.5"),
+        (lambda: an.monte_carlo(horizon_s=-1.0), "horizon_s", "-1.0"),
+        (lambda: an.wilson_interval(1, True), "n", "True"),
+        (lambda: an.wilson_interval(1, 2, confidence=1.0), "confidence", "1.0"),
+        (lambda: an.median_interval([1.0], confidence=float("nan")), "confidence", "nan"),
+    ],
+)
+def test_scalar_checks_name_the_argument_and_the_value(call, name, value):
+    # the wording is quadattitude._validate's; the message starts with the name, ends with the value
+    with pytest.raises(ValueError) as info:
+        call()
+    text = str(info.value)
+    assert text.startswith(f"{name} must be") and text.endswith(value), text
 
 
 # -------------------------------------------------------------------------------- CLI

@@ -10,7 +10,6 @@ import numpy as np
 
 from .. import _validate
 from ..controllers import available_controllers
-from ..simulator import horizon_steps
 
 AXIS_NAMES: tuple[str, str, str] = ("x", "y", "z")
 
@@ -37,9 +36,10 @@ def _gain_pair(pair: Sequence[float], where: str = "gain pair") -> tuple[float, 
 def _axis(axis: object) -> int:
     if isinstance(axis, str) and axis.lower() in AXIS_NAMES:
         return AXIS_NAMES.index(axis.lower())
-    if isinstance(axis, (int, np.integer)) and not isinstance(axis, bool) and 0 <= int(axis) <= 2:
-        return int(axis)
-    raise ValueError(f"axis must be 0, 1, 2 or 'x', 'y', 'z', got {axis!r}")
+    try:
+        return _validate.integer(axis, "axis", low=0, high=2)
+    except ValueError:
+        raise ValueError(f"axis must be 0, 1, 2 or 'x', 'y', 'z', got {axis!r}") from None
 
 
 def _delays(delays_s: Iterable[float], control_dt: float, name: str = "delays_s", positive: bool = False) -> tuple[float, ...]:
@@ -66,14 +66,14 @@ def _controllers(names: Iterable[str]) -> tuple[str, ...]:
     return out
 
 
-def _horizon(horizon_s: object, control_dt: float) -> float:
-    horizon_steps(horizon_s, control_dt)  # type: ignore[arg-type]
+def _horizon(horizon_s: object, control_dt: float, name: str = "horizon_s") -> float:
+    """A positive, finite episode length in s (at least one control step)."""
+    _validate.horizon_steps(horizon_s, control_dt, name)
     return float(horizon_s)  # type: ignore[arg-type]
 
 
 def _check_points(points_per_pass: object) -> None:
-    if isinstance(points_per_pass, bool) or not isinstance(points_per_pass, (int, np.integer)) or points_per_pass < 1:
-        raise ValueError(f"points_per_pass must be a positive integer, got {points_per_pass!r}")
+    _validate.positive_int(points_per_pass, "points_per_pass")
 
 
 # ------------------------------------------------------------------------- JSON output

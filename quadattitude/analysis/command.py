@@ -100,7 +100,7 @@ def cmd_margin(args: argparse.Namespace) -> int:
     delays: tuple[float, ...] = ()
     if args.robustness or kind == "random":
         delays = _delays(parse_numbers(args.delays, "--delays"), CONTROL_DT, "--delays")
-    horizon = _horizon(args.horizon, CONTROL_DT)
+    horizon = _horizon(args.horizon, CONTROL_DT, "--horizon")
     scale_range = _scale_range(_pair_of_numbers(args.scale_range, "--scale-range"), "--scale-range")
     mismatch_range = _mismatch_range(_pair_of_numbers(args.mismatch_range, "--mismatch-range"), "--mismatch-range")
     mismatch_names = tuple(n for n in names if uses_delay_model(n, CONTROL_DT))

@@ -13,9 +13,9 @@ from numpy.typing import ArrayLike, NDArray
 from .. import _validate
 from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, Controller, Lee
 from ..model import CONTROL_DT, PAPER_INERTIA
-from ..simulator import horizon_steps, run_batch
+from ..simulator import run_batch
 from ..so3 import exp_so3
-from ._common import AXIS_NAMES, MAX_BATCH, ProgressCallback, _axis, _gain_pair, _plain
+from ._common import AXIS_NAMES, MAX_BATCH, ProgressCallback, _axis, _check_points, _gain_pair, _plain
 from ._search import _Side, _search
 from .envelope import SKIP_PERIODS, envelope_growth_rate
 from .margins import crossover_frequency, lee_delay_margin
@@ -141,7 +141,7 @@ def _lee_rates(specs: list[_AxisSpec], points: list[tuple[int, int]], amplitude_
     for horizon, pts in sorted(by_horizon.items()):
         for start in range(0, len(pts), MAX_BATCH):
             chunk = pts[start : start + MAX_BATCH]
-            n = horizon_steps(horizon, control_dt)
+            n = _validate.horizon_steps(horizon, control_dt)
             groups: list[tuple[Controller, range]] = []
             probes = []
             i = 0
@@ -324,8 +324,7 @@ def _check_search_options(amplitude_deg: object, search_range_s: Any, periods: o
     p = _validate.gain(periods, "periods")
     if p < SKIP_PERIODS + 6:
         raise ValueError(f"periods must be >= {SKIP_PERIODS + 6} crossover periods for an envelope fit, got {p:g}")
-    if isinstance(points_per_pass, bool) or not isinstance(points_per_pass, (int, np.integer)) or points_per_pass < 1:
-        raise ValueError(f"points_per_pass must be a positive integer, got {points_per_pass!r}")
+    _check_points(points_per_pass)
 
 
 def critical_delay(

@@ -107,10 +107,8 @@ def monte_carlo(
     """
     names = _controllers(controllers)
     delays = _delays(delays_s, control_dt)
-    if isinstance(n_initial, bool) or not isinstance(n_initial, (int, np.integer)) or n_initial < 1:
-        raise ValueError(f"n_initial must be a positive integer, got {n_initial!r}")
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
-        raise ValueError(f"seed must be an integer, got {seed!r}")
+    _validate.positive_int(n_initial, "n_initial")
+    _validate.integer(seed, "seed")
     k_R, k_Omega = _gain_pair((k_R, k_Omega), "(k_R, k_Omega)")
     conf = _confidence(confidence)
     scale = _validate.gain(inertia_scale, "inertia_scale")

@@ -8,15 +8,15 @@ import statistics
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .. import _validate
+
 __all__ = ["wilson_interval", "median_interval"]
 
 
 def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
     """Wilson score interval for a binomial proportion ``successes / n``."""
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise ValueError(f"n must be a positive integer, got {n!r}")
-    if isinstance(successes, bool) or not isinstance(successes, (int, np.integer)) or not 0 <= successes <= n:
-        raise ValueError(f"successes must be an integer in [0, n = {n}], got {successes!r}")
+    n = _validate.positive_int(n, "n")
+    successes = _validate.integer(successes, "successes", low=0, high=n)
     conf = _confidence(confidence)
     z = statistics.NormalDist().inv_cdf(0.5 + conf / 2)
     p = successes / n
@@ -53,6 +53,4 @@ def median_interval(values: ArrayLike, confidence: float = 0.95) -> tuple[float,
 
 
 def _confidence(confidence: object) -> float:
-    if isinstance(confidence, bool) or not isinstance(confidence, (int, float, np.floating)) or not 0 < float(confidence) < 1:
-        raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
-    return float(confidence)
+    return _validate.number(confidence, "confidence", low=0.0, high=1.0, low_open=True, high_open=True)
