@@ -5,6 +5,7 @@ import pytest
 
 import quadattitude as qa
 from quadattitude.margins import crossover_frequency
+from quadattitude.analysis import margins as analysis_margins
 
 
 @pytest.mark.parametrize("k_R, k_Omega", [(2.0, 1.5), (1.0, 1.0), (4.0, 0.5), (0.5, 3.0)])
@@ -24,3 +25,8 @@ def test_default_gains_margin_is_below_the_papers_delay():
     D = qa.lee_delay_margin(qa.DEFAULT_K_R, qa.DEFAULT_K_OMEGA)
     assert D[0] == pytest.approx(0.0817, abs=5e-5)  # x axis, the "about 0.082 s"
     assert D.min() < 0.1 < D.max()
+
+
+def test_old_module_re_exports_the_analysis_margins():
+    assert crossover_frequency is analysis_margins.crossover_frequency
+    assert qa.lee_delay_margin is analysis_margins.lee_delay_margin
