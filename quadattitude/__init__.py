@@ -13,10 +13,14 @@ from .controllers import (
     DEFAULT_K_OMEGA,
     DEFAULT_K_R,
     Controller,
+    ControllerSpec,
     Lee,
+    Option,
     Predictor,
     PredictorOmega,
     available_controllers,
+    controller_spec,
+    load_plugin,
     make_controller,
     register,
 )
@@ -24,7 +28,8 @@ from .delay import DelayLine
 from .margins import lee_delay_margin
 from .metrics import EpisodeMetrics
 from .model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0, load_model, model_path
-from .simulator import Trajectory, run_batch, simulate
+from .plant import BatchPlant, PlantParams
+from .simulator import Trajectory, controller_groups, run_batch, simulate
 from .env import AttitudeEnv, ControllerPolicy, register_envs
 from .wrappers import InputDelay
 
@@ -42,6 +47,9 @@ __all__ = [
     "InputDelay",
     "register_envs",
     "run_batch",
+    "controller_groups",
+    "BatchPlant",
+    "PlantParams",
     "Trajectory",
     "EpisodeMetrics",
     "Controller",
@@ -50,6 +58,10 @@ __all__ = [
     "PredictorOmega",
     "register",
     "make_controller",
+    "controller_spec",
+    "ControllerSpec",
+    "Option",
+    "load_plugin",
     "available_controllers",
     "DelayLine",
     "lee_delay_margin",

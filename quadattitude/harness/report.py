@@ -85,12 +85,14 @@ def settling_tables(rows: list[dict[str, str]], config: SweepConfig) -> list[Set
 
 def tables_markdown(tables: list[SettlingTable], config: SweepConfig) -> str:
     ic = "the paper's initial condition" if config.initial == "paper" else f"{config.n_initial} random initial conditions (seed {config.seed}; cells: median (converged/total))"
+    # --set options, after the --gains shorthand they override
+    options = "".join(f" {name}: " + ", ".join(f"{k} = {v}" for k, v in opts) + ";" for name, opts in config.controller_options)
     lines = [
         "# Sweep summary",
         "",
         f"Settling time in s (theta < 1 deg and |Omega| < 0.01 rad/s until t = {config.horizon:g} s); "
-        f"'-' = did not converge. Gains k_R = {config.k_R:g}, k_Omega = {config.k_Omega:g}; {ic}. "
-        "Inertia scale = plant inertia / controller model inertia.",
+        f"'-' = did not converge. Gains k_R = {config.k_R:g}, k_Omega = {config.k_Omega:g};"
+        f"{options} {ic}. Inertia scale = plant inertia / controller model inertia.",
         "",
     ]
     for t in tables:

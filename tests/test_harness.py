@@ -1,0 +1,87 @@
+"""The executor seam: any object with start/run/close runs a sweep, with the same rows."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterator, Sequence
+from typing import Any
+
+import numpy as np
+import pytest
+
+import quadattitude as qa
+from quadattitude.harness import InProcess, ProcessPool, SweepConfig, make_executor, run_sweep
+
+CONFIG = SweepConfig(controllers=("lee", "predictor"), delays=(0.05, 0.1), inertia_scales=((1.0, 1.0, 1.0), (1.2, 1.2, 1.2)), horizon=1.0)
+
+
+def _strip(rows: list[dict[str, str]]) -> list[dict[str, str]]:
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]
+
+
+class Reversed:
+    """A third-party executor: two 'workers', batches run last first, in this process."""
+
+    workers = 2
+
+    def __init__(self) -> None:
+        self.calls: list[str] = []
+
+    def start(self, job: Any) -> None:
+        self.calls.append("start")
+        self.job = job
+        job.prepare()
+
+    def run(self, batches: Sequence[Sequence[Any]], *, progress: Callable[[int], None] | None = None,
+            idle: Callable[[], None] | None = None) -> Iterator[list[dict[str, str]]]:
+        self.calls.append(f"run {len(batches)}")
+        for batch in reversed(batches):
+            yield self.job(batch, progress)
+
+    def close(self) -> None:
+        self.calls.append("close")
+
+
+def test_a_custom_executor_gives_the_rows_of_the_built_in_ones(tmp_path):
+    reference = run_sweep(CONFIG, tmp_path / "one", jobs=1)
+    custom = Reversed()
+    rows = run_sweep(CONFIG, tmp_path / "custom", executor=custom)
+    assert custom.calls == ["start", "run 2", "close"]
+    assert _strip(rows) == _strip(reference) and len(rows) == 8
+    pooled = run_sweep(CONFIG, tmp_path / "pool", executor=ProcessPool(2, "spawn"))
+    assert _strip(pooled) == _strip(reference)
+
+
+def test_never_more_workers_than_episodes():
+    assert isinstance(make_executor(1, 100), InProcess)
+    assert isinstance(make_executor(64, 1), InProcess)
+    pool = make_executor(64, 3)
+    assert isinstance(pool, ProcessPool) and pool.workers == 3
+    with pytest.raises(ValueError, match="--start-method must be one of fork, spawn, forkserver"):
+        ProcessPool(2, "threads")
+
+
+class Damper:
+    """-gain * Omega (registered at run time below)."""
+
+    def __init__(self, *, gain: float = 0.5) -> None:
+        self.gain = gain
+
+    def reset(self, torque_history=None) -> None:
+        pass
+
+    def __call__(self, R, omega_body):
+        return -self.gain * np.asarray(omega_body)
+
+
+def test_runtime_registered_controller_reaches_spawned_workers(tmp_path):
+    qa.register("test-harness-damper", Damper, overwrite=True)
+    config = SweepConfig(controllers=("test-harness-damper", "lee"), delays=(0.05,), inertia_scales=((1.0, 1.0, 1.0),),
+                         horizon=1.0, controller_options={"test-harness-damper": {"gain": 0.8}})
+    here = run_sweep(config, tmp_path / "here", jobs=1)
+    spawned = run_sweep(config, tmp_path / "spawn", jobs=2, start_method="spawn")
+    assert _strip(spawned) == _strip(here)
+    damper = next(r for r in here if r["controller"] == "test-harness-damper")
+    # torque-free damping about the initial rate: the gain reached the factory
+    slower = run_sweep(SweepConfig(**{**config.__dict__, "controller_options": {"test-harness-damper": {"gain": 0.2}}}), tmp_path / "slow", jobs=1)
+    assert float(damper["final_rate"]) < float(next(r for r in slower if r["controller"] == "test-harness-damper")["final_rate"])
+    assert config.as_dict()["controller_specs"]["test-harness-damper"]["options"] == {"gain": 0.8}

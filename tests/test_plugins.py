@@ -1,0 +1,182 @@
+"""Third-party controllers: an installed distribution's entry point, ``--plugin``, the README's example.
+
+The distribution is built (a wheel) and installed (``pip install --target``) in a temporary
+directory by the test itself, then found by ``quadattitude sweep`` through the entry-point group
+``quadattitude.controllers``, with ``--jobs 2`` under both start methods.
+"""
+
+from __future__ import annotations
+
+import base64
+import csv
+import hashlib
+import os
+import re
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import quadattitude as qa
+
+REPO = Path(__file__).resolve().parents[1]
+
+DAMPER = '''
+"""A pure rate damper, -gain * Omega, as a third-party controller."""
+import numpy as np
+
+
+class Damper:
+    """-gain * Omega_body (N m), ignoring the attitude and the delay."""
+
+    def __init__(self, *, delay, control_dt, gain=0.5):
+        self.gain = gain
+
+    def reset(self, torque_history=None):
+        pass
+
+    def __call__(self, R, omega_body):
+        return -self.gain * np.asarray(omega_body)
+'''
+
+
+def _env(*paths: Path) -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(p) for p in paths] + [p for p in [env.get("PYTHONPATH")] if p])
+    return env
+
+
+def _cli(args: list[str], cwd: Path, env: dict[str, str]) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "quadattitude.cli", *args], cwd=cwd, env=env, capture_output=True, text=True, timeout=300)
+
+
+def _final_rates(out: Path) -> dict[tuple[str, str], float]:
+    with open(out / "results.csv") as fh:
+        return {(r["controller"], r["delay"]): float(r["final_rate"]) for r in csv.DictReader(fh)}
+
+
+def _build_wheel(out_dir: Path) -> Path:
+    """``qa_damper-0.1-py3-none-any.whl``: the module and its dist-info, entry point included.
+
+    Written directly (a wheel is a zip archive, PEP 427), so that no build backend or network
+    is needed; pip then installs it as it installs any wheel.
+    """
+    name, version = "qa_damper", "0.1"
+    dist = f"{name}-{version}.dist-info"
+    files = {
+        f"{name}.py": DAMPER,
+        f"{dist}/METADATA": f"Metadata-Version: 2.1\nName: qa-damper\nVersion: {version}\n",
+        f"{dist}/WHEEL": "Wheel-Version: 1.0\nGenerator: quadattitude-tests\nRoot-Is-Purelib: true\nTag: py3-none-any\n",
+        f"{dist}/entry_points.txt": "[quadattitude.controllers]\ndamper = qa_damper:Damper\n",
+    }
+    record = []
+    for path, text in files.items():
+        digest = base64.urlsafe_b64encode(hashlib.sha256(text.encode()).digest()).rstrip(b"=").decode()
+        record.append(f"{path},sha256={digest},{len(text.encode())}")
+    record.append(f"{dist}/RECORD,,")
+    files[f"{dist}/RECORD"] = "\n".join(record) + "\n"
+    wheel = out_dir / f"{name}-{version}-py3-none-any.whl"
+    with zipfile.ZipFile(wheel, "w") as zf:
+        for path, text in files.items():
+            zf.writestr(path, text)
+    return wheel
+
+
+@pytest.fixture(scope="module")
+def installed_damper(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The distribution ``qa-damper``, entry point ``damper = qa_damper:Damper``, pip-installed."""
+    wheel = _build_wheel(tmp_path_factory.mktemp("qa_damper_wheel"))
+    target = tmp_path_factory.mktemp("qa_damper_site")
+    done = subprocess.run(
+        [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-index", "--target", str(target), str(wheel)],
+        capture_output=True, text=True, timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    assert (target / "qa_damper-0.1.dist-info" / "entry_points.txt").is_file()
+    return target
+
+
+@pytest.mark.parametrize("start_method", ["fork", "spawn"])
+def test_entry_point_controller_runs_by_name_in_a_parallel_sweep(installed_damper, tmp_path, start_method):
+    env = _env(installed_damper)
+    common = ["sweep", "--controllers", "lee,damper", "--delays", "0.05,0.1", "--inertia-scales", "1", "--horizon", "2",
+              "--jobs", "2", "--start-method", start_method, "--quiet"]
+    slow = _cli(common + ["--set", "damper.gain=0.3", "--out", str(tmp_path / "g03")], tmp_path, env)
+    assert slow.returncode == 0, slow.stderr
+    fast = _cli(common + ["--set", "damper.gain=0.6", "--out", str(tmp_path / "g06")], tmp_path, env)
+    assert fast.returncode == 0, fast.stderr
+    a, b = _final_rates(tmp_path / "g03"), _final_rates(tmp_path / "g06")
+    assert len(a) == 4 and a.keys() == b.keys()
+    # the option reaches the factory: torque-free but damped, |Omega| decays as exp(-gain t / I)
+    for delay in ("0.05", "0.1"):
+        assert b[("damper", delay)] < 0.5 * a[("damper", delay)]
+        assert a[("lee", delay)] == b[("lee", delay)]
+
+
+def test_entry_point_controller_is_listed_and_its_option_checked(installed_damper, tmp_path):
+    env = _env(installed_damper)
+    bad = _cli(["sweep", "--controllers", "damper", "--set", "damper.gian=0.3", "--out", str(tmp_path / "x")], tmp_path, env)
+    assert bad.returncode == 2
+    lines = bad.stderr.strip().splitlines()
+    assert len(lines) == 1 and "damper" in lines[0] and "'gian'" in lines[0] and "gain (float, default 0.5)" in lines[0]
+    assert not (tmp_path / "x").exists()
+    listed = subprocess.run(
+        [sys.executable, "-c", "import quadattitude as qa; print(qa.available_controllers())"],
+        env=env, capture_output=True, text=True, timeout=120,
+    )
+    assert "'damper'" in listed.stdout, listed.stderr
+
+
+def test_plugin_module_reaches_spawned_workers(tmp_path):
+    plugin_dir = tmp_path / "plug"
+    plugin_dir.mkdir()
+    (plugin_dir / "my_damper.py").write_text(DAMPER + "\nimport quadattitude\nquadattitude.register('damper', Damper)\n")
+    env = _env(plugin_dir)
+    rates = {}
+    for gain in ("0.3", "0.6"):
+        out = tmp_path / f"g{gain}"
+        done = _cli(["sweep", "--plugin", "my_damper", "--controllers", "lee,damper", "--set", f"damper.gain={gain}",
+                     "--delays", "0.05,0.1", "--inertia-scales", "1", "--horizon", "2", "--jobs", "2",
+                     "--start-method", "spawn", "--quiet", "--out", str(out)], tmp_path, env)
+        assert done.returncode == 0, done.stderr
+        rates[gain] = _final_rates(out)
+    assert rates["0.6"][("damper", "0.1")] < 0.5 * rates["0.3"][("damper", "0.1")]
+    missing = _cli(["sweep", "--plugin", "no_such_module_xyz", "--out", str(tmp_path / "y")], tmp_path, env)
+    assert missing.returncode == 2 and "--plugin no_such_module_xyz" in missing.stderr and len(missing.stderr.splitlines()) == 1
+    assert not (tmp_path / "y").exists()
+
+
+def test_declared_options_and_capabilities_of_the_built_ins():
+    lee, pred = qa.controller_spec("lee"), qa.controller_spec("predictor")
+    assert [o.name for o in lee.options] == ["k_R", "k_Omega", "inertia_model"]
+    assert not lee.compensates_delay and not lee.wants_delay
+    assert pred.compensates_delay and pred.wants_delay and pred.wants_control_dt
+    assert {o.name for o in pred.tunable()} == {"k_R", "k_Omega"}
+    assert lee.option("k_R").search == (0.05, 50.0)
+    # options flow untouched: a string from the CLI is converted by the declaration
+    assert qa.make_controller("lee", k_R="1.25").k_R == 1.25
+    assert qa.make_controller("lee", inertia_model="0.1/0.1/0.15").inertia_model.tolist() == [0.1, 0.1, 0.15]
+    with pytest.raises(ValueError, match=r"lee\.k_Omega must be in \(0, inf\), got -2.0"):
+        qa.make_controller("lee", k_Omega=-2)
+
+
+def test_readme_custom_controller_example_runs_as_written(tmp_path):
+    """The README's Damper block, then the same class through the CLI with --plugin."""
+    readme = (REPO / "README.md").read_text()
+    block = next(b for b in re.findall(r"```python\n(.*?)```", readme, re.S) if "class Damper" in b)
+    done = subprocess.run([sys.executable, "-c", block], cwd=tmp_path, env=_env(REPO), capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    cli_block = next(b for b in re.findall(r"```bash\n(.*?)```", readme, re.S) if "--plugin damper_plugin" in b)
+    module = re.search(r"cat > damper_plugin.py <<'EOF'\n(.*?)\nEOF", cli_block, re.S)
+    assert module is not None
+    (tmp_path / "damper_plugin.py").write_text(module.group(1) + "\n")
+    command = next(line for line in cli_block.splitlines() if line.startswith("quadattitude sweep"))
+    args = command.split()[1:] + ["--out", str(tmp_path / "sweep"), "--quiet"]
+    run = _cli(args, tmp_path, _env(tmp_path, REPO))
+    assert run.returncode == 0, run.stderr
+    rows = _final_rates(tmp_path / "sweep")
+    assert {c for c, _ in rows} == {"lee", "damper"}
+    assert all(np.isfinite(v) for v in rows.values())
