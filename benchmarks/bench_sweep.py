@@ -11,7 +11,8 @@ Prints:
    (target <= 100), and the real-time factor of one 10 s predictor episode at D = 0.3 s.
 
 Each figure is the best of ``--repeat`` runs: the machine is shared, and the minimum is the
-least disturbed measurement. The floor and the sweep alternate so that both see the same load.
+least disturbed measurement; the sweep / floor ratio is also given per run (median and range).
+The floor and the sweep alternate so that both see the same load.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from __future__ import annotations
 import argparse
 import csv
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -108,7 +110,11 @@ def main() -> None:
     args = ap.parse_args()
     ncpu = len(os.sched_getaffinity(0))
     sweeps, floors, warm = [], [], []
-    qa.controllers._kernels.warm_up()
+    from quadattitude.controllers import _kernels as controller_kernels
+    from quadattitude.plant import _kernels as plant_kernels
+
+    controller_kernels.warm_up()
+    plant_kernels.warm_up()
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(args.repeat):
             wall, steps = sweep_end_to_end(Path(tmp) / f"s{i}")
@@ -116,13 +122,15 @@ def main() -> None:
             floors.append(engine_floor(steps, ncpu))
             warm.append(sweep_in_process(Path(tmp) / f"w{i}"))
     sweep, floor, compute = min(sweeps), min(floors), min(warm)
+    ratios = [a / b for a, b in zip(sweeps, floors)]
     ns_single = predictor_ns_per_step(1)
     ns_batch = predictor_ns_per_step(8)
     rtf, ep_wall = episode_rtf()
     print(f"cores: {ncpu}; MuJoCo {mujoco.__version__}; physics steps in the standard sweep: {steps}")
     print(f"engine floor (mujoco.rollout, zero control, {ncpu} threads): {floor:.3f} s   (runs: {', '.join(f'{x:.3f}' for x in floors)})")
     print(f"standard sweep end to end (quadattitude sweep): {sweep:.3f} s   (runs: {', '.join(f'{x:.3f}' for x in sweeps)})")
-    print(f"sweep / floor: {sweep / floor:.2f}   (target <= 2.0, goal 1.5)")
+    print(f"sweep / floor: best {sweep / floor:.2f}; per run (each sweep over the floor beside it): median {statistics.median(ratios):.2f}, "
+          f"range {min(ratios):.2f}-{max(ratios):.2f}   (target <= 2.0, goal 1.5)")
     print(f"run_sweep in a warm process (no interpreter start, imports, numba start-up or figures): {compute:.3f} s, {compute / floor:.2f} x the floor")
     print(f"predictor cost per horizon step: {ns_single:.1f} ns for one vehicle, {ns_batch:.1f} ns per vehicle in a batch of 8   (target <= 100)")
     print(f"one 10 s predictor episode at D = 0.3 s: {ep_wall:.3f} s wall, real-time factor {rtf:.1f}")

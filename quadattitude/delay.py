@@ -53,12 +53,9 @@ class DelayLine:
         batch_size: int | None = None,
     ) -> None:
         self.control_dt = _validate.control_period(control_dt)
-        if isinstance(n_inputs, bool) or not isinstance(n_inputs, (int, np.integer)) or n_inputs < 1:
-            raise ValueError(f"n_inputs must be a positive integer, got {n_inputs!r}")
-        if batch_size is not None and (
-            isinstance(batch_size, bool) or not isinstance(batch_size, (int, np.integer)) or batch_size < 1
-        ):
-            raise ValueError(f"batch_size must be a positive integer or None, got {batch_size!r}")
+        n_inputs = _validate.positive_int(n_inputs, "n_inputs")
+        if batch_size is not None:
+            batch_size = _validate.positive_int(batch_size, "batch_size")
         self.n_inputs = int(n_inputs)
         self._single = batch_size is None
         B = 1 if batch_size is None else int(batch_size)
