@@ -161,3 +161,22 @@ def test_numba_and_numpy_quaternion_maps_agree(q):
     sign = 1.0 if q_numba @ q_numpy >= 0 else -1.0
     np.testing.assert_allclose(sign * q_numba, q_numpy, atol=1e-12)
     np.testing.assert_allclose(abs(q_numpy @ q), 1.0, atol=1e-12)
+
+
+def test_one_plant_record_reaches_simulate_the_sweep_and_the_env(tmp_path):
+    """A PlantParams field (here the divergence bound) needs no edit outside the plant."""
+    from quadattitude.harness import SweepConfig, run_sweep
+
+    plant = PlantParams(diverged_rate_rad_s=10.0)
+    m = qa.simulate("lee", 0.1, plant=plant).metrics()
+    assert m.diverged and m.reason == "|Omega| > 10 rad/s"
+    assert m.end_time < qa.simulate("lee", 0.1).metrics().end_time
+    (row,) = run_sweep(SweepConfig(controllers=("lee",), delays=(0.1,), inertia_scales=((1.0, 1.0, 1.0),), plant=plant), tmp_path / "s")
+    assert row["diverged"] == "true" and float(row["end_time"]) == m.end_time
+    env = gymnasium.make(ENV_ID, delay=0.1, plant=plant)
+    policy = ControllerPolicy(qa.Lee())
+    obs, _ = env.reset(options={"initial": "paper"})
+    terminated, info = False, {}
+    while not terminated:
+        obs, _, terminated, _, info = env.step(policy(obs))
+    assert info["diverged_reason"] == m.reason and math.isclose(info["t_s"], m.end_time)

@@ -11,6 +11,7 @@ This module adds only what is the env's own: spaces, reward, reset options, rend
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any, SupportsFloat
 
@@ -161,6 +162,10 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
     inertia_scale
         Factor (one, or one per axis) applied to ``inertia``: a convenience for plants
         off the controllers' default nominal inertia.
+    plant
+        The whole plant as a :class:`~quadattitude.plant.PlantParams` (instead of
+        ``inertia``; ``inertia_scale`` still applies): the same record
+        :func:`quadattitude.simulate` takes, so every plant effect reaches the env.
     torque_scale_Nm
         Torque per unit action, N m, > 0.
     rate_weight, torque_weight
@@ -185,6 +190,7 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         *,
         inertia: ArrayLike | None = None,
         inertia_scale: float | ArrayLike = 1.0,
+        plant: PlantParams | None = None,
         torque_scale_Nm: float = DEFAULT_TORQUE_SCALE_NM,
         rate_weight: float = DEFAULT_RATE_WEIGHT,
         torque_weight: float = DEFAULT_TORQUE_WEIGHT,
@@ -199,6 +205,7 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
             self,
             inertia=inertia,
             inertia_scale=inertia_scale,
+            plant=plant,
             torque_scale_Nm=torque_scale_Nm,
             rate_weight=rate_weight,
             torque_weight=torque_weight,
@@ -209,8 +216,15 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
             height=height,
             camera=camera,
         )
+        if plant is not None:
+            if not isinstance(plant, PlantParams):
+                raise ValueError(f"plant must be a quadattitude.plant.PlantParams, got {plant!r}")
+            if inertia is not None:
+                raise ValueError("pass either inertia or plant, not both")
+            inertia = plant.inertia
+        base = PlantParams() if plant is None else plant
         nominal = _validate.inertia(PAPER_INERTIA if inertia is None else inertia, "inertia")
-        plant = _validate.inertia(nominal * _inertia_scale(inertia_scale), "inertia * inertia_scale")
+        moments = _validate.inertia(nominal * _inertia_scale(inertia_scale), "inertia * inertia_scale")
         self.torque_scale_Nm = _validate.gain(torque_scale_Nm, "torque_scale_Nm")
         self.rate_weight = _validate.nonnegative(rate_weight, "rate_weight")
         self.torque_weight = _validate.nonnegative(torque_weight, "torque_weight")
@@ -233,7 +247,7 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         # the simulator's model: the plant's inertia set only when it differs from the MJCF's
         # the simulator's plant, as a batch of one: same model, same ctrl write, same
         # divergence rule as quadattitude.simulate
-        self.plant = BatchPlant([PlantParams(inertia=plant)], control_dt=CONTROL_DT)
+        self.plant = BatchPlant([dataclasses.replace(base, inertia=moments)], control_dt=CONTROL_DT)
         self.model = self.plant.model
 
         R_bound = np.full(9, _R_ENTRY_BOUND)

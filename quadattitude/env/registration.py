@@ -9,6 +9,7 @@ from numpy.typing import ArrayLike
 
 from .. import _validate
 from ..model import CONTROL_DT
+from ..plant import PlantParams
 from .attitude import (
     DEFAULT_DELAY_S,
     DEFAULT_HORIZON_S,
@@ -32,6 +33,7 @@ def make_attitude_env(
     observe_in_flight: bool = False,
     inertia: ArrayLike | None = None,
     inertia_scale: float | ArrayLike = 1.0,
+    plant: PlantParams | None = None,
     torque_scale_Nm: float = DEFAULT_TORQUE_SCALE_NM,
     rate_weight: float = DEFAULT_RATE_WEIGHT,
     torque_weight: float = DEFAULT_TORQUE_WEIGHT,
@@ -53,6 +55,7 @@ def make_attitude_env(
     env = AttitudeEnv(
         inertia=inertia,
         inertia_scale=inertia_scale,
+        plant=plant,
         torque_scale_Nm=torque_scale_Nm,
         rate_weight=rate_weight,
         torque_weight=torque_weight,

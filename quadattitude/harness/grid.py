@@ -81,12 +81,12 @@ def parse_inertia_scales(text: str, name: str = "--inertia-scales") -> list[tupl
     return out
 
 
-def check_scales(scales: list[tuple[float, float, float]], name: str = "inertia scale") -> None:
-    """Each scale positive, and the scaled paper inertia a physical body (triangle inequality)."""
+def check_scales(scales: list[tuple[float, float, float]], name: str = "inertia scale", base: Any = PAPER_INERTIA) -> None:
+    """Each scale positive, and the scaled ``base`` inertia a physical body (triangle inequality)."""
     for s in scales:
         if min(s) <= 0:
             raise ValueError(f"{name}: scale {'/'.join(f'{v:g}' for v in s)} must be > 0")
-        _validate.inertia(np.asarray(s) * PAPER_INERTIA, f"{name} {'/'.join(f'{v:g}' for v in s)} gives plant inertia")
+        _validate.inertia(np.asarray(s) * np.asarray(base), f"{name} {'/'.join(f'{v:g}' for v in s)} gives plant inertia")
 
 
 def parse_initial(text: str) -> tuple[str, int]:

@@ -10,6 +10,7 @@ sweep. Each batch runs through :func:`quadattitude.simulator.run_batch`, the loo
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -78,7 +79,8 @@ class SweepConfig:
     ``k_R``, ``k_Omega`` are the shorthand for every controller that declares those
     options; ``controller_options`` (``{name: {option: value}}``, the CLI's ``--set``) sets
     any declared option of one controller and wins over the shorthand. ``plugins`` are
-    modules imported (in every worker too) before the controllers are looked up.
+    modules imported (in every worker too) before the controllers are looked up. ``plant``
+    is the base plant of every episode; an inertia scale multiplies its inertia.
     """
 
     controllers: tuple[str, ...] = ("lee", "predictor")
@@ -94,6 +96,7 @@ class SweepConfig:
     control_dt: float = CONTROL_DT
     controller_options: _Options = field(default=())
     plugins: tuple[str, ...] = ()
+    plant: PlantParams = field(default_factory=PlantParams)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "controller_options", _freeze_options(self.controller_options))
@@ -127,7 +130,9 @@ class SweepConfig:
                 raise ValueError(f"{axis} is empty")
         for d in self.delays:
             _validate.delay_steps(d, self.control_dt, "--delays value")
-        check_scales(list(self.inertia_scales), "--inertia-scales")
+        if not isinstance(self.plant, PlantParams):
+            raise ValueError(f"plant must be a quadattitude.plant.PlantParams, got {self.plant!r}")
+        check_scales(list(self.inertia_scales), "--inertia-scales", self.plant.inertia_array)
         for m in self.delay_mismatch:
             if not (math.isfinite(m) and m >= 0):
                 raise ValueError(f"--delay-mismatch values must be finite and >= 0, got {m!r}")
@@ -148,6 +153,7 @@ class SweepConfig:
         """The configuration as JSON data, with each controller's resolved options and factory."""
         d: dict[str, Any] = {f: getattr(self, f) for f in self.__dataclass_fields__}
         d["controller_options"] = {name: dict(opts) for name, opts in self.controller_options}
+        d["plant"] = self.plant.as_dict()
         specs = {}
         for name in self.controllers:
             spec = controller_spec(name)
@@ -243,7 +249,7 @@ def run_episodes(config: SweepConfig, batch: Sequence[Episode], progress: Callab
     plants: dict[tuple[float, float, float], PlantParams] = {}
     for e in eps:
         if e.scale not in plants:
-            plants[e.scale] = PlantParams.scaled(e.scale)
+            plants[e.scale] = dataclasses.replace(config.plant, inertia=np.asarray(e.scale) * config.plant.inertia_array)
     res = run_batch(
         groups,
         np.array([e.delay for e in eps]),
