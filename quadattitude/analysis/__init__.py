@@ -20,7 +20,8 @@ searches (:mod:`._search`) evaluate a whole grid of candidate values per pass ("
 bisection"), judged by :func:`envelope_growth_rate` (:mod:`.envelope`) for the critical
 delay.
 
-The ``margin`` command is :func:`add_margin_parser` and :func:`cmd_margin` (:mod:`.command`).
+The ``margin`` command is :mod:`quadattitude.cli.margin` (``add_margin_parser`` and
+``cmd_margin`` are re-exported from there).
 
 Importing this package is cheap: the names below are loaded from their submodule on first
 use (PEP 562), so neither the simulator nor matplotlib is imported until needed, and
@@ -38,7 +39,7 @@ if TYPE_CHECKING:
     from ..grid import parse_gain_pair
     from ..plots.stability import plot_growth_rates, plot_monte_carlo, plot_stability_region
     from ._common import AXIS_NAMES, DEFAULT_DELAYS, MAX_BATCH, ProgressCallback
-    from .command import add_margin_parser, cmd_margin
+    from ..cli.margin import add_margin_parser, cmd_margin
     from .critical import (
         CRITICAL_AMPLITUDE_DEG,
         CRITICAL_PERIODS,
@@ -94,7 +95,7 @@ __all__ = [
 #: crossover_frequency are importable from here, as before the split.
 _WHERE: dict[str, str] = {
     **dict.fromkeys(("AXIS_NAMES", "DEFAULT_DELAYS", "MAX_BATCH", "ProgressCallback"), "._common"),
-    **dict.fromkeys(("add_margin_parser", "cmd_margin"), ".command"),
+    **dict.fromkeys(("add_margin_parser", "cmd_margin"), "..cli.margin"),
     **dict.fromkeys(
         ("CRITICAL_AMPLITUDE_DEG", "CRITICAL_PERIODS", "POINTS_PER_PASS", "CriticalDelay", "MarginTable",
          "critical_delay", "critical_delays", "margin_table"),
@@ -112,7 +113,7 @@ _WHERE: dict[str, str] = {
     # the figures need matplotlib
     **dict.fromkeys(("plot_growth_rates", "plot_stability_region", "plot_monte_carlo"), "..plots.stability"),
 }
-_SUBMODULES = ("_common", "_search", "command", "critical", "envelope", "margins", "montecarlo", "robustness", "stats")
+_SUBMODULES = ("_common", "_search", "critical", "envelope", "margins", "montecarlo", "robustness", "stats")
 
 
 def __getattr__(name: str) -> Any:

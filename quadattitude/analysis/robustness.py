@@ -11,9 +11,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import _validate
-from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, Controller, make_controller, uses_delay_model
+from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, controller_spec, uses_delay_model
 from ..model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0
-from ..simulator import run_batch
+from ..simulator import controller_groups, run_batch
 from ._common import (
     DEFAULT_DELAYS,
     MAX_BATCH,
@@ -154,21 +154,13 @@ def _converged(
     """
     out: list[Any] = [None] * len(episodes)
     order = sorted(range(len(episodes)), key=lambda i: (episodes[i][0], episodes[i][3] or 0, i))
+    names = sorted({e[0] for e in episodes})
+    options = {n: {k: v for k, v in (("k_R", k_R), ("k_Omega", k_Omega)) if controller_spec(n).has_option(k)} for n in names}
     for start in range(0, len(order), MAX_BATCH):
         idx = order[start : start + MAX_BATCH]
-        groups: list[tuple[Controller, range]] = []
-        i = 0
-        while i < len(idx):
-            j = i
-            while j < len(idx) and episodes[idx[j]][0] == episodes[idx[i]][0]:
-                j += 1
-            name = episodes[idx[i]][0]
-            opts: dict[str, Any] = {"k_R": k_R, "k_Omega": k_Omega}
-            if episodes[idx[i]][3] is not None:
-                opts["delay_model"] = np.array([episodes[idx[b]][3] for b in range(i, j)], dtype=float) * control_dt
-            ctrl = make_controller(name, delay=np.array([episodes[idx[b]][1] * control_dt for b in range(i, j)]), control_dt=control_dt, **opts)
-            groups.append((ctrl, range(i, j)))
-            i = j
+        rows = [(episodes[k][0], episodes[k][1] * control_dt, None if episodes[k][3] is None else episodes[k][3] * control_dt) for k in idx]
+        # already in (name, D_hat, index) order, which controller_groups keeps
+        _, groups = controller_groups(rows, options, control_dt=control_dt, rank=names)
         B = len(idx)
         delays = np.array([episodes[k][1] * control_dt for k in idx])
         inertia = np.array([episodes[k][2] * PAPER_INERTIA for k in idx])
