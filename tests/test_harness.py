@@ -85,3 +85,19 @@ def test_runtime_registered_controller_reaches_spawned_workers(tmp_path):
     slower = run_sweep(SweepConfig(**{**config.__dict__, "controller_options": {"test-harness-damper": {"gain": 0.2}}}), tmp_path / "slow", jobs=1)
     assert float(damper["final_rate"]) < float(next(r for r in slower if r["controller"] == "test-harness-damper")["final_rate"])
     assert config.as_dict()["controller_specs"]["test-harness-damper"]["options"] == {"gain": 0.8}
+
+
+def test_analysis_passes_controller_options_to_the_factory():
+    """monte_carlo(controller_options=...) runs what simulate runs with the same options."""
+    from quadattitude.analysis import monte_carlo
+    from quadattitude.initial import initial_conditions
+
+    mc = monte_carlo(["lee"], [0.05], 2, seed=1, horizon_s=10.0, controller_options={"lee": {"k_R": 1.0}})
+    expected = []
+    for _, R0, w0 in initial_conditions("random", 2, 1):
+        m = qa.simulate("lee", 0.05, 10.0, R0=R0, omega0=w0, k_R=1.0).metrics()
+        if m.converged:
+            expected.append(m.settling_time)
+    assert sorted(mc.cells[0].settling_times_s) == sorted(expected)
+    with pytest.raises(ValueError, match="lee has no option|has no option 'gain'"):
+        monte_carlo(["lee"], [0.05], 1, controller_options={"lee": {"gain": 1.0}})

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -13,7 +13,7 @@ from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, uses_delay_model
 from ..initial import initial_conditions
 from ..model import CONTROL_DT
 from ._common import DEFAULT_DELAYS, MAX_BATCH, ProgressCallback, _controllers, _delays, _gain_pair, _horizon, _plain
-from .robustness import _converged
+from .robustness import _converged, _options
 from .stats import _confidence, median_interval, wilson_interval
 
 __all__ = ["MonteCarloCell", "MonteCarloResult", "monte_carlo"]
@@ -95,6 +95,7 @@ def monte_carlo(
     inertia_scale: float = 1.0,
     control_dt: float = CONTROL_DT,
     progress: ProgressCallback | None = None,
+    controller_options: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> MonteCarloResult:
     """Fraction converged and settling-time distribution over random initial conditions.
 
@@ -113,6 +114,7 @@ def monte_carlo(
     conf = _confidence(confidence)
     scale = _validate.gain(inertia_scale, "inertia_scale")
     horizon = _horizon(horizon_s, control_dt)
+    options = _options(names, controller_options)
     ics = initial_conditions("random", int(n_initial), int(seed))
     R0 = np.array([r for _, r, _ in ics])
     w0 = np.array([w for _, _, w in ics])
@@ -130,7 +132,7 @@ def monte_carlo(
             progress(start / len(eps))
         part = eps[start : start + chunk]
         k = len(part) // len(ics)
-        metrics += _converged(part, k_R, k_Omega, horizon, control_dt, np.tile(R0, (k, 1, 1)), np.tile(w0, (k, 1)))
+        metrics += _converged(part, k_R, k_Omega, horizon, control_dt, np.tile(R0, (k, 1, 1)), np.tile(w0, (k, 1)), options)
     if progress is not None:
         progress(1.0)
     cells = []

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -146,6 +146,7 @@ def _converged(
     control_dt: float,
     R0: NDArray[np.float64] | None = None,
     omega0: NDArray[np.float64] | None = None,
+    controller_options: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> list[Any]:
     """Metrics of episodes (controller, D steps, inertia scale, D_hat steps or None).
 
@@ -156,6 +157,9 @@ def _converged(
     order = sorted(range(len(episodes)), key=lambda i: (episodes[i][0], episodes[i][3] or 0, i))
     names = sorted({e[0] for e in episodes})
     options = {n: {k: v for k, v in (("k_R", k_R), ("k_Omega", k_Omega)) if controller_spec(n).has_option(k)} for n in names}
+    for n, opts in (controller_options or {}).items():
+        if n in options:
+            options[n].update(opts)
     for start in range(0, len(order), MAX_BATCH):
         idx = order[start : start + MAX_BATCH]
         rows = [(episodes[k][0], episodes[k][1] * control_dt, None if episodes[k][3] is None else episodes[k][3] * control_dt) for k in idx]
@@ -184,6 +188,7 @@ def _robustness(
     points_per_pass: int,
     control_dt: float,
     progress: ProgressCallback | None,
+    controller_options: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> RobustnessMap:
     dt = control_dt
     cells = [_Cell(c, _validate.delay_steps(d, dt)) for c in controllers for d in delays_s]
@@ -200,7 +205,7 @@ def _robustness(
     noms = [nominal if nominal is not None else float(c.delay_steps) for c in cells]
     if progress is not None:
         progress(0.0)
-    first = _converged([episode(c, x) for c, x in zip(cells, noms)], k_R, k_Omega, horizon_s, dt)
+    first = _converged([episode(c, x) for c, x in zip(cells, noms)], k_R, k_Omega, horizon_s, dt, controller_options=controller_options)
     sides: list[_Side] = []
     for ci, (c, x, m) in enumerate(zip(cells, noms, first)):
         c.results[x] = m.converged
@@ -216,7 +221,7 @@ def _robustness(
                 sides.append(_Side(key=ci, good=x, edge=e, tol=tol, integer=integer))
 
     def judge(points: list[tuple[Any, float]]) -> list[bool]:
-        ms = _converged([episode(cells[ci], x) for ci, x in points], k_R, k_Omega, horizon_s, dt)
+        ms = _converged([episode(cells[ci], x) for ci, x in points], k_R, k_Omega, horizon_s, dt, controller_options=controller_options)
         for (ci, x), m in zip(points, ms):
             cells[ci].results[x] = m.converged
         return [m.converged for m in ms]
@@ -260,6 +265,7 @@ def inertia_scale_map(
     points_per_pass: int = 8,
     control_dt: float = CONTROL_DT,
     progress: ProgressCallback | None = None,
+    controller_options: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> RobustnessMap:
     """At each delay D, the interval of inertia scale around 1 that each controller tolerates.
 
@@ -277,7 +283,7 @@ def inertia_scale_map(
     lo, hi = _scale_range(scale_range)
     tol = _validate.gain(rel_tol, "rel_tol")
     _check_points(points_per_pass)
-    return _robustness("inertia_scale", names, delays, (lo, hi), tol, _horizon(horizon_s, control_dt), k_R, k_Omega, int(points_per_pass), control_dt, progress)
+    return _robustness("inertia_scale", names, delays, (lo, hi), tol, _horizon(horizon_s, control_dt), k_R, k_Omega, int(points_per_pass), control_dt, progress, _options(names, controller_options))
 
 
 def delay_mismatch_map(
@@ -291,6 +297,7 @@ def delay_mismatch_map(
     points_per_pass: int = 8,
     control_dt: float = CONTROL_DT,
     progress: ProgressCallback | None = None,
+    controller_options: Mapping[str, Mapping[str, Any]] | None = None,
 ) -> RobustnessMap:
     """At each delay D, the interval of delay mismatch D_hat / D each predictor tolerates.
 
@@ -309,7 +316,7 @@ def delay_mismatch_map(
     k_R, k_Omega = _gain_pair((k_R, k_Omega), "(k_R, k_Omega)")
     lo, hi = _mismatch_range(mismatch_range)
     _check_points(points_per_pass)
-    return _robustness("delay_mismatch", names, delays, (lo, hi), 0.0, _horizon(horizon_s, control_dt), k_R, k_Omega, int(points_per_pass), control_dt, progress)
+    return _robustness("delay_mismatch", names, delays, (lo, hi), 0.0, _horizon(horizon_s, control_dt), k_R, k_Omega, int(points_per_pass), control_dt, progress, _options(names, controller_options))
 
 
 def _scale_range(pair: Any, name: str = "scale_range") -> tuple[float, float]:
@@ -334,3 +341,16 @@ def _range_pair(pair: Any, name: str) -> tuple[float, float]:
     except (TypeError, ValueError):
         raise ValueError(f"{name} must be (low, high), got {pair!r}") from None
     return lo, hi
+
+
+def _options(names: Sequence[str], controller_options: Mapping[str, Mapping[str, Any]] | None) -> dict[str, dict[str, Any]]:
+    """``controller_options`` checked against each controller's declared options (``--set``)."""
+    out: dict[str, dict[str, Any]] = {}
+    for name, opts in (controller_options or {}).items():
+        if name not in names:
+            raise ValueError(f"controller_options names {name!r}, which is not among the controllers ({', '.join(names)})")
+        resolved = controller_spec(name).resolve(opts)
+        if "delay_model" in resolved:
+            raise ValueError(f"{name}.delay_model is set per episode by the analysis; it cannot be given")
+        out[name] = resolved
+    return out

@@ -47,6 +47,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     m.add_argument("--robustness", nargs="?", const="both", default=None, choices=("both", "scale", "mismatch"),
                    help="also map the tolerated inertia scale and/or delay mismatch per delay (default when given: both)")
     c.add_controllers(m, "predictor,predictor-omega,lee", " of the robustness maps and Monte Carlo (lee has no mismatch map)")
+    c.add_set(m)
     c.add_plugins(m)
     c.add_delays(m)
     m.add_argument("--scale-range", default="0.1,10", help="inertia-scale search range low,high (default 0.1,10)")
@@ -109,6 +110,11 @@ def run(args: argparse.Namespace) -> int:
     scale_range = _scale_range(_pair_of_numbers(args.scale_range, "--scale-range"), "--scale-range")
     mismatch_range = _mismatch_range(_pair_of_numbers(args.mismatch_range, "--mismatch-range"), "--mismatch-range")
     mismatch_names = tuple(n for n in names if controller_spec(n).compensates_delay)
+    from ..harness.grid import parse_set
+
+    if args.set_options and not names:
+        raise ValueError("--set sets options of the --controllers of --robustness or --initial random:N; neither was given")
+    options = parse_set(args.set_options, names)
     if args.robustness in ("both", "mismatch") and not mismatch_names:
         raise ValueError("--robustness mismatch needs a controller with a model delay (predictor, predictor-omega) in --controllers")
     if args.robustness in ("both", "mismatch") and min(delays) <= 0:
@@ -127,20 +133,21 @@ def run(args: argparse.Namespace) -> int:
     if args.robustness in ("both", "scale"):
         bar, tick = _bar("inertia-scale map", quiet)
         try:
-            maps.append(inertia_scale_map(names, delays, scale_range=scale_range, horizon_s=horizon, progress=tick))
+            maps.append(inertia_scale_map(names, delays, scale_range=scale_range, horizon_s=horizon, progress=tick, controller_options=options))
         finally:
             bar.close()
     if args.robustness in ("both", "mismatch"):
         bar, tick = _bar("delay-mismatch map", quiet)
         try:
-            maps.append(delay_mismatch_map(mismatch_names, delays, mismatch_range=mismatch_range, horizon_s=horizon, progress=tick))
+            maps.append(delay_mismatch_map(mismatch_names, delays, mismatch_range=mismatch_range, horizon_s=horizon, progress=tick,
+                                           controller_options={n: o for n, o in options.items() if n in mismatch_names}))
         finally:
             bar.close()
     mc = None
     if kind == "random":
         bar, tick = _bar("monte carlo", quiet)
         try:
-            mc = monte_carlo(names, delays, n_initial, args.seed, horizon_s=horizon, progress=tick)
+            mc = monte_carlo(names, delays, n_initial, args.seed, horizon_s=horizon, progress=tick, controller_options=options)
         finally:
             bar.close()
     wall = time.perf_counter() - t0

@@ -52,17 +52,22 @@ def quat_to_matrix(quat_wxyz, out):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def sense(qpos, qvel, R, omega, alive, bound, code):  # pragma: no cover - compiled
+def sense(qpos, qvel, R, omega, alive, bound, code, qpos_prev, qvel_prev):  # pragma: no cover - compiled
     """Read the true state of the live rows and flag the ones that diverged; return how many.
 
     R (B,3,3) from the quaternions qpos (B,4), omega (B,3) = qvel. A row diverges when its
     state is non-finite (code NONFINITE_STATE) or |Omega| > bound (RATE_BOUND); code[b]
-    is set for those rows only.
+    is set for those rows only. The raw state is also kept in qpos_prev / qvel_prev: the
+    last state MuJoCo accepted, restored if it rejects the next step.
     """
     nbad = 0
     for b in range(qpos.shape[0]):
         if not alive[b]:
             continue
+        for i in range(4):
+            qpos_prev[b, i] = qpos[b, i]
+        for i in range(3):
+            qvel_prev[b, i] = qvel[b, i]
         _quat_row(qpos, b, R)
         w0 = qvel[b, 0]
         w1 = qvel[b, 1]
@@ -82,14 +87,48 @@ def sense(qpos, qvel, R, omega, alive, bound, code):  # pragma: no cover - compi
 
 
 @njit(cache=True)
-def check_torque(u, alive, code):  # pragma: no cover - compiled
-    """Flag live rows whose torque u (B,3) is not finite (NONFINITE_TORQUE); return how many."""
+def actuate(u_cmd, ctrl, applied, lo, hi, alive, code):  # pragma: no cover - compiled
+    """ctrl = applied = u_cmd clamped to [lo, hi] per actuator (MuJoCo's ctrlrange rule).
+
+    Live rows whose applied torque is not finite are flagged NONFINITE_TORQUE; returns how
+    many. Unlimited actuators have lo = -inf, hi = inf.
+    """
     nbad = 0
-    for b in range(u.shape[0]):
-        if alive[b] and not (math.isfinite(u[b, 0]) and math.isfinite(u[b, 1]) and math.isfinite(u[b, 2])):
+    for b in range(u_cmd.shape[0]):
+        finite = True
+        for i in range(u_cmd.shape[1]):
+            u = u_cmd[b, i]
+            if u < lo[i]:
+                u = lo[i]
+            elif u > hi[i]:
+                u = hi[i]
+            ctrl[b, i] = u
+            applied[b, i] = u
+            finite = finite and math.isfinite(u)
+        if alive[b] and not finite:
             code[b] = NONFINITE_TORQUE
             nbad += 1
     return nbad
+
+
+@njit(cache=True)
+def warnings_rose(counts, seen, alive, rose):  # pragma: no cover - compiled
+    """rose[b, w] = warning w of live row b counted up since ``seen`` (then updated).
+
+    ``counts`` is the batch's (B, mjNWARNING, 2) warning array (lastinfo, number); returns
+    how many live rows have a warning that rose.
+    """
+    n = 0
+    for b in range(counts.shape[0]):
+        any_rose = False
+        for w in range(counts.shape[1]):
+            c = counts[b, w, 1]
+            rose[b, w] = alive[b] and c > seen[b, w]
+            any_rose = any_rose or rose[b, w]
+            seen[b, w] = c
+        if any_rose:
+            n += 1
+    return n
 
 
 @njit(cache=True)
@@ -129,8 +168,11 @@ def warm_up() -> None:
     alive = np.ones(1, dtype=np.bool_)
     code = np.zeros(1, dtype=np.int8)
     quat_to_matrix(q, R)
-    sense(q, w, R, w.copy(), alive, 1.0, code)
-    check_torque(w, alive, code)
+    sense(q, w, R, w.copy(), alive, 1.0, code, q.copy(), w.copy())
+    inf = np.full(3, np.inf)
+    actuate(w, w.copy(), w.copy(), -inf, inf, alive, code)
+    counts = np.zeros((1, 2, 2), dtype=np.int32)
+    warnings_rose(counts, np.zeros((1, 2), dtype=np.int32), alive, np.zeros((1, 2), dtype=np.bool_))
     end = np.zeros(1, dtype=np.int64)
     s = np.empty((1, 1))
     record(0, R, w, w, w, end, s, s.copy(), s.copy(), np.empty((1, 1, 3, 3)), np.empty((1, 1, 3)), np.empty((1, 1, 3)), np.empty((1, 1, 3)))

@@ -96,7 +96,6 @@ class BatchPlant:
         self._warning = sim.warning  # (B, mjNWARNING, 2): lastinfo, number (live view)
         # MuJoCo's actuator rule for a motor: ctrl clamped to ctrlrange when ctrllimited
         limited = model.actuator_ctrllimited.astype(bool)
-        self._clamp = bool(limited.any())
         self._lo = np.where(limited, model.actuator_ctrlrange[:, 0], -np.inf)
         self._hi = np.where(limited, model.actuator_ctrlrange[:, 1], np.inf)
         self.R = np.empty((B, 3, 3))
@@ -104,6 +103,7 @@ class BatchPlant:
         self._applied = np.empty((B, 3))
         self._prev_qpos = np.empty_like(self._qpos)
         self._prev_qvel = np.empty_like(self._qvel)
+        self._rose = np.zeros(self._warning.shape[:2], dtype=bool)
         self._code = np.zeros(B, dtype=np.int8)
         self._reasons: dict[int, str] = {}
         self.reset(np.tile([1.0, 0.0, 0.0, 0.0], (B, 1)), np.zeros((B, 3)))
@@ -122,10 +122,11 @@ class BatchPlant:
         self.k = 0
         self.end = np.full(self.batch_size, NOT_ENDED, dtype=np.int64)
         self.alive = np.ones(self.batch_size, dtype=bool)
+        self._n_alive = self.batch_size
         self._alive_ids: NDArray[np.int32] | None = None  # None: all rows
         self._code[:] = _kernels.OK
         self._reasons = {}
-        self._warn_seen = self._warning[:, :, 1].copy()
+        self._warn_seen = np.ascontiguousarray(self._warning[:, :, 1])
 
     @property
     def quat_wxyz(self) -> NDArray[np.float64]:
@@ -135,7 +136,7 @@ class BatchPlant:
     @property
     def done(self) -> bool:
         """Whether every row has stopped."""
-        return not self.alive.any()
+        return self._n_alive == 0
 
     @property
     def diverged(self) -> NDArray[np.bool_]:
@@ -164,12 +165,15 @@ class BatchPlant:
         """
         bound = self._bound_scalar
         if bound is not None:
-            nbad = _kernels.sense(self._qpos, self._qvel, self.R, self.omega_body, self.alive, bound, self._code)
+            nbad = _kernels.sense(self._qpos, self._qvel, self.R, self.omega_body, self.alive, bound, self._code, self._prev_qpos, self._prev_qvel)
         else:  # pragma: no cover - per-row bounds, rare
             nbad = 0
             for b in range(self.batch_size):
                 row = slice(b, b + 1)
-                nbad += _kernels.sense(self._qpos[row], self._qvel[row], self.R[row], self.omega_body[row], self.alive[row], float(self._bound[b]), self._code[row])
+                nbad += _kernels.sense(
+                    self._qpos[row], self._qvel[row], self.R[row], self.omega_body[row], self.alive[row],
+                    float(self._bound[b]), self._code[row], self._prev_qpos[row], self._prev_qvel[row],
+                )
         if nbad:
             self._stop(self._code != _kernels.OK)
         return self.R, self.omega_body
@@ -182,25 +186,18 @@ class BatchPlant:
         buffer, valid until the next call. A row with a non-finite applied torque stops
         here (MuJoCo would zero it and warn).
         """
-        ctrl = self._ctrl
-        ctrl[:] = torque_cmd
-        if self._clamp:
-            np.clip(ctrl, self._lo, self._hi, out=ctrl)
-        np.copyto(self._applied, ctrl)
-        if _kernels.check_torque(self._applied, self.alive, self._code):
+        if _kernels.actuate(torque_cmd, self._ctrl, self._applied, self._lo, self._hi, self.alive, self._code):
             self._stop(self._code != _kernels.OK)
         return self._applied
 
     def step(self) -> None:
         """Advance the live rows by one control period (one ``mj_step``).
 
-        Rows for which MuJoCo raised an error or a warning keep the state they had before
-        the step and stop at the current sample.
+        Rows for which MuJoCo raised an error or a warning get back the state the last
+        :meth:`sense` read (the one before this step) and stop at the current sample.
         """
         if self.done:
             return
-        np.copyto(self._prev_qpos, self._qpos)
-        np.copyto(self._prev_qvel, self._qvel)
         failed: list[int] = []
         try:
             self._sim.step(self._alive_ids)
@@ -209,17 +206,12 @@ class BatchPlant:
                 self._code[i] = _kernels.MUJOCO_ERROR
                 self._reasons[i] = f"MuJoCo error: {self._sim.error(i).strip()}"
                 failed.append(i)
-        counts = self._warning[:, :, 1]
-        rose = counts > self._warn_seen
-        if rose.any():
-            for i in np.flatnonzero(rose.any(axis=1)).tolist():
-                if not self.alive[i]:
-                    continue
-                names = ", ".join(_WARNING_NAMES[w] for w in np.flatnonzero(rose[i]))
+        if _kernels.warnings_rose(self._warning, self._warn_seen, self.alive, self._rose):
+            for i in np.flatnonzero(self._rose.any(axis=1)).tolist():
+                names = ", ".join(_WARNING_NAMES[w] for w in np.flatnonzero(self._rose[i]))
                 self._code[i] = _kernels.MUJOCO_WARNING
                 self._reasons[i] = f"MuJoCo warning {names}"
                 failed.append(i)
-            self._warn_seen[:] = counts
         if failed:
             rows = np.array(sorted(set(failed)))
             # MuJoCo replaced their state or control: keep the last state it accepted
@@ -236,4 +228,5 @@ class BatchPlant:
         newly = rows & self.alive
         self.end[newly] = self.k
         self.alive &= ~newly
+        self._n_alive = int(self.alive.sum())
         self._alive_ids = np.flatnonzero(self.alive).astype(np.int32)
