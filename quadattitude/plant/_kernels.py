@@ -52,22 +52,37 @@ def quat_to_matrix(quat_wxyz, out):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def sense(qpos, qvel, R, omega, alive, bound, code, qpos_prev, qvel_prev):  # pragma: no cover - compiled
+def sense(qpos, qvel, R, omega, alive, bound, code, qpos_prev, qvel_prev, counts, seen, rose):  # pragma: no cover - compiled
     """Read the true state of the live rows and flag the ones that diverged; return how many.
 
-    R (B,3,3) from the quaternions qpos (B,4), omega (B,3) = qvel. A row diverges when its
-    state is non-finite (code NONFINITE_STATE) or |Omega| > bound (RATE_BOUND); code[b]
-    is set for those rows only. The raw state is also kept in qpos_prev / qvel_prev: the
-    last state MuJoCo accepted, restored if it rejects the next step.
+    First, MuJoCo's verdict on the step just taken: a live row whose warning counters
+    (``counts``, the batch's (B, mjNWARNING, 2) array of lastinfo, number) rose above
+    ``seen`` had its state or control replaced, so it gets back the state of the previous
+    call (``qpos_prev``, ``qvel_prev``), code MUJOCO_WARNING and ``rose[b, w]`` per warning.
+    Then R (B,3,3) from the quaternions qpos (B,4) and omega (B,3) = qvel; a row whose state
+    is non-finite (NONFINITE_STATE) or spins faster than ``bound`` (RATE_BOUND) is flagged.
+    The state read is kept in qpos_prev / qvel_prev for the next call.
     """
     nbad = 0
     for b in range(qpos.shape[0]):
         if not alive[b]:
             continue
-        for i in range(4):
-            qpos_prev[b, i] = qpos[b, i]
-        for i in range(3):
-            qvel_prev[b, i] = qvel[b, i]
+        rejected = False
+        for w in range(counts.shape[1]):
+            c = counts[b, w, 1]
+            rose[b, w] = c > seen[b, w]
+            rejected = rejected or rose[b, w]
+            seen[b, w] = c
+        if rejected:
+            for i in range(4):
+                qpos[b, i] = qpos_prev[b, i]
+            for i in range(3):
+                qvel[b, i] = qvel_prev[b, i]
+        else:
+            for i in range(4):
+                qpos_prev[b, i] = qpos[b, i]
+            for i in range(3):
+                qvel_prev[b, i] = qvel[b, i]
         _quat_row(qpos, b, R)
         w0 = qvel[b, 0]
         w1 = qvel[b, 1]
@@ -77,7 +92,10 @@ def sense(qpos, qvel, R, omega, alive, bound, code, qpos_prev, qvel_prev):  # pr
         omega[b, 2] = w2
         wn = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
         tr = R[b, 0, 0] + R[b, 1, 1] + R[b, 2, 2]
-        if not math.isfinite(tr) or not math.isfinite(wn):
+        if rejected:
+            code[b] = MUJOCO_WARNING
+            nbad += 1
+        elif not math.isfinite(tr) or not math.isfinite(wn):
             code[b] = NONFINITE_STATE
             nbad += 1
         elif not wn <= bound:
@@ -109,26 +127,6 @@ def actuate(u_cmd, ctrl, applied, lo, hi, alive, code):  # pragma: no cover - co
             code[b] = NONFINITE_TORQUE
             nbad += 1
     return nbad
-
-
-@njit(cache=True)
-def warnings_rose(counts, seen, alive, rose):  # pragma: no cover - compiled
-    """rose[b, w] = warning w of live row b counted up since ``seen`` (then updated).
-
-    ``counts`` is the batch's (B, mjNWARNING, 2) warning array (lastinfo, number); returns
-    how many live rows have a warning that rose.
-    """
-    n = 0
-    for b in range(counts.shape[0]):
-        any_rose = False
-        for w in range(counts.shape[1]):
-            c = counts[b, w, 1]
-            rose[b, w] = alive[b] and c > seen[b, w]
-            any_rose = any_rose or rose[b, w]
-            seen[b, w] = c
-        if any_rose:
-            n += 1
-    return n
 
 
 @njit(cache=True)
@@ -168,11 +166,10 @@ def warm_up() -> None:
     alive = np.ones(1, dtype=np.bool_)
     code = np.zeros(1, dtype=np.int8)
     quat_to_matrix(q, R)
-    sense(q, w, R, w.copy(), alive, 1.0, code, q.copy(), w.copy())
+    counts = np.zeros((1, 2, 2), dtype=np.int32)
+    sense(q, w, R, w.copy(), alive, 1.0, code, q.copy(), w.copy(), counts, np.zeros((1, 2), dtype=np.int32), np.zeros((1, 2), dtype=np.bool_))
     inf = np.full(3, np.inf)
     actuate(w, w.copy(), w.copy(), -inf, inf, alive, code)
-    counts = np.zeros((1, 2, 2), dtype=np.int32)
-    warnings_rose(counts, np.zeros((1, 2), dtype=np.int32), alive, np.zeros((1, 2), dtype=np.bool_))
     end = np.zeros(1, dtype=np.int64)
     s = np.empty((1, 1))
     record(0, R, w, w, w, end, s, s.copy(), s.copy(), np.empty((1, 1, 3, 3)), np.empty((1, 1, 3)), np.empty((1, 1, 3)), np.empty((1, 1, 3)))

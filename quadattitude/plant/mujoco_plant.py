@@ -10,7 +10,8 @@
    rule: the command clamped to the actuator's ``ctrlrange`` when it has one) and report it;
 3. :meth:`~BatchPlant.step`: one ``mj_step`` of the live rows; a row for which MuJoCo raised
    an error or a warning (it would have replaced the state or the control: ``BADQACC``,
-   ``BADCTRL``, a singular inertia, ...) stops at its last accepted state.
+   ``BADCTRL``, a singular inertia, ...) stops at its last accepted state (warnings are read
+   by the next ``sense``, in the same compiled pass as the state).
 
 Divergence is decided here and only here: non-finite state, |Omega| above
 ``PlantParams.diverged_rate_rad_s``, a non-finite applied torque, or any MuJoCo warning or
@@ -161,11 +162,16 @@ class BatchPlant:
 
         The true state is in :attr:`R` and :attr:`omega_body`; sensors are perfect, so the
         measured arrays are those (do not modify them). Rows whose state is non-finite or
-        spins faster than the bound stop at this sample.
+        spins faster than the bound stop at this sample; rows for which MuJoCo warned
+        during the last :meth:`step` (it replaced their state or control) get the state
+        before that step back and stop at the previous sample.
         """
         bound = self._bound_scalar
         if bound is not None:
-            nbad = _kernels.sense(self._qpos, self._qvel, self.R, self.omega_body, self.alive, bound, self._code, self._prev_qpos, self._prev_qvel)
+            nbad = _kernels.sense(
+                self._qpos, self._qvel, self.R, self.omega_body, self.alive, bound, self._code,
+                self._prev_qpos, self._prev_qvel, self._warning, self._warn_seen, self._rose,
+            )
         else:  # pragma: no cover - per-row bounds, rare
             nbad = 0
             for b in range(self.batch_size):
@@ -173,9 +179,16 @@ class BatchPlant:
                 nbad += _kernels.sense(
                     self._qpos[row], self._qvel[row], self.R[row], self.omega_body[row], self.alive[row],
                     float(self._bound[b]), self._code[row], self._prev_qpos[row], self._prev_qvel[row],
+                    self._warning[row], self._warn_seen[row], self._rose[row],
                 )
         if nbad:
-            self._stop(self._code != _kernels.OK)
+            bad = self._code != _kernels.OK
+            rejected = bad & self.alive & (self._code == _kernels.MUJOCO_WARNING)
+            for i in np.flatnonzero(rejected).tolist():
+                self._reasons[i] = "MuJoCo warning " + ", ".join(_WARNING_NAMES[w] for w in np.flatnonzero(self._rose[i]))
+            # a rejected step ends the row at the sample before it (its state is restored)
+            self._stop(rejected, at=self.k - 1)
+            self._stop(bad)
         return self.R, self.omega_body
 
     def actuate(self, torque_cmd: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -193,40 +206,30 @@ class BatchPlant:
     def step(self) -> None:
         """Advance the live rows by one control period (one ``mj_step``).
 
-        Rows for which MuJoCo raised an error or a warning get back the state the last
-        :meth:`sense` read (the one before this step) and stop at the current sample.
+        Rows for which MuJoCo raised an error keep their state and stop at the current
+        sample; a warning (MuJoCo replaced the state or the control) is detected by the
+        next :meth:`sense`, which gives the row back the state before this step.
         """
         if self.done:
             return
-        failed: list[int] = []
         try:
             self._sim.step(self._alive_ids)
         except mujoco.batch.SimulationError as exc:
+            # those rows kept the state they had before the call
+            mask = np.zeros(self.batch_size, dtype=bool)
             for i in np.asarray(exc.ids).tolist():
                 self._code[i] = _kernels.MUJOCO_ERROR
                 self._reasons[i] = f"MuJoCo error: {self._sim.error(i).strip()}"
-                failed.append(i)
-        if _kernels.warnings_rose(self._warning, self._warn_seen, self.alive, self._rose):
-            for i in np.flatnonzero(self._rose.any(axis=1)).tolist():
-                names = ", ".join(_WARNING_NAMES[w] for w in np.flatnonzero(self._rose[i]))
-                self._code[i] = _kernels.MUJOCO_WARNING
-                self._reasons[i] = f"MuJoCo warning {names}"
-                failed.append(i)
-        if failed:
-            rows = np.array(sorted(set(failed)))
-            # MuJoCo replaced their state or control: keep the last state it accepted
-            self._qpos[rows] = self._prev_qpos[rows]
-            self._qvel[rows] = self._prev_qvel[rows]
-            mask = np.zeros(self.batch_size, dtype=bool)
-            mask[rows] = True
+                mask[i] = True
             self._stop(mask)
+        # warnings (MuJoCo replaced a state or a control) are read by the next sense()
         self.k += 1
 
     # -- internals -------------------------------------------------------------------------
 
-    def _stop(self, rows: NDArray[np.bool_]) -> None:
+    def _stop(self, rows: NDArray[np.bool_], at: int | None = None) -> None:
         newly = rows & self.alive
-        self.end[newly] = self.k
+        self.end[newly] = self.k if at is None else at
         self.alive &= ~newly
         self._n_alive = int(self.alive.sum())
         self._alive_ids = np.flatnonzero(self.alive).astype(np.int32)
