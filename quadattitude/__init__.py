@@ -28,7 +28,7 @@ from .delay import DelayLine
 from .margins import lee_delay_margin
 from .metrics import EpisodeMetrics
 from .model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0, load_model, model_path
-from .plant import BatchPlant, PlantParams
+from .plant import SCENARIOS, BatchPlant, PlantParams, Scenario
 from .simulator import Trajectory, controller_groups, run_batch, simulate
 from .env import AttitudeEnv, ControllerPolicy, register_envs
 from .wrappers import InputDelay
@@ -50,6 +50,8 @@ __all__ = [
     "controller_groups",
     "BatchPlant",
     "PlantParams",
+    "Scenario",
+    "SCENARIOS",
     "Trajectory",
     "EpisodeMetrics",
     "Controller",

@@ -56,6 +56,10 @@ class EpisodeMetrics:
     #: why a diverged episode stopped (the plant's reason: |Omega| bound, non-finite state or
     #: torque, a MuJoCo warning or error); '' otherwise.
     reason: str = ""
+    #: root mean square of the true attitude error angle over the episode's samples, deg.
+    rms_angle_deg: float = float("nan")
+    #: fraction of the control periods in which any actuator was at its torque limit.
+    saturation_fraction: float = 0.0
 
     def __getitem__(self, key: str) -> Any:
         if key not in self.__dataclass_fields__:
@@ -77,8 +81,16 @@ def metrics_from_series(
     control_dt: float,
     diverged: bool,
     reason: str = "",
+    *,
+    success_angle_deg: float = CONVERGED_ANGLE_DEG,
+    success_rate: float = CONVERGED_RATE,
+    saturated_steps: int = 0,
 ) -> EpisodeMetrics:
     """Metrics from sampled series: error angle (rad), |Omega| (rad/s), |U_applied| (N m).
+
+    ``converged`` / ``settling_time`` are judged against the success band
+    (``success_angle_deg``, ``success_rate``; default the paper's 1 deg and 0.01 rad/s);
+    ``saturated_steps`` is the plant's count of control periods at a torque limit.
 
     Sample k holds the state at ``t[k]`` and the torque held over ``[t[k], t[k] + dt)``;
     the effort sums the torques of the intervals that were simulated (all but the last
@@ -88,7 +100,7 @@ def metrics_from_series(
     angle = np.asarray(angle_rad, dtype=float)
     rate = np.asarray(rate, dtype=float)
     tn = np.asarray(torque_norm, dtype=float)
-    ok = (np.degrees(angle) < CONVERGED_ANGLE_DEG) & (rate < CONVERGED_RATE)
+    ok = (np.degrees(angle) < success_angle_deg) & (rate < success_rate)
     converged = bool(ok[-1]) and not diverged
     settling: float | None = None
     if converged:
@@ -106,6 +118,8 @@ def metrics_from_series(
         diverged=bool(diverged),
         end_time=float(t[-1]),
         reason=reason if diverged else "",
+        rms_angle_deg=float(np.degrees(np.sqrt(np.mean(finite_angle**2)))) if finite_angle.size else float("nan"),
+        saturation_fraction=float(saturated_steps) / len(t),
     )
 
 
@@ -117,6 +131,7 @@ def episode_metrics(
     control_dt: float,
     diverged: bool,
     reason: str = "",
+    **band: Any,
 ) -> EpisodeMetrics:
     """Metrics of a trajectory: t (n,), R (n,3,3), omega_body (n,3), torque_applied (n,3)."""
     return metrics_from_series(
@@ -127,4 +142,5 @@ def episode_metrics(
         control_dt,
         diverged,
         reason,
+        **band,
     )

@@ -24,6 +24,9 @@ from .delay import DelayLine
 from .metrics import EpisodeMetrics, episode_metrics, metrics_from_series
 from .model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0
 from .plant import BatchPlant, PlantParams
+from .plant.params import episode_seed
+from .plant.scenario import Scenario
+from .plant.scenario import scenario as as_scenario
 from .plant._kernels import record
 from .so3 import attitude_error_angle, matrix_to_quat_wxyz
 
@@ -54,6 +57,11 @@ class Trajectory:
     inertia: NDArray[np.float64] = field(default_factory=lambda: PAPER_INERTIA.copy())
     #: why a diverged episode stopped (the plant's reason), '' otherwise
     reason: str = ""
+    #: the world it ran in (``quadattitude.Scenario``'s name) and its success band (deg, rad/s)
+    scenario: str = "paper"
+    success_band: tuple[float, float] = (1.0, 0.01)
+    #: control periods in which any actuator was at its limit
+    saturated_steps: int = 0
 
     @property
     def attitude_error_deg(self) -> NDArray[np.float64]:
@@ -62,7 +70,10 @@ class Trajectory:
 
     def metrics(self) -> EpisodeMetrics:
         """Convergence, settling time, effort, ... (see :mod:`quadattitude.metrics`)."""
-        return episode_metrics(self.t, self.R, self.omega, self.torque_applied, self.control_dt, self.diverged, self.reason)
+        return episode_metrics(
+            self.t, self.R, self.omega, self.torque_applied, self.control_dt, self.diverged, self.reason,
+            success_angle_deg=self.success_band[0], success_rate=self.success_band[1], saturated_steps=self.saturated_steps,
+        )
 
 
 @dataclass
@@ -87,6 +98,10 @@ class BatchResult:
     torque_applied: NDArray[np.float64] | None = None
     #: why each diverged row stopped ('' for the others), from the plant
     reason: list[str] = field(default_factory=list)
+    #: (angle deg, rate rad/s): the scenario's success band the metrics judge settling by
+    success_band: tuple[float, float] = (1.0, 0.01)
+    #: (B,) control periods in which any actuator of the row was at its limit
+    saturated_steps: NDArray[np.int64] | None = None
 
     def metrics(self, b: int) -> EpisodeMetrics:
         """Metrics of episode ``b``."""
@@ -94,6 +109,8 @@ class BatchResult:
         return metrics_from_series(
             self.t[:e], self.angle_rad[b, :e], self.rate[b, :e], self.torque_norm[b, :e],
             self.control_dt, bool(self.diverged[b]), self.reason[b] if self.reason else "",
+            success_angle_deg=self.success_band[0], success_rate=self.success_band[1],
+            saturated_steps=0 if self.saturated_steps is None else int(self.saturated_steps[b]),
         )
 
 
@@ -163,6 +180,8 @@ def run_batch(
     record_full: bool = False,
     nthread: int = 1,
     progress: Callable[[int], None] | None = None,
+    seeds: Sequence[np.random.SeedSequence] | None = None,
+    success_band: tuple[float, float] = (1.0, 0.01),
 ) -> BatchResult:
     """Run B delayed closed loops in lockstep on one :class:`~quadattitude.plant.BatchPlant`.
 
@@ -195,6 +214,10 @@ def run_batch(
     progress
         Called with the number of episode-steps advanced since its last call, every
         ``PROGRESS_EVERY`` control steps.
+    seeds
+        One ``SeedSequence`` per row for the plant's random effects (noise, bias, gusts).
+    success_band
+        (angle in deg, rate in rad/s) within which the metrics count an episode as settled.
     """
     R0 = np.asarray(R0, dtype=float)
     B = len(R0)
@@ -221,7 +244,7 @@ def run_batch(
         raise ValueError("every episode must belong to exactly one controller group")
 
     plant = BatchPlant(_plants(inertia, B), control_dt=control_dt, nthread=nthread)
-    plant.reset(matrix_to_quat_wxyz(R0), np.asarray(omega0, dtype=float))
+    plant.reset(matrix_to_quat_wxyz(R0), np.asarray(omega0, dtype=float), seeds)
 
     t = np.arange(n + 1) * control_dt
     angle = np.full((B, n + 1), np.nan)
@@ -251,6 +274,7 @@ def run_batch(
     out = BatchResult(
         t=t, angle_rad=angle, rate=rate, torque_norm=tnorm, end=end, diverged=plant.diverged.copy(),
         control_dt=control_dt, reason=[plant.reason(b) for b in range(B)],
+        success_band=(float(success_band[0]), float(success_band[1])), saturated_steps=plant.saturated_steps.copy(),
     )
     if record_full:
         out.R, out.omega, out.torque_cmd, out.torque_applied = R_rec, w_rec, cmd_rec, app_rec
@@ -268,6 +292,8 @@ def simulate(
     torque_history: ArrayLike | None = None,
     control_dt: float = CONTROL_DT,
     plant: PlantParams | None = None,
+    scenario: str | Scenario = "paper",
+    seed: int = 0,
     **controller_options: Any,
 ) -> Trajectory:
     """Simulate one episode of the delayed attitude loop (eq. 1) on MuJoCo.
@@ -289,7 +315,15 @@ def simulate(
         diag(0.082, 0.0845, 0.1377)).
     plant
         The whole plant as a :class:`~quadattitude.plant.PlantParams` (instead of
-        ``inertia``).
+        ``inertia`` and ``scenario``'s effects).
+    scenario
+        The world: a named scenario (``quadattitude.plant.SCENARIOS``: ``"paper"``,
+        ``"saturated"``, ``"motor-lag"``, ``"noisy-imu"``, ``"gusty"``), a TOML file, or a
+        :class:`~quadattitude.Scenario`. Its effects act on the plant (with ``inertia``), and
+        its success band judges settling.
+    seed
+        Seed of the episode's random effects (``SeedSequence([seed, 0])``); the env's
+        ``reset(seed=seed)`` draws the same streams.
     torque_history
         Pre-history U(theta), theta in [-D, 0): (N, 3) in N m, oldest first; zeros if None.
     control_dt
@@ -320,9 +354,11 @@ def simulate(
             raise ValueError("pass either inertia or plant, not both")
         if not isinstance(plant, PlantParams):
             raise ValueError(f"plant must be a quadattitude.plant.PlantParams, got {plant!r}")
-    else:
-        plant = PlantParams(inertia=PAPER_INERTIA if inertia is None else inertia)
+    world = as_scenario(scenario)
+    if plant is None:
+        plant = world.plant_params(inertia=PAPER_INERTIA if inertia is None else inertia)
     plant_inertia = plant.inertia_array
+    seed = _validate.integer(seed, "seed", low=0)
     history = None
     if torque_history is not None:
         history = _validate.finite_vector(torque_history, (n_delay, 3), "torque_history")
@@ -342,7 +378,8 @@ def simulate(
     res = run_batch(
         [(ctrl_obj, [0])], delay, horizon, R0[None], omega0[None], [plant],
         torque_history=None if history is None else history[None],
-        control_dt=control_dt, record_full=True,
+        control_dt=control_dt, record_full=True, seeds=[episode_seed(seed, 0)],
+        success_band=(world.success_angle_deg, world.success_rate_rad_s),
     )
     e = int(res.end[0]) + 1
     assert res.R is not None and res.omega is not None and res.torque_cmd is not None and res.torque_applied is not None
@@ -350,5 +387,6 @@ def simulate(
         t=res.t[:e].copy(), R=res.R[0, :e].copy(), omega=res.omega[0, :e].copy(),
         torque_cmd=res.torque_cmd[0, :e].copy(), torque_applied=res.torque_applied[0, :e].copy(),
         delay=delay, control_dt=control_dt, diverged=bool(res.diverged[0]), controller=name,
-        inertia=plant_inertia, reason=res.reason[0],
+        inertia=plant_inertia, reason=res.reason[0], scenario=world.name, success_band=res.success_band,
+        saturated_steps=int(res.saturated_steps[0]) if res.saturated_steps is not None else 0,
     )

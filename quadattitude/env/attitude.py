@@ -26,6 +26,9 @@ from ..initial import RANDOM_RATE_MAX, sample_initial_state
 from ..metrics import DIVERGED_RATE
 from ..model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0, load_model
 from ..plant import BatchPlant, PlantParams
+from ..plant.params import episode_seed
+from ..plant.scenario import Scenario
+from ..plant.scenario import scenario as as_scenario
 from ..so3 import attitude_error_angle, matrix_to_quat_wxyz, psi
 
 __all__ = [
@@ -164,8 +167,14 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         off the controllers' default nominal inertia.
     plant
         The whole plant as a :class:`~quadattitude.plant.PlantParams` (instead of
-        ``inertia``; ``inertia_scale`` still applies): the same record
-        :func:`quadattitude.simulate` takes, so every plant effect reaches the env.
+        ``inertia`` and the scenario's effects; ``inertia_scale`` still applies): the same
+        record :func:`quadattitude.simulate` takes, so every plant effect reaches the env.
+    scenario
+        The world (a name of ``quadattitude.plant.SCENARIOS``, a TOML file or a
+        :class:`~quadattitude.Scenario`): its effects act on the plant. The observation is
+        then the *measured* state (IMU errors included); ``info["R_true"]`` and
+        ``info["omega_body_true"]`` hold the true one, which the reward and termination
+        use. ``reset(seed=s)`` draws the noise of ``simulate(..., scenario, seed=s)``.
     torque_scale_Nm
         Torque per unit action, N m, > 0.
     rate_weight, torque_weight
@@ -191,6 +200,7 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         inertia: ArrayLike | None = None,
         inertia_scale: float | ArrayLike = 1.0,
         plant: PlantParams | None = None,
+        scenario: str | Scenario = "paper",
         torque_scale_Nm: float = DEFAULT_TORQUE_SCALE_NM,
         rate_weight: float = DEFAULT_RATE_WEIGHT,
         torque_weight: float = DEFAULT_TORQUE_WEIGHT,
@@ -206,6 +216,7 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
             inertia=inertia,
             inertia_scale=inertia_scale,
             plant=plant,
+            scenario=scenario,
             torque_scale_Nm=torque_scale_Nm,
             rate_weight=rate_weight,
             torque_weight=torque_weight,
@@ -222,7 +233,8 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
             if inertia is not None:
                 raise ValueError("pass either inertia or plant, not both")
             inertia = plant.inertia
-        base = PlantParams() if plant is None else plant
+        self.scenario = as_scenario(scenario)
+        base = self.scenario.plant_params() if plant is None else plant
         nominal = _validate.inertia(PAPER_INERTIA if inertia is None else inertia, "inertia")
         moments = _validate.inertia(nominal * _inertia_scale(inertia_scale), "inertia * inertia_scale")
         self.torque_scale_Nm = _validate.gain(torque_scale_Nm, "torque_scale_Nm")
@@ -302,7 +314,12 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         """Start an episode from a random, given or the paper's initial state (see the class doc)."""
         super().reset(seed=seed)
         quat_wxyz, omega_body = self._initial_state({} if options is None else options)
-        self.plant.reset(quat_wxyz[None], omega_body[None])
+        seeds = None
+        if self.plant.params[0].noisy or self.plant.params[0].disturbed:
+            # reset(seed=s) draws the streams of simulate(..., seed=s); unseeded, from np_random
+            plant_seed = seed if seed is not None else int(self.np_random.integers(2**63))
+            seeds = [episode_seed(plant_seed, 0)]
+        self.plant.reset(quat_wxyz[None], omega_body[None], seeds)
         self.plant.sense()
         self._steps = 0
         self._terminated = False
@@ -326,7 +343,7 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
 
         obs = self._observation()
         info = self._state_info(obs)
-        omega_body = obs[9:12]
+        omega_body = info["omega_body_true"]
         cost_rate = self.rate_weight * float(omega_body @ omega_body)
         cost_torque = self.torque_weight * float(torque_applied @ torque_applied)
         reward = -(info["psi"] + cost_rate + cost_torque)
@@ -378,13 +395,17 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
     # -- internals ------------------------------------------------------------------------
 
     def _observation(self) -> NDArray[np.float64]:
-        # the simulator's kernel, so that R is bit-for-bit the one quadattitude.simulate records
-        return np.concatenate([self.plant.R[0].ravel(), self.plant.omega_body[0]])
+        # what the controller of quadattitude.simulate sees: the measured state (the true one
+        # with perfect sensors), from the plant's own kernel, so bit for bit the same
+        return np.concatenate([self.plant.R_measured[0].ravel(), self.plant.omega_measured[0]])
 
     def _state_info(self, obs: NDArray[np.float64]) -> dict[str, Any]:
-        R, omega_body = obs[:9].reshape(3, 3), obs[9:12]
+        # the true state: metrics, reward and termination never use the measured one
+        R, omega_body = self.plant.R[0], self.plant.omega_body[0]
         return {
             "t_s": self.time_s,
+            "R_true": R.copy(),
+            "omega_body_true": omega_body.copy(),
             "psi": float(psi(R)),
             "attitude_error_rad": float(attitude_error_angle(R)),
             "rate_norm_rad_s": float(np.sqrt(omega_body @ omega_body)),

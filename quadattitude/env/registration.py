@@ -9,7 +9,7 @@ from numpy.typing import ArrayLike
 
 from .. import _validate
 from ..model import CONTROL_DT
-from ..plant import PlantParams
+from ..plant import PlantParams, Scenario
 from .attitude import (
     DEFAULT_DELAY_S,
     DEFAULT_HORIZON_S,
@@ -34,6 +34,7 @@ def make_attitude_env(
     inertia: ArrayLike | None = None,
     inertia_scale: float | ArrayLike = 1.0,
     plant: PlantParams | None = None,
+    scenario: str | Scenario = "paper",
     torque_scale_Nm: float = DEFAULT_TORQUE_SCALE_NM,
     rate_weight: float = DEFAULT_RATE_WEIGHT,
     torque_weight: float = DEFAULT_TORQUE_WEIGHT,
@@ -56,6 +57,7 @@ def make_attitude_env(
         inertia=inertia,
         inertia_scale=inertia_scale,
         plant=plant,
+        scenario=scenario,
         torque_scale_Nm=torque_scale_Nm,
         rate_weight=rate_weight,
         torque_weight=torque_weight,

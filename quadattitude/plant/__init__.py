@@ -8,6 +8,7 @@ all drive it. :class:`PlantParams` is its validated, frozen per-vehicle record.
 from __future__ import annotations
 
 from .mujoco_plant import NOT_ENDED, BatchPlant
-from .params import DIVERGED_RATE, PlantParams
+from .params import DIVERGED_RATE, PlantParams, episode_seed
+from .scenario import SCENARIOS, Scenario, scenario, scenario_names
 
-__all__ = ["BatchPlant", "PlantParams", "DIVERGED_RATE", "NOT_ENDED"]
+__all__ = ["BatchPlant", "PlantParams", "Scenario", "SCENARIOS", "scenario", "scenario_names", "episode_seed", "DIVERGED_RATE", "NOT_ENDED"]

@@ -105,24 +105,30 @@ def sense(qpos, qvel, R, omega, alive, bound, code, qpos_prev, qvel_prev, counts
 
 
 @njit(cache=True)
-def actuate(u_cmd, ctrl, applied, lo, hi, alive, code):  # pragma: no cover - compiled
+def actuate(u_cmd, ctrl, applied, lo, hi, alive, code, saturated):  # pragma: no cover - compiled
     """ctrl = applied = u_cmd clamped to [lo, hi] per actuator (MuJoCo's ctrlrange rule).
 
     Live rows whose applied torque is not finite are flagged NONFINITE_TORQUE; returns how
-    many. Unlimited actuators have lo = -inf, hi = inf.
+    many. ``saturated[b]`` counts the calls in which any actuator of live row b was clamped.
+    Unlimited actuators have lo = -inf, hi = inf.
     """
     nbad = 0
     for b in range(u_cmd.shape[0]):
         finite = True
+        clamped = False
         for i in range(u_cmd.shape[1]):
             u = u_cmd[b, i]
             if u < lo[i]:
                 u = lo[i]
+                clamped = True
             elif u > hi[i]:
                 u = hi[i]
+                clamped = True
             ctrl[b, i] = u
             applied[b, i] = u
             finite = finite and math.isfinite(u)
+        if alive[b] and clamped:
+            saturated[b] += 1
         if alive[b] and not finite:
             code[b] = NONFINITE_TORQUE
             nbad += 1
@@ -169,7 +175,7 @@ def warm_up() -> None:
     counts = np.zeros((1, 2, 2), dtype=np.int32)
     sense(q, w, R, w.copy(), alive, 1.0, code, q.copy(), w.copy(), counts, np.zeros((1, 2), dtype=np.int32), np.zeros((1, 2), dtype=np.bool_))
     inf = np.full(3, np.inf)
-    actuate(w, w.copy(), w.copy(), -inf, inf, alive, code)
+    actuate(w, w.copy(), w.copy(), -inf, inf, alive, code, np.zeros(1, dtype=np.int64))
     end = np.zeros(1, dtype=np.int64)
     s = np.empty((1, 1))
     record(0, R, w, w, w, end, s, s.copy(), s.copy(), np.empty((1, 1, 3, 3)), np.empty((1, 1, 3)), np.empty((1, 1, 3)), np.empty((1, 1, 3)))

@@ -22,6 +22,7 @@ The batched simulator drives B vehicles; the Gymnasium env drives a plant of one
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Sequence
 
 import mujoco
@@ -29,9 +30,10 @@ import mujoco.batch
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..model import CONTROL_DT, load_model
+from ..model import CONTROL_DT, load_model, model_path
+from ..so3 import exp_so3
 from . import _kernels
-from .params import PlantParams
+from .params import PlantParams, episode_seed
 
 __all__ = ["BatchPlant", "NOT_ENDED"]
 
@@ -45,9 +47,37 @@ _CODE_TEXT = {
 }
 
 
+#: Samples of noise drawn at once per vehicle (9 standard normals each: gyro, attitude, gust).
+NOISE_CHUNK: int = 1000
+
+
 @functools.lru_cache(maxsize=1)
 def _base_model() -> mujoco.MjModel:
     return load_model()
+
+
+@functools.lru_cache(maxsize=16)
+def actuator_model(torque_limit_Nm: float | None, motor_tau_s: float) -> mujoco.MjModel:
+    """``models/quadrotor.xml`` with MuJoCo's own actuator limits and dynamics.
+
+    ``torque_limit_Nm``: ``ctrlrange = [-limit, limit]`` on the three torque motors (MuJoCo
+    clamps the control). ``motor_tau_s``: ``dyntype="filter"``, ``dynprm = tau``, the
+    first-order lag act' = (ctrl - act) / tau whose state act is the torque. Not
+    ``filterexact``: under this model's RK4 integrator MuJoCo 4 applies the exact update
+    inside every Runge-Kutta stage and the step response is off by 4e-3 (measured), while
+    ``filter`` integrated by RK4 follows 1 - exp(-t / tau) to 5e-10.
+    """
+    if torque_limit_Nm is None and motor_tau_s == 0:
+        return _base_model()
+    spec = mujoco.MjSpec.from_file(str(model_path()))
+    for a in spec.actuators:
+        if torque_limit_Nm is not None:
+            a.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+            a.ctrlrange = [-torque_limit_Nm, torque_limit_Nm]
+        if motor_tau_s > 0:
+            a.dyntype = mujoco.mjtDyn.mjDYN_FILTER
+            a.dynprm[0] = motor_tau_s
+    return spec.compile()
 
 
 class BatchPlant:
@@ -79,7 +109,10 @@ class BatchPlant:
             raise ValueError("BatchPlant needs one PlantParams per vehicle")
         self.params: tuple[PlantParams, ...] = tuple(plist)
         self.batch_size = B = len(plist)
-        model = _base_model()
+        keys = {p.actuator_key for p in plist}
+        if len(keys) != 1:
+            raise ValueError(f"one BatchPlant simulates one actuator model; got torque limits / motor lags {sorted(keys, key=str)}")
+        model = actuator_model(*keys.pop())
         if abs(model.opt.timestep - control_dt) > 1e-12:
             raise ValueError(f"control_dt {control_dt:g} s must equal the model timestep {model.opt.timestep:g} s")
         self.model = model
@@ -94,6 +127,8 @@ class BatchPlant:
         self._qpos = sim.bind("qpos")
         self._qvel = sim.bind("qvel")
         self._ctrl = sim.bind("ctrl")
+        self._act = sim.bind("act") if model.na else None
+        self._qfrc = sim.bind("qfrc_applied")
         self._warning = sim.warning  # (B, mjNWARNING, 2): lastinfo, number (live view)
         # MuJoCo's actuator rule for a motor: ctrl clamped to ctrlrange when ctrllimited
         limited = model.actuator_ctrllimited.astype(bool)
@@ -101,6 +136,19 @@ class BatchPlant:
         self._hi = np.where(limited, model.actuator_ctrlrange[:, 1], np.inf)
         self.R = np.empty((B, 3, 3))
         self.omega_body = np.empty((B, 3))
+        # sensors and disturbances: per-row scales (zero where a row has none)
+        self._noisy = any(p.noisy for p in plist)
+        self._disturbed = any(p.disturbed for p in plist)
+        self._sigma_w = np.array([[p.gyro_noise_density / math.sqrt(self.control_dt)] for p in plist])
+        self._sigma_R = np.array([[p.attitude_noise_rad] for p in plist])
+        self._bias_sigma = np.array([[p.gyro_bias_sigma] for p in plist])
+        self._d_const = np.array([p.disturbance_torque_Nm for p in plist])
+        self._gust_sigma = np.array([[p.gust_sigma_Nm] for p in plist])
+        phi = np.array([[math.exp(-self.control_dt / p.gust_tau_s) if p.gust_tau_s > 0 else 0.0] for p in plist])
+        self._gust_phi = phi
+        self._gust_kick = self._gust_sigma * np.sqrt(1.0 - phi**2)
+        self.R_measured = self.R if not self._noisy else np.empty((B, 3, 3))
+        self.omega_measured = self.omega_body if not self._noisy else np.empty((B, 3))
         self._applied = np.empty((B, 3))
         self._prev_qpos = np.empty_like(self._qpos)
         self._prev_qvel = np.empty_like(self._qvel)
@@ -111,16 +159,37 @@ class BatchPlant:
 
     # -- episode ---------------------------------------------------------------------------
 
-    def reset(self, quat_wxyz: ArrayLike, omega_body: ArrayLike) -> None:
+    def reset(self, quat_wxyz: ArrayLike, omega_body: ArrayLike, seeds: Sequence[np.random.SeedSequence] | None = None) -> None:
         """Start every row at ``quat_wxyz`` (B, 4), body to world, and ``omega_body`` (B, 3) rad/s.
 
-        Inputs are trusted (validate at the caller); the step count restarts at 0.
+        ``seeds``: one ``SeedSequence`` per row for its random effects (noise, bias, gusts;
+        default :func:`episode_seed(0, b) <quadattitude.plant.params.episode_seed>`). Each row's
+        generator first draws its gyro bias (3 normals), then chunks of
+        :data:`NOISE_CHUNK` samples x 9 normals (gyro noise, attitude noise, gust). Inputs
+        are trusted (validate at the caller); the step count restarts at 0.
         """
         self._sim.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
         self._qpos[:] = quat_wxyz
         self._qvel[:] = omega_body
         self._ctrl[:] = 0.0
+        if self._act is not None:
+            self._act[:] = 0.0  # the motors start at rest: zero torque
+        B = self.batch_size
+        if self._noisy or self._disturbed:
+            seq = [episode_seed(0, b) for b in range(B)] if seeds is None else list(seeds)
+            if len(seq) != B:
+                raise ValueError(f"{len(seq)} seeds for a batch of {B}")
+            self._rngs = [np.random.default_rng(s) for s in seq]
+            self.gyro_bias = self._bias_sigma * np.array([g.standard_normal(3) for g in self._rngs])
+            self._z = np.empty((B, NOISE_CHUNK, 9))
+            self._z_at = NOISE_CHUNK  # draw on first use
+            self.gust_Nm = self._gust_sigma * self._normals()[:, 6:9]  # stationary start
+        else:
+            self.gyro_bias = np.zeros((B, 3))
+            self.gust_Nm = np.zeros((B, 3))
         self.k = 0
+        #: (B,) control periods in which any actuator of the row was at its limit
+        self.saturated_steps = np.zeros(self.batch_size, dtype=np.int64)
         self.end = np.full(self.batch_size, NOT_ENDED, dtype=np.int64)
         self.alive = np.ones(self.batch_size, dtype=bool)
         self._n_alive = self.batch_size
@@ -160,8 +229,10 @@ class BatchPlant:
     def sense(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Read the state at t_k; return what the controller measures, (R (B,3,3), omega_body (B,3)).
 
-        The true state is in :attr:`R` and :attr:`omega_body`; sensors are perfect, so the
-        measured arrays are those (do not modify them). Rows whose state is non-finite or
+        The true state is in :attr:`R` and :attr:`omega_body`; the measured one (returned,
+        also :attr:`R_measured`, :attr:`omega_measured`) adds the IMU errors of the
+        :class:`PlantParams`, and is the true state itself for perfect sensors (do not
+        modify the arrays). Rows whose state is non-finite or
         spins faster than the bound stop at this sample; rows for which MuJoCo warned
         during the last :meth:`step` (it replaced their state or control) get the state
         before that step back and stop at the previous sample.
@@ -181,6 +252,14 @@ class BatchPlant:
                     float(self._bound[b]), self._code[row], self._prev_qpos[row], self._prev_qvel[row],
                     self._warning[row], self._warn_seen[row], self._rose[row],
                 )
+        if self._noisy or self._disturbed:
+            self._zk = self._normals()
+        if self._noisy:
+            # the IMU: gyro = Omega + bias + white noise; attitude estimate = R exp(hat(n))
+            z = self._zk
+            np.add(self.omega_body, self.gyro_bias, out=self.omega_measured)
+            self.omega_measured += self._sigma_w * z[:, 0:3]
+            np.matmul(self.R, exp_so3(self._sigma_R * z[:, 3:6]), out=self.R_measured)
         if nbad:
             bad = self._code != _kernels.OK
             rejected = bad & self.alive & (self._code == _kernels.MUJOCO_WARNING)
@@ -189,18 +268,26 @@ class BatchPlant:
             # a rejected step ends the row at the sample before it (its state is restored)
             self._stop(rejected, at=self.k - 1)
             self._stop(bad)
-        return self.R, self.omega_body
+        return self.R_measured, self.omega_measured
 
     def actuate(self, torque_cmd: NDArray[np.float64]) -> NDArray[np.float64]:
         """Command the body torques ``torque_cmd`` (B, 3) in N m; return what is applied.
 
-        The returned array (B, 3) is the torque the actuators exert over this period, by
-        MuJoCo's rule (clamped to ``ctrlrange`` when the MJCF limits it); it is the plant's
-        buffer, valid until the next call. A row with a non-finite applied torque stops
-        here (MuJoCo would zero it and warn).
+        The returned array (B, 3) is the torque the actuators exert, by MuJoCo's rule: the
+        command clamped to ``ctrlrange`` when the plant has a torque limit, held over the
+        period; with a motor lag, the motors' state ``act`` at t_k (the lag then moves it
+        toward the clamped command during the step). It is the plant's buffer, valid until
+        the next call. A row with a non-finite command stops here (MuJoCo would zero it and
+        warn). Disturbance torques, if any, are set here too (``qfrc_applied``, body frame)
+        and are not part of the returned torque.
         """
-        if _kernels.actuate(torque_cmd, self._ctrl, self._applied, self._lo, self._hi, self.alive, self._code):
+        if _kernels.actuate(torque_cmd, self._ctrl, self._applied, self._lo, self._hi, self.alive, self._code, self.saturated_steps):
             self._stop(self._code != _kernels.OK)
+        if self._act is not None:
+            np.copyto(self._applied, self._act)  # the motors' torque at t_k (act, N m)
+        if self._disturbed:
+            np.add(self._d_const, self.gust_Nm, out=self._qfrc)
+            self.gust_Nm = self._gust_phi * self.gust_Nm + self._gust_kick * self._zk[:, 6:9]
         return self._applied
 
     def step(self) -> None:
@@ -226,6 +313,16 @@ class BatchPlant:
         self.k += 1
 
     # -- internals -------------------------------------------------------------------------
+
+    def _normals(self) -> NDArray[np.float64]:
+        """The next sample of 9 standard normals per row, (B, 9), from each row's generator."""
+        if self._z_at == NOISE_CHUNK:
+            for b, g in enumerate(self._rngs):
+                self._z[b] = g.standard_normal((NOISE_CHUNK, 9))
+            self._z_at = 0
+        z = self._z[:, self._z_at]
+        self._z_at += 1
+        return z
 
     def _stop(self, rows: NDArray[np.bool_], at: int | None = None) -> None:
         newly = rows & self.alive

@@ -1,24 +1,33 @@
 """The plant's parameters: one validated, frozen record per vehicle.
 
-A :class:`PlantParams` is what differs between the vehicles of one batch; the
-:class:`~quadattitude.plant.BatchPlant` applies it to its MuJoCo batch. Today that is the
-inertia (eq. 1's I) and the divergence bound; actuator, sensor and disturbance models are
-added here and applied in ``mujoco_plant.py``, so that the simulator, the sweep and the
-Gymnasium env all get them.
+A :class:`PlantParams` is everything the :class:`~quadattitude.plant.BatchPlant` simulates
+about one vehicle: eq. (1)'s inertia, and the real-world effects (each off by default, so
+the default plant is the paper's ideal one):
+
+* actuators: a per-axis torque limit (MuJoCo's ``ctrlrange``) and a first-order motor lag
+  (MuJoCo's actuator dynamics, ``dyntype="filter"``);
+* sensors: gyro white noise, a turn-on gyro bias and attitude-estimate noise, so that the
+  controller sees a measured state while the metrics use the true one;
+* disturbances: a constant body-frame torque and an Ornstein-Uhlenbeck gust torque, applied
+  through MuJoCo (``qfrc_applied`` on the ball joint, whose dofs are body-frame rotations).
+
+Random effects draw from one generator per vehicle, seeded by the episode's seed
+(:func:`episode_seed`), so the same seed gives the same streams on any executor.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import math
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .. import _validate
-from ..model import PAPER_INERTIA
+from ..model import CONTROL_DT, PAPER_INERTIA
 
-__all__ = ["PlantParams", "DIVERGED_RATE"]
+__all__ = ["PlantParams", "DIVERGED_RATE", "episode_seed", "gyro_sigma_per_sample"]
 
 #: Rate norm above which an episode has diverged and stops, in rad/s. 100 rad/s is about
 #: 16 rev/s, far outside attitude stabilisation (the paper starts at 0.55 rad/s), yet only
@@ -31,6 +40,22 @@ def _moments(value: ArrayLike) -> tuple[float, float, float]:
     return (float(m[0]), float(m[1]), float(m[2]))
 
 
+def episode_seed(seed: int, episode: int = 0) -> np.random.SeedSequence:
+    """The seed sequence of one episode: ``SeedSequence([seed, episode])``.
+
+    A sweep derives every episode's from (its ``--seed``, the episode id), so the numbers do
+    not depend on the executor, the batch or ``--jobs``; ``simulate(..., seed=s)`` and the
+    env's ``reset(seed=s)`` use episode 0.
+    """
+    return np.random.SeedSequence([int(seed), int(episode)])
+
+
+def gyro_sigma_per_sample(density: float, dt: float = CONTROL_DT) -> float:
+    """Discrete standard deviation (rad/s) of white gyro noise of ``density`` rad/s/sqrt(Hz)
+    sampled every ``dt`` s: density * sqrt(1 / dt) (sqrt(1000) = 31.6 at 1 kHz)."""
+    return float(density) / math.sqrt(dt)
+
+
 @dataclass(frozen=True)
 class PlantParams:
     """Parameters of one simulated vehicle.
@@ -39,25 +64,71 @@ class PlantParams:
     ----------
     inertia
         Principal moments of inertia (kg m^2) about the body axes, the I of eq. (1);
-        default the paper's diag(0.082, 0.0845, 0.1377) (section 5). Positive, finite and
-        obeying the triangle inequality; a diagonal 3x3 matrix is accepted too.
+        default the paper's diag(0.082, 0.0845, 0.1377) (section 5).
     diverged_rate_rad_s
-        |Omega| above which the episode counts as diverged and stops (default
-        :data:`DIVERGED_RATE`).
+        |Omega| above which the episode counts as diverged and stops (default 100 rad/s).
+    torque_limit_Nm
+        Per-axis box |u_i| <= limit, N m (MuJoCo's ``ctrlrange``); None: unlimited.
+    motor_tau_s
+        Time constant of a first-order lag between command and torque, s; 0: none.
+    gyro_noise_density
+        White gyro noise, rad/s/sqrt(Hz); the per-sample sigma at 1 kHz is
+        ``density * sqrt(1000)`` (:func:`gyro_sigma_per_sample`).
+    gyro_bias_sigma
+        Standard deviation of a constant turn-on gyro bias per axis, drawn per episode, rad/s.
+    attitude_noise_rad
+        Attitude-estimate noise: the measured R is ``R exp(hat(n))``, n ~ N(0, sigma^2 I)
+        per sample, in rad.
+    disturbance_torque_Nm
+        Constant disturbance torque in the body frame, N m (3,).
+    gust_sigma_Nm, gust_tau_s
+        Ornstein-Uhlenbeck gust torque per body axis: stationary standard deviation (N m)
+        and correlation time (s); started from its stationary distribution.
     """
 
     inertia: tuple[float, float, float] = field(default=tuple(float(x) for x in PAPER_INERTIA))  # type: ignore[assignment]
     diverged_rate_rad_s: float = DIVERGED_RATE
+    torque_limit_Nm: float | None = None
+    motor_tau_s: float = 0.0
+    gyro_noise_density: float = 0.0
+    gyro_bias_sigma: float = 0.0
+    attitude_noise_rad: float = 0.0
+    disturbance_torque_Nm: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gust_sigma_Nm: float = 0.0
+    gust_tau_s: float = 0.0
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "inertia", _moments(self.inertia))
-        rate = _validate.number(self.diverged_rate_rad_s, "diverged_rate_rad_s", low=0.0, low_open=True, unit="rad/s")
-        object.__setattr__(self, "diverged_rate_rad_s", rate)
+        set_ = object.__setattr__
+        set_(self, "inertia", _moments(self.inertia))
+        set_(self, "diverged_rate_rad_s", _validate.number(self.diverged_rate_rad_s, "diverged_rate_rad_s", low=0.0, low_open=True, unit="rad/s"))
+        if self.torque_limit_Nm is not None:
+            set_(self, "torque_limit_Nm", _validate.number(self.torque_limit_Nm, "torque_limit_Nm", low=0.0, low_open=True, unit="N m"))
+        for name in ("motor_tau_s", "gyro_noise_density", "gyro_bias_sigma", "attitude_noise_rad", "gust_sigma_Nm", "gust_tau_s"):
+            set_(self, name, _validate.nonnegative(getattr(self, name), name))
+        d = _validate.finite_vector(self.disturbance_torque_Nm, (3,), "disturbance_torque_Nm")
+        set_(self, "disturbance_torque_Nm", (float(d[0]), float(d[1]), float(d[2])))
+        if self.gust_sigma_Nm > 0 and self.gust_tau_s <= 0:
+            raise ValueError(f"gust_tau_s must be > 0 s when gust_sigma_Nm = {self.gust_sigma_Nm:g} N m, got {self.gust_tau_s!r}")
 
     @property
     def inertia_array(self) -> NDArray[np.float64]:
         """The principal moments as a new array (3,), kg m^2."""
         return np.array(self.inertia)
+
+    @property
+    def actuator_key(self) -> tuple[float | None, float]:
+        """What the MuJoCo model itself depends on (one model per batch): limit and lag."""
+        return (self.torque_limit_Nm, self.motor_tau_s)
+
+    @property
+    def noisy(self) -> bool:
+        """Whether the measured state differs from the true one."""
+        return self.gyro_noise_density > 0 or self.gyro_bias_sigma > 0 or self.attitude_noise_rad > 0
+
+    @property
+    def disturbed(self) -> bool:
+        """Whether a disturbance torque acts."""
+        return any(self.disturbance_torque_Nm) or self.gust_sigma_Nm > 0
 
     @classmethod
     def scaled(cls, scale: float | ArrayLike, base: ArrayLike = PAPER_INERTIA, **kw: Any) -> PlantParams:
@@ -65,4 +136,7 @@ class PlantParams:
         return cls(inertia=np.asarray(scale, dtype=float) * np.asarray(base, dtype=float), **kw)
 
     def as_dict(self) -> dict[str, Any]:
-        return {"inertia": list(self.inertia), "diverged_rate_rad_s": self.diverged_rate_rad_s}
+        d = asdict(self)
+        d["inertia"] = list(self.inertia)
+        d["disturbance_torque_Nm"] = list(self.disturbance_torque_Nm)
+        return d

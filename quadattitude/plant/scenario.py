@@ -1,0 +1,177 @@
+"""Scenarios: named worlds (the plant's real-world effects and a success band), and user files.
+
+A :class:`Scenario` is a frozen, validated record of the effects of :class:`PlantParams`
+(saturation, motor lag, IMU errors, disturbances) plus the band in which an episode counts as
+settled. ``paper`` is today's ideal world. :func:`scenario` takes a name of the suite
+(:data:`SCENARIOS`) or a TOML file whose fields override a named base::
+
+    base = "gusty"
+    gust_sigma_Nm = 0.04
+
+Every number of the suite cites its source (``sources``), and every success band says how it
+follows from what the scenario contains.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .. import _validate
+from .params import PlantParams
+
+__all__ = ["Scenario", "SCENARIOS", "scenario", "scenario_names"]
+
+_PLANT_FIELDS = (
+    "torque_limit_Nm", "motor_tau_s", "gyro_noise_density", "gyro_bias_sigma", "attitude_noise_rad",
+    "disturbance_torque_Nm", "gust_sigma_Nm", "gust_tau_s",
+)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A world to run episodes in: the plant's effects and what counts as success.
+
+    The effect fields are those of :class:`PlantParams` (same names, units and defaults:
+    all off). ``success_angle_deg`` and ``success_rate_rad_s`` are the settling band: an
+    episode has settled at t_s when the true attitude error stays below the angle and the
+    true |Omega| below the rate from t_s to the end (``paper``: 1 deg, 0.01 rad/s).
+    ``sources`` and ``band_reason`` document the numbers.
+    """
+
+    name: str = "paper"
+    description: str = "the paper's ideal world: unlimited torque, perfect sensors, no disturbance"
+    torque_limit_Nm: float | None = None
+    motor_tau_s: float = 0.0
+    gyro_noise_density: float = 0.0
+    gyro_bias_sigma: float = 0.0
+    attitude_noise_rad: float = 0.0
+    disturbance_torque_Nm: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gust_sigma_Nm: float = 0.0
+    gust_tau_s: float = 0.0
+    success_angle_deg: float = 1.0
+    success_rate_rad_s: float = 0.01
+    band_reason: str = "the paper's convergence to (I, 0): theta < 1 deg, |Omega| < 0.01 rad/s"
+    sources: tuple[str, ...] = field(default=(), compare=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise ValueError(f"scenario name must be a non-empty string, got {self.name!r}")
+        # the plant's own checks, with its messages (field named)
+        plant = self.plant_params()
+        for f in _PLANT_FIELDS:
+            object.__setattr__(self, f, getattr(plant, f))
+        object.__setattr__(self, "success_angle_deg", _validate.number(self.success_angle_deg, "success_angle_deg", low=0.0, high=180.0, low_open=True, unit="deg"))
+        object.__setattr__(self, "success_rate_rad_s", _validate.number(self.success_rate_rad_s, "success_rate_rad_s", low=0.0, low_open=True, unit="rad/s"))
+        object.__setattr__(self, "sources", tuple(str(s) for s in self.sources))
+
+    def plant_params(self, **kw: Any) -> PlantParams:
+        """The :class:`PlantParams` of this world (``kw``: inertia, diverged_rate_rad_s)."""
+        return PlantParams(**{f: getattr(self, f) for f in _PLANT_FIELDS}, **kw)
+
+    @property
+    def success_angle_rad(self) -> float:
+        return math.radians(self.success_angle_deg)
+
+    def as_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["disturbance_torque_Nm"] = list(self.disturbance_torque_Nm)
+        d["sources"] = list(self.sources)
+        return d
+
+
+_PX4_IMU = "PX4 Gazebo IMU plugin defaults, modelled on an ADIS16448: gyroscopeNoiseDensity 3.39e-4 rad/s/sqrt(Hz), gyroscopeTurnOnBiasSigma 8.7e-3 rad/s"
+
+#: The named suite. Bands at the default gains k_R = 2, k_Omega = 1.5 (see ``band_reason``).
+SCENARIOS: dict[str, Scenario] = {
+    s.name: s
+    for s in (
+        Scenario(),
+        Scenario(
+            name="saturated",
+            description="body torque limited to 1 N m per axis (the paper's scenario asks for up to 2.17 N m)",
+            torque_limit_Nm=1.0,
+            sources=("limit: about half the 2.17 N m peak of the paper's scenario, so that both controllers saturate in the first second",),
+        ),
+        Scenario(
+            name="motor-lag",
+            description="first-order motor lag of 50 ms between command and torque",
+            motor_tau_s=0.05,
+            sources=("PX4 SIH SIH_T_TAU = 0.05 s (thrust time constant); identified Crazyflie motors: 0.072 s",),
+        ),
+        Scenario(
+            name="noisy-imu",
+            description="gyro white noise and turn-on bias of an ADIS16448-class IMU, 0.3 deg attitude-estimate noise",
+            gyro_noise_density=3.39e-4,
+            gyro_bias_sigma=8.7e-3,
+            attitude_noise_rad=0.005,
+            success_angle_deg=3.0,
+            success_rate_rad_s=0.05,
+            band_reason=(
+                "a gyro bias b holds Lee's loop at e_R = -(k_Omega / k_R) b: 0.65 k_Omega/k_R deg per 8.7 mrad/s; "
+                "3 sigma over three axes is 2 deg, plus the 0.3 deg estimate noise: 3 deg; the rate band is "
+                "5 x the 0.0107 rad/s per-sample gyro sigma the loop feeds back"
+            ),
+            sources=(_PX4_IMU, "attitude noise 0.005 rad: an assumption, the order of a tuned EKF's tilt error at hover"),
+        ),
+        Scenario(
+            name="gusty",
+            description="constant 0.05 N m about x and Ornstein-Uhlenbeck gusts of 0.02 N m (0.5 s correlation) per axis",
+            disturbance_torque_Nm=(0.05, 0.0, 0.0),
+            gust_sigma_Nm=0.02,
+            gust_tau_s=0.5,
+            success_angle_deg=4.0,
+            success_rate_rad_s=0.05,
+            band_reason=(
+                "the constant torque d holds Lee's loop at sin(theta) = |d| / k_R (1.43 deg at k_R = 2); gusts add "
+                "up to 3 sigma / k_R = 1.7 deg: 4 deg; the rate band covers the gusts' 3 sigma / k_Omega = 0.04 rad/s"
+            ),
+            sources=("disturbance sizes: assumptions, 5 % and 2 % of the torque the paper's scenario uses (about 1 N m)",),
+        ),
+    )
+}
+
+
+def scenario_names() -> list[str]:
+    """The named scenarios, in suite order."""
+    return list(SCENARIOS)
+
+
+def scenario(spec: str | Path | Scenario) -> Scenario:
+    """A :class:`Scenario` from a suite name, a TOML file (fields over ``base``), or itself.
+
+    Refused with a one-line ``ValueError`` naming the field or the file: unknown names and
+    fields, values out of range, a TOML that does not parse.
+    """
+    if isinstance(spec, Scenario):
+        return spec
+    text = str(spec)
+    if text in SCENARIOS:
+        return SCENARIOS[text]
+    path = Path(text)
+    if not text.endswith(".toml"):
+        raise ValueError(f"unknown scenario {text!r}; named scenarios: {', '.join(SCENARIOS)} (or a .toml file)")
+    try:
+        data = tomllib.loads(path.read_text())
+    except OSError as exc:
+        raise ValueError(f"scenario file {path}: {exc.strerror or exc}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"scenario file {path} does not parse as TOML: {exc}") from None
+    base_name = data.pop("base", "paper")
+    if base_name not in SCENARIOS:
+        raise ValueError(f"scenario file {path}: base {base_name!r} is not a named scenario ({', '.join(SCENARIOS)})")
+    fields = {f.name for f in dataclasses.fields(Scenario)} - {"sources"}
+    unknown = sorted(set(data) - fields)
+    if unknown:
+        raise ValueError(f"scenario file {path}: unknown field(s) {', '.join(unknown)}; fields: base, {', '.join(sorted(fields))}")
+    data.setdefault("name", path.stem)
+    if "disturbance_torque_Nm" in data and isinstance(data["disturbance_torque_Nm"], list):
+        data["disturbance_torque_Nm"] = tuple(data["disturbance_torque_Nm"])
+    try:
+        return dataclasses.replace(SCENARIOS[base_name], **data)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"scenario file {path}: {exc}") from None

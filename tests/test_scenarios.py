@@ -1,0 +1,179 @@
+"""Real-world effects and scenarios, against closed forms and invariants.
+
+Tolerances: deterministic effects (saturation, lag, constant disturbance) are exact up to the
+integrator (RK4 at 1 ms: 1e-9 and tighter); random ones are judged by confidence bands of
+4 standard errors of the estimator (a false alarm about 1 in 16,000 runs), and the streams
+are seeded, so a run is reproducible.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import gymnasium
+import numpy as np
+import pytest
+
+import quadattitude as qa
+from quadattitude.env import ENV_ID, ControllerPolicy
+from quadattitude.plant import SCENARIOS, BatchPlant, PlantParams, Scenario, episode_seed, scenario
+from quadattitude.plant.params import gyro_sigma_per_sample
+
+
+class Constant:
+    """A constant torque command (N m), recording what it measures."""
+
+    def __init__(self, torque) -> None:
+        self.torque = np.asarray(torque, dtype=float)
+        self.measured: list[np.ndarray] = []
+
+    def reset(self, torque_history=None) -> None:
+        self.measured = []
+
+    def __call__(self, R, omega_body):
+        self.measured.append(np.array(omega_body[0]))
+        return np.tile(self.torque, (len(R), 1))
+
+
+def test_paper_scenario_is_the_default_world_bit_for_bit():
+    a = qa.simulate("predictor", 0.1)
+    b = qa.simulate("predictor", 0.1, scenario="paper", seed=7)
+    assert np.array_equal(a.R, b.R) and np.array_equal(a.torque_applied, b.torque_applied)
+    assert b.metrics() == a.metrics()
+
+
+def test_saturation_applies_the_clipped_command_and_the_metrics_see_it():
+    world = Scenario(name="limit", torque_limit_Nm=0.8)
+    traj = qa.simulate("lee", 0.05, 3.0, scenario=world)
+    N = 50
+    delayed = np.vstack([np.zeros((N, 3)), traj.torque_cmd[:-N]])
+    np.testing.assert_array_equal(traj.torque_applied, np.clip(delayed, -0.8, 0.8))
+    m = traj.metrics()
+    assert m.peak_torque <= 0.8 * math.sqrt(3) + 1e-12 and np.abs(traj.torque_cmd).max() > 2.0
+    saturated = np.any(np.abs(delayed) > 0.8, axis=1)
+    assert m.saturation_fraction == pytest.approx(saturated.mean(), abs=1e-12) and m.saturation_fraction > 0
+
+
+def test_motor_lag_step_response_is_the_first_order_exponential():
+    tau = 0.05
+    traj = qa.simulate(Constant([1.0, -0.5, 0.25]), 0.0, 0.5, scenario=Scenario(name="lag", motor_tau_s=tau))
+    expected = 1.0 - np.exp(-traj.t / tau)
+    np.testing.assert_allclose(traj.torque_applied, np.outer(expected, [1.0, -0.5, 0.25]), atol=2e-9)
+
+
+def test_lag_and_limit_together_follow_the_clamped_command():
+    traj = qa.simulate(Constant([3.0, 0.0, 0.0]), 0.0, 0.3, scenario=Scenario(name="both", motor_tau_s=0.02, torque_limit_Nm=1.0))
+    np.testing.assert_allclose(traj.torque_applied[:, 0], 1.0 - np.exp(-traj.t / 0.02), atol=2e-9)
+
+
+def _gyro_errors(params: PlantParams, steps: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    plant = BatchPlant(params)
+    plant.reset(np.array([[1.0, 0.0, 0.0, 0.0]]), np.array([[0.3, -0.1, 0.2]]), [episode_seed(seed, 0)])
+    errors = np.empty((steps, 3))
+    for k in range(steps):
+        _, w = plant.sense()
+        errors[k] = w[0] - plant.omega_body[0]
+        plant.actuate(np.zeros((1, 3)))
+        plant.step()
+    return errors, plant.gyro_bias[0].copy()
+
+
+def test_gyro_noise_and_bias_match_their_specification():
+    world = SCENARIOS["noisy-imu"]
+    sigma = gyro_sigma_per_sample(world.gyro_noise_density)
+    assert sigma == pytest.approx(3.39e-4 * math.sqrt(1000.0))  # 0.0107 rad/s at 1 kHz
+    n = 20000
+    errors, bias = _gyro_errors(world.plant_params(), n, seed=3)
+    white = errors - bias
+    np.testing.assert_array_less(np.abs(white.mean(axis=0)), 4 * sigma / math.sqrt(n))
+    np.testing.assert_array_less(np.abs(white.std(axis=0) - sigma), 4 * sigma / math.sqrt(2 * n))
+    # the bias is constant within the episode: the two halves' means agree
+    half = n // 2
+    np.testing.assert_array_less(np.abs(errors[:half].mean(0) - errors[half:].mean(0)), 4 * sigma * math.sqrt(2 / half))
+    # same seed, same stream; another seed, another bias
+    again, bias_again = _gyro_errors(world.plant_params(), 200, seed=3)
+    assert np.array_equal(again, errors[:200]) and np.array_equal(bias_again, bias)
+    _, other = _gyro_errors(world.plant_params(), 1, seed=4)
+    assert not np.allclose(other, bias)
+
+
+def test_turn_on_bias_has_its_sigma_across_episodes():
+    params = PlantParams(gyro_bias_sigma=8.7e-3)
+    plant = BatchPlant([params] * 400)
+    plant.reset(np.tile([1.0, 0.0, 0.0, 0.0], (400, 1)), np.zeros((400, 3)), [episode_seed(0, e) for e in range(400)])
+    b = plant.gyro_bias.ravel()  # 1200 draws
+    assert abs(b.mean()) < 4 * 8.7e-3 / math.sqrt(b.size)
+    assert abs(b.std() - 8.7e-3) < 4 * 8.7e-3 / math.sqrt(2 * b.size)
+
+
+def test_constant_disturbance_holds_lee_at_its_steady_state():
+    """About x, at rest: -k_R e_R + d = 0, so sin(theta) = |d| / k_R exactly."""
+    d, k_R = 0.05, 2.0
+    traj = qa.simulate("lee", 0.0, 30.0, R0=np.eye(3), omega0=np.zeros(3), k_R=k_R,
+                       scenario=Scenario(name="push", disturbance_torque_Nm=(d, 0.0, 0.0)))
+    theta = math.radians(traj.metrics().final_angle_deg)
+    assert math.sin(theta) == pytest.approx(d / k_R, abs=1e-9)
+    axis = qa.so3.vee(traj.R[-1] - traj.R[-1].T) / 2
+    assert axis[0] > 0 and abs(axis[1]) < 1e-12 and abs(axis[2]) < 1e-12
+
+
+def test_gust_is_an_ornstein_uhlenbeck_process():
+    sigma, tau, dt = 0.02, 0.5, 0.001
+    plant = BatchPlant([PlantParams(gust_sigma_Nm=sigma, gust_tau_s=tau)] * 8)
+    plant.reset(np.tile([1.0, 0.0, 0.0, 0.0], (8, 1)), np.zeros((8, 3)), [episode_seed(1, e) for e in range(8)])
+    n = 20000
+    g = np.empty((n, 8, 3))
+    for k in range(n):
+        plant.sense()
+        g[k] = plant.gust_Nm
+        plant.actuate(np.zeros((8, 3)))
+        plant.step()
+    x = g.reshape(n, -1)
+    # 24 independent 20 s streams of correlation time 0.5 s: about 480 independent samples
+    n_eff = x.shape[1] * n * dt / (2 * tau)
+    assert abs(x.std() - sigma) < 4 * sigma / math.sqrt(2 * n_eff)
+    lag = int(tau / dt)
+    rho = np.mean(x[:-lag] * x[lag:]) / np.mean(x * x)
+    assert abs(rho - math.exp(-1.0)) < 4 / math.sqrt(n_eff)
+
+
+@pytest.mark.parametrize("name", list(SCENARIOS))
+def test_env_reproduces_simulate_in_every_scenario(name):
+    seed = 11
+    traj = qa.simulate("lee", 0.05, 1.0, scenario=name, seed=seed)
+    env = gymnasium.make(ENV_ID, delay=0.05, scenario=name, max_episode_steps=1000)
+    policy = ControllerPolicy(qa.Lee())
+    obs, info = env.reset(seed=seed, options={"initial": "paper"})
+    policy.reset()
+    R_true = [info["R_true"]]
+    for _ in range(1000):
+        obs, _, terminated, truncated, info = env.step(policy(obs))
+        R_true.append(info["R_true"])
+        if terminated or truncated:
+            break
+    assert np.array_equal(np.array(R_true), traj.R)
+
+
+def test_scenario_files_and_bad_values_are_refused_naming_the_field(tmp_path):
+    good = tmp_path / "windy.toml"
+    good.write_text('base = "gusty"\ngust_sigma_Nm = 0.04\n')
+    w = scenario(str(good))
+    assert w.name == "windy" and w.gust_sigma_Nm == 0.04 and w.disturbance_torque_Nm == (0.05, 0.0, 0.0)
+    cases = {
+        'motor_tau_s = -0.1\n': "motor_tau_s must be a non-negative finite number, got -0.1",
+        'gust_sigma_Nm = 0.1\n': "gust_tau_s must be > 0 s when gust_sigma_Nm = 0.1 N m",
+        'wind = 3\n': "unknown field(s) wind",
+        'base = "mars"\n': "base 'mars' is not a named scenario",
+        'motor_tau_s = \n': "does not parse as TOML",
+        'success_angle_deg = 0\n': "success_angle_deg must be in (0, 180] deg",
+    }
+    for text, fragment in cases.items():
+        bad = tmp_path / "bad.toml"
+        bad.write_text(text)
+        with pytest.raises(ValueError) as info:
+            scenario(str(bad))
+        assert fragment in str(info.value) and "\n" not in str(info.value)
+    with pytest.raises(ValueError, match="unknown scenario 'realistc'; named scenarios: paper, saturated"):
+        scenario("realistc")
+    assert dataclasses.replace(SCENARIOS["gusty"], name="x").success_angle_deg == 4.0
