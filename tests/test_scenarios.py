@@ -177,3 +177,54 @@ def test_scenario_files_and_bad_values_are_refused_naming_the_field(tmp_path):
     with pytest.raises(ValueError, match="unknown scenario 'realistc'; named scenarios: paper, saturated"):
         scenario("realistc")
     assert dataclasses.replace(SCENARIOS["gusty"], name="x").success_angle_deg == 4.0
+
+
+def test_sweep_scenario_axis_is_reproducible_and_recorded(tmp_path):
+    import json
+
+    from quadattitude.harness import SweepConfig, run_sweep
+
+    config = SweepConfig(controllers=("lee", "predictor"), delays=(0.1,), inertia_scales=((1.0, 1.0, 1.0),),
+                         initial="random", n_initial=2, horizon=1.0, scenarios=("paper", "noisy-imu", "gusty"))
+    one = run_sweep(config, tmp_path / "one", jobs=1)
+    two = run_sweep(config, tmp_path / "two", jobs=2, start_method="spawn")
+    strip = [{k: v for k, v in r.items() if k != "wall_s"} for r in one]
+    assert strip == [{k: v for k, v in r.items() if k != "wall_s"} for r in two]
+    assert [r["scenario"] for r in one] == ["paper"] * 4 + ["noisy-imu"] * 4 + ["gusty"] * 4
+    assert {(r["scenario"], r["success_angle_deg"]) for r in one} == {("paper", "1.0"), ("noisy-imu", "3.0"), ("gusty", "4.0")}
+    record = json.loads((tmp_path / "one" / "config.json").read_text())
+    assert record["config"]["scenario_parameters"]["gusty"]["gust_tau_s"] == 0.5
+    # a row is its episode run alone with SeedSequence([sweep seed, episode id])
+    from quadattitude.harness import episodes
+
+    row = next(r for r in one if r["scenario"] == "noisy-imu" and r["controller"] == "lee")
+    ep = next(e for e in episodes(config) if e.index == int(row["episode"]))
+    world = config.worlds()["noisy-imu"]
+    res = qa.run_batch([(qa.Lee(), [0])], 0.1, 1.0, ep.R0[None], ep.omega0[None], [config.plant_for(world, ep.scale)],
+                       seeds=[episode_seed(config.seed, ep.index)], success_band=(3.0, 0.05))
+    m = res.metrics(0)
+    assert repr(m.rms_angle_deg) == row["rms_angle_deg"] and repr(m.final_rate) == row["final_rate"]
+
+
+def test_scenarios_command_and_cli_refusals(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    def cli(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([sys.executable, "-m", "quadattitude.cli", *args], cwd=tmp_path, capture_output=True, text=True, timeout=300)
+
+    listed = cli("scenarios", "--json")
+    assert listed.returncode == 0
+    assert [w["name"] for w in json.loads(listed.stdout)] == list(SCENARIOS)
+    (tmp_path / "neg.toml").write_text("motor_tau_s = -1\n")
+    for args, fragment in [
+        (("sweep", "--scenarios", "paper,neg.toml", "--out", "x"), "motor_tau_s must be a non-negative finite number, got -1"),
+        (("sweep", "--scenarios", "venus", "--out", "x"), "unknown scenario 'venus'"),
+        (("episode", "--controller", "lee", "--delay", "0.1", "--scenario", "neg.toml", "--no-plot"), "scenario file neg.toml"),
+    ]:
+        done = cli(*args)
+        assert done.returncode == 2 and fragment in done.stderr and len(done.stderr.strip().splitlines()) == 1, done.stderr
+    assert not (tmp_path / "x").exists()
+    ep = cli("episode", "--controller", "lee", "--delay", "0.05", "--scenario", "gusty", "--json", "--no-plot", "--horizon", "5")
+    assert ep.returncode == 0 and json.loads(ep.stdout)["rms_angle_deg"] > 0

@@ -22,6 +22,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     c.add_plugins(e)
     e.add_argument("--delay", type=c.finite, required=True, help="true input delay D in s")
     e.add_argument("--delay-model", type=c.finite, default=None, help="D_hat in s for controllers that compensate a delay (default: D)")
+    e.add_argument("--scenario", default="paper", help="the world: a named scenario (quadattitude scenarios) or a TOML file (default: paper); --seed seeds its noise")
     e.add_argument("--inertia-scale", default="1", help="plant/model inertia scale, s or sx/sy/sz (default 1)")
     c.add_gains(e)
     c.add_horizon(e)
@@ -47,7 +48,8 @@ def run(a: argparse.Namespace) -> int:
     from ..controllers import controller_spec
     from ..harness.grid import parse_initial
     from ..initial import initial_conditions
-    from ..plant import PlantParams
+    from ..model import PAPER_INERTIA
+    from ..plant.scenario import scenario as as_scenario
 
     c.load_plugins(a)
     spec = controller_spec(a.controller)
@@ -64,12 +66,14 @@ def run(a: argparse.Namespace) -> int:
     plot = None if a.no_plot else Path(a.plot) if a.plot else Path("results") / f"episode-{a.controller}-{a.delay:g}.png"
     if plot is not None:
         _validate.writable_dir(plot.parent, "--plot: directory")
-    traj = simulate(a.controller, a.delay, a.horizon, R0=R0, omega0=w0, plant=PlantParams.scaled(np.asarray(scale)), **options)
+    world = as_scenario(a.scenario)
+    plant = world.plant_params(inertia=np.asarray(scale) * PAPER_INERTIA)
+    traj = simulate(a.controller, a.delay, a.horizon, R0=R0, omega0=w0, plant=plant, scenario=world, seed=a.seed, **options)
     m = traj.metrics()
     if plot is not None:
         from ..plots import plot_trajectories
 
-        plot_trajectories({a.controller: traj}, plot, title=f"{a.controller}, D = {a.delay:g} s, scale {'/'.join(f'{s:g}' for s in scale)}")
+        plot_trajectories({a.controller: traj}, plot, title=f"{a.controller} in {world.name}, D = {a.delay:g} s, scale {'/'.join(f'{s:g}' for s in scale)}")
     if a.json:
         print(json.dumps(m.as_dict()))
     elif not a.quiet:

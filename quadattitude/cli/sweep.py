@@ -15,6 +15,7 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     s = sub.add_parser("sweep", help="run a grid of episodes (default: the standard 84-episode grid)")
     c.add_controllers(s, "lee,predictor")
+    s.add_argument("--scenarios", default="paper", help="comma list of worlds: named scenarios (quadattitude scenarios) or TOML files (default: paper)")
     c.add_set(s)
     c.add_plugins(s)
     c.add_delays(s)
@@ -64,6 +65,7 @@ def run(a: argparse.Namespace) -> int:
         k_Omega=k_O,
         controller_options=parse_set(a.set_options, controllers),
         plugins=plugins,
+        scenarios=c.split_names(a.scenarios),
     )
     config.validate()
     out = Path(a.out) if a.out else c.timestamped("sweep")

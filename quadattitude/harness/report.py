@@ -61,9 +61,12 @@ def settling_tables(rows: list[dict[str, str]], config: SweepConfig) -> list[Set
         if r["delay_model"] and len(config.delay_mismatch) > 1:
             ratio = float(r["delay_model"]) / float(r["delay"]) if float(r["delay"]) else 1.0
             mism = f", D_hat/D = {ratio:.3g}"
+        if len(config.scenarios) > 1:
+            mism = f" in {r['scenario']}" + mism
         keys.setdefault((r["controller"], mism), []).append(r)
+    # rows come sorted by episode id: scenario, then controller, then D_hat order
     tables = []
-    for (name, mism), rs in sorted(keys.items(), key=lambda kv: (config.controllers.index(kv[0][0]), kv[0][1])):
+    for (name, mism), rs in keys.items():
         shape = (len(delays), len(labels))
         times: dict[tuple[int, int], list[float]] = {}
         conv = np.zeros(shape, dtype=np.int64)
@@ -87,10 +90,17 @@ def tables_markdown(tables: list[SettlingTable], config: SweepConfig) -> str:
     ic = "the paper's initial condition" if config.initial == "paper" else f"{config.n_initial} random initial conditions (seed {config.seed}; cells: median (converged/total))"
     # --set options, after the --gains shorthand they override
     options = "".join(f" {name}: " + ", ".join(f"{k} = {v}" for k, v in opts) + ";" for name, opts in config.controller_options)
+    worlds = config.worlds()
+    if list(worlds) == ["paper"]:
+        band = "theta < 1 deg and |Omega| < 0.01 rad/s"
+    else:
+        band = "each scenario's success band: " + "; ".join(
+            f"{w.name} theta < {w.success_angle_deg:g} deg, |Omega| < {w.success_rate_rad_s:g} rad/s" for w in worlds.values()
+        )
     lines = [
         "# Sweep summary",
         "",
-        f"Settling time in s (theta < 1 deg and |Omega| < 0.01 rad/s until t = {config.horizon:g} s); "
+        f"Settling time in s ({band} until t = {config.horizon:g} s); "
         f"'-' = did not converge. Gains k_R = {config.k_R:g}, k_Omega = {config.k_Omega:g};"
         f"{options} {ic}. Inertia scale = plant inertia / controller model inertia.",
         "",

@@ -27,6 +27,7 @@ CSV_COLUMNS: tuple[str, ...] = (
     "inertia_scale_x", "inertia_scale_y", "inertia_scale_z", "initial",
     "converged", "settling_time", "final_angle_deg", "final_rate", "max_angle_deg",
     "peak_torque", "effort", "diverged", "end_time", "wall_s",
+    "scenario", "success_angle_deg", "success_rate", "rms_angle_deg", "saturation_fraction", "reason",
 )
 
 

@@ -29,7 +29,8 @@ from ..controllers.base import ControllerSpec, register_spec
 from ..initial import RANDOM_RATE_MAX, initial_conditions
 from ..metrics import EpisodeMetrics
 from ..model import CONTROL_DT
-from ..plant import PlantParams
+from ..plant import SCENARIOS, PlantParams, Scenario, episode_seed
+from ..plant.scenario import scenario as as_scenario
 from ..simulator import controller_groups, horizon_steps, run_batch
 from .executors import Executor, make_executor
 from .grid import check_scales
@@ -81,6 +82,10 @@ class SweepConfig:
     any declared option of one controller and wins over the shorthand. ``plugins`` are
     modules imported (in every worker too) before the controllers are looked up. ``plant``
     is the base plant of every episode; an inertia scale multiplies its inertia.
+    ``scenarios`` (names of ``quadattitude.plant.SCENARIOS`` or TOML files) is the
+    outermost grid axis: each scenario's effects replace the base plant's (the ``paper``
+    world keeps them) and its success band judges settling. Random effects draw from
+    ``episode_seed(seed, episode id)``, the same on any executor and any ``--jobs``.
     """
 
     controllers: tuple[str, ...] = ("lee", "predictor")
@@ -97,10 +102,29 @@ class SweepConfig:
     controller_options: _Options = field(default=())
     plugins: tuple[str, ...] = ()
     plant: PlantParams = field(default_factory=PlantParams)
+    scenarios: tuple[str, ...] = ("paper",)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "controller_options", _freeze_options(self.controller_options))
         object.__setattr__(self, "plugins", tuple(self.plugins))
+        object.__setattr__(self, "scenarios", tuple(str(s) for s in self.scenarios))
+
+    def worlds(self) -> dict[str, Scenario]:
+        """The scenarios by name (a TOML file's name is its stem)."""
+        out: dict[str, Scenario] = {}
+        for spec in self.scenarios:
+            world = as_scenario(spec)
+            if world.name in out:
+                raise ValueError(f"--scenarios: two scenarios are named {world.name!r}")
+            out[world.name] = world
+        return out
+
+    def plant_for(self, world: Scenario, scale: tuple[float, float, float]) -> PlantParams:
+        """The plant of an episode: the base plant, scaled, with the world's effects."""
+        inertia = np.asarray(scale) * self.plant.inertia_array
+        if world == SCENARIOS["paper"]:
+            return dataclasses.replace(self.plant, inertia=inertia)
+        return world.plant_params(inertia=inertia, diverged_rate_rad_s=self.plant.diverged_rate_rad_s)
 
     def load_plugins(self) -> None:
         """Import the ``plugins`` modules (they register controllers)."""
@@ -123,6 +147,9 @@ class SweepConfig:
         self.load_plugins()
         if not self.controllers:
             raise ValueError("--controllers is empty")
+        if not self.scenarios:
+            raise ValueError("--scenarios is empty")
+        self.worlds()
         if len(set(self.controllers)) != len(self.controllers):
             raise ValueError("--controllers has repeated names")
         for axis, values in (("--delays", self.delays), ("--inertia-scales", self.inertia_scales), ("--delay-mismatch", self.delay_mismatch)):
@@ -154,6 +181,7 @@ class SweepConfig:
         d: dict[str, Any] = {f: getattr(self, f) for f in self.__dataclass_fields__}
         d["controller_options"] = {name: dict(opts) for name, opts in self.controller_options}
         d["plant"] = self.plant.as_dict()
+        d["scenario_parameters"] = {name: w.as_dict() for name, w in self.worlds().items()}
         specs = {}
         for name in self.controllers:
             spec = controller_spec(name)
@@ -186,6 +214,7 @@ class Episode:
     initial: str
     R0: NDArray[np.float64] = field(repr=False, compare=False)
     omega0: NDArray[np.float64] = field(repr=False, compare=False)
+    scenario: str = "paper"
 
 
 def episodes(config: SweepConfig) -> list[Episode]:
@@ -194,15 +223,16 @@ def episodes(config: SweepConfig) -> list[Episode]:
     ics = initial_conditions(config.initial, config.n_initial, config.seed)
     out: list[Episode] = []
     dt = config.control_dt
-    for name in config.controllers:
-        mismatches: Sequence[float | None] = config.delay_mismatch if controller_spec(name).compensates_delay else (None,)
-        for d in config.delays:
-            delay = _validate.delay_steps(d, dt) * dt
-            for m in mismatches:
-                d_model = None if m is None else round(m * delay / dt) * dt
-                for scale in config.inertia_scales:
-                    for ic_id, R0, w0 in ics:
-                        out.append(Episode(len(out), name, delay, d_model, scale, ic_id, R0, w0))
+    for world in config.worlds():
+        for name in config.controllers:
+            mismatches: Sequence[float | None] = config.delay_mismatch if controller_spec(name).compensates_delay else (None,)
+            for d in config.delays:
+                delay = _validate.delay_steps(d, dt) * dt
+                for m in mismatches:
+                    d_model = None if m is None else round(m * delay / dt) * dt
+                    for scale in config.inertia_scales:
+                        for ic_id, R0, w0 in ics:
+                            out.append(Episode(len(out), name, delay, d_model, scale, ic_id, R0, w0, world))
     return out
 
 
@@ -210,7 +240,7 @@ def _fmt(x: float | None) -> str:
     return "" if x is None else repr(float(x))
 
 
-def _row(ep: Episode, m: EpisodeMetrics, wall_s: float) -> dict[str, str]:
+def _row(ep: Episode, m: EpisodeMetrics, wall_s: float, band: tuple[float, float]) -> dict[str, str]:
     uniform = ep.scale[0] == ep.scale[1] == ep.scale[2]
     return {
         "episode": str(ep.index),
@@ -232,6 +262,12 @@ def _row(ep: Episode, m: EpisodeMetrics, wall_s: float) -> dict[str, str]:
         "diverged": str(m.diverged).lower(),
         "end_time": _fmt(m.end_time),
         "wall_s": f"{wall_s:.6f}",
+        "scenario": ep.scenario,
+        "success_angle_deg": _fmt(band[0]),
+        "success_rate": _fmt(band[1]),
+        "rms_angle_deg": _fmt(m.rms_angle_deg),
+        "saturation_fraction": _fmt(m.saturation_fraction),
+        "reason": m.reason,
     }
 
 
@@ -241,6 +277,10 @@ def run_episodes(config: SweepConfig, batch: Sequence[Episode], progress: Callab
     ``wall_s`` of each row is the batch's wall time divided by its number of episodes.
     """
     t0 = time.perf_counter()
+    names = {e.scenario for e in batch}
+    if len(names) != 1:
+        raise ValueError(f"a lockstep batch runs in one scenario, got {sorted(names)}")
+    world = config.worlds()[names.pop()]
     options = {name: config.options_for(name) for name in dict.fromkeys(e.controller for e in batch)}
     order, groups = controller_groups(
         [(e.controller, e.delay, e.delay_model) for e in batch], options, control_dt=config.control_dt, rank=config.controllers
@@ -249,7 +289,7 @@ def run_episodes(config: SweepConfig, batch: Sequence[Episode], progress: Callab
     plants: dict[tuple[float, float, float], PlantParams] = {}
     for e in eps:
         if e.scale not in plants:
-            plants[e.scale] = dataclasses.replace(config.plant, inertia=np.asarray(e.scale) * config.plant.inertia_array)
+            plants[e.scale] = config.plant_for(world, e.scale)
     res = run_batch(
         groups,
         np.array([e.delay for e in eps]),
@@ -259,9 +299,11 @@ def run_episodes(config: SweepConfig, batch: Sequence[Episode], progress: Callab
         [plants[e.scale] for e in eps],
         control_dt=config.control_dt,
         progress=progress,
+        seeds=[episode_seed(config.seed, e.index) for e in eps],
+        success_band=(world.success_angle_deg, world.success_rate_rad_s),
     )
     wall = (time.perf_counter() - t0) / len(eps)
-    return [_row(ep, res.metrics(b), wall) for b, ep in enumerate(eps)]
+    return [_row(ep, res.metrics(b), wall, res.success_band) for b, ep in enumerate(eps)]
 
 
 @dataclass(frozen=True)
@@ -372,7 +414,8 @@ def run_sweep(
 
         with ResultsCsv(csv_path) as sink:
             if todo:
-                batches = _chunks(todo, executor.workers)
+                # one scenario per lockstep batch (one MuJoCo model each)
+                batches = [b for w in config.worlds() for b in _chunks([e for e in todo if e.scenario == w], executor.workers)]
                 for rows in executor.run(batches, progress=tick, idle=while_waiting):
                     sink.append(rows)
                     finished += len(rows) * n_steps

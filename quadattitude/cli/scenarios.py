@@ -1,0 +1,37 @@
+"""``quadattitude scenarios``: the named worlds, their parameters, success bands and sources."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+from . import _common as c
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub: Any) -> argparse.ArgumentParser:
+    p = sub.add_parser("scenarios", help="list the named scenarios (worlds) with their parameters")
+    p.add_argument("files", nargs="*", metavar="FILE.toml", help="also show these scenario files (fields over a named base)")
+    p.add_argument("--json", action="store_true", help="print every scenario's full parameters as JSON")
+    return p
+
+
+def run(a: argparse.Namespace) -> int:
+    from ..plant.scenario import SCENARIOS, scenario
+
+    worlds = list(SCENARIOS.values()) + [scenario(f) for f in a.files]
+    if a.json:
+        print(json.dumps([w.as_dict() for w in worlds], indent=1))
+        return 0
+    for w in worlds:
+        print(f"{w.name}: {w.description}")
+        for key, value in w.as_dict().items():
+            if key in ("name", "description", "sources", "band_reason"):
+                continue
+            print(f"    {key:22s} {value}")
+        print(f"    success band: theta < {w.success_angle_deg:g} deg, |Omega| < {w.success_rate_rad_s:g} rad/s ({w.band_reason})")
+        for src in w.sources:
+            print(f"    source: {src}")
+    return 0
