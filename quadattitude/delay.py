@@ -153,3 +153,95 @@ class DelayLine:
         slots = (self._k - n + np.arange(n)) % self._L
         out = self._buf[:, slots].copy()
         return out[0] if self._single else out
+
+
+class JitterDelayLine:
+    """A delay whose lag varies: resampled each step, held with a probability, never reordering.
+
+    The semantics of Isaac Lab's and mjlab's delay buffers on the 1 ms grid. Row b's lag is
+    drawn uniformly from the whole periods ``[lag_min_steps[b], lag_max_steps[b]]`` at
+    :meth:`reset`; at every later step it is kept with probability ``hold_prob`` and redrawn
+    otherwise. The command applied at step k is the one issued at
+    ``a_k = max(a_{k-1}, k - lag_k)``: the newest command the lag lets through, and never
+    an older one than the last applied, so commands are applied in the order they were
+    issued and the applied lag ``k - a_k`` stays within the range. Before the first command
+    gets through, the line delivers zeros (the paper's zero pre-history).
+
+    ``hold_prob = 1`` draws one lag per episode (a random constant delay); a range of one
+    value is exactly :class:`DelayLine`.
+
+    Randomness: one generator per row (:meth:`reset`), drawn in chunks of
+    ``CHUNK`` x 2 uniforms (hold decision, new lag), so the streams are the same on any
+    executor.
+    """
+
+    CHUNK = 1000
+
+    def __init__(
+        self,
+        lag_min_steps: ArrayLike,
+        lag_max_steps: ArrayLike,
+        hold_prob: float,
+        *,
+        n_inputs: int = 3,
+        batch_size: int = 1,
+    ) -> None:
+        self.batch_size = B = _validate.positive_int(batch_size, "batch_size")
+        self.n_inputs = _validate.positive_int(n_inputs, "n_inputs")
+        lo = np.broadcast_to(np.asarray(lag_min_steps, dtype=np.int64), (B,)).copy()
+        hi = np.broadcast_to(np.asarray(lag_max_steps, dtype=np.int64), (B,)).copy()
+        if np.any(lo < 0) or np.any(hi < lo):
+            raise ValueError(f"lags must satisfy 0 <= min <= max, got min {lo.tolist()} and max {hi.tolist()}")
+        self.hold_prob = _validate.number(hold_prob, "delay_hold_prob", low=0.0, high=1.0)
+        self._lo, self._hi = lo, hi
+        self._L = int(hi.max()) + 1
+        self._buf = np.zeros((B, self._L, self.n_inputs))
+        self._rows = np.arange(B)
+        self.reset([np.random.default_rng(b) for b in range(B)])
+
+    def reset(self, rngs: list[np.random.Generator]) -> None:
+        """Empty the line (zero pre-history) and draw each row's first lag from its generator."""
+        if len(rngs) != self.batch_size:
+            raise ValueError(f"{len(rngs)} generators for a batch of {self.batch_size}")
+        self._rngs = list(rngs)
+        self._buf[:] = 0.0
+        self._k = 0
+        self._u = np.empty((self.batch_size, self.CHUNK, 2))
+        self._at = self.CHUNK
+        self.lag = self._draw(self._next()[:, 1])
+        self._applied = np.full(self.batch_size, np.iinfo(np.int64).min // 2, dtype=np.int64)
+
+    def _next(self) -> NDArray[np.float64]:
+        if self._at == self.CHUNK:
+            for b, g in enumerate(self._rngs):
+                self._u[b] = g.random((self.CHUNK, 2))
+            self._at = 0
+        u = self._u[:, self._at]
+        self._at += 1
+        return u
+
+    def _draw(self, u: NDArray[np.float64]) -> NDArray[np.int64]:
+        return self._lo + np.minimum((u * (self._hi - self._lo + 1)).astype(np.int64), self._hi - self._lo)
+
+    def push(self, command: ArrayLike) -> NDArray[np.float64]:
+        """Issue this step's commands (B, n_inputs); return the ones applied during this step."""
+        u = np.asarray(command, dtype=float)
+        if u.shape != (self.batch_size, self.n_inputs):
+            raise ValueError(f"command must have shape {(self.batch_size, self.n_inputs)}, got {u.shape}")
+        k = self._k
+        if k:
+            z = self._next()
+            redraw = z[:, 0] >= self.hold_prob
+            if redraw.any():
+                self.lag = np.where(redraw, self._draw(z[:, 1]), self.lag)
+        self._buf[:, k % self._L] = u
+        a = np.maximum(self._applied, k - self.lag)
+        self._applied = a
+        out = np.where((a >= 0)[:, None], self._buf[self._rows, a % self._L], 0.0)
+        self._k += 1
+        return out
+
+    @property
+    def applied_lag_steps(self) -> NDArray[np.int64]:
+        """(B,) the lag k - a_k of the command applied at the last push, in control periods."""
+        return (self._k - 1) - self._applied

@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _validate
 from .controllers import Controller, controller_spec, make_controller
-from .delay import DelayLine
+from .delay import DelayLine, JitterDelayLine
 from .metrics import EpisodeMetrics, episode_metrics, metrics_from_series
 from .model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0
 from .plant import BatchPlant, PlantParams
@@ -167,6 +167,31 @@ def _plants(plant: ArrayLike | Sequence[PlantParams], B: int) -> list[PlantParam
     return [first if np.array_equal(row, inertia[0]) else PlantParams(inertia=row) for row in inertia]
 
 
+def make_delay_line(
+    delays: NDArray[np.float64],
+    control_dt: float,
+    batch_size: int,
+    delay_process: tuple[float, float, float] | None = None,
+    seeds: Sequence[np.random.SeedSequence] | None = None,
+) -> DelayLine | JitterDelayLine:
+    """The delay line of a batch: the FIFO of ``delays``, or the scenario's varying delay.
+
+    The varying one has lags ``delay + [delay_min_s, delay_max_s]`` (at least 0) and row b
+    draws from ``SeedSequence(seed_b.entropy, spawn_key=seed_b.spawn_key + (1,))``, a child of
+    the seed the plant's noise uses.
+    """
+    if delay_process is None:
+        return DelayLine(delays, control_dt=control_dt, n_inputs=3, batch_size=batch_size)
+    lo_s, hi_s, hold = delay_process
+    n = np.rint(np.asarray(delays, dtype=float) / control_dt).astype(np.int64)
+    lo = np.maximum(n + int(round(lo_s / control_dt)), 0)
+    hi = np.maximum(n + int(round(hi_s / control_dt)), 0)
+    line = JitterDelayLine(lo, hi, hold, n_inputs=3, batch_size=batch_size)
+    seq = [episode_seed(0, b) for b in range(batch_size)] if seeds is None else list(seeds)
+    line.reset([np.random.default_rng(np.random.SeedSequence(s.entropy, spawn_key=tuple(s.spawn_key) + (1,))) for s in seq])
+    return line
+
+
 def run_batch(
     groups: Sequence[tuple[Controller, ArrayLike]],
     delay: ArrayLike,
@@ -182,6 +207,7 @@ def run_batch(
     progress: Callable[[int], None] | None = None,
     seeds: Sequence[np.random.SeedSequence] | None = None,
     success_band: tuple[float, float] = (1.0, 0.01),
+    delay_process: tuple[float, float, float] | None = None,
 ) -> BatchResult:
     """Run B delayed closed loops in lockstep on one :class:`~quadattitude.plant.BatchPlant`.
 
@@ -218,13 +244,20 @@ def run_batch(
         One ``SeedSequence`` per row for the plant's random effects (noise, bias, gusts).
     success_band
         (angle in deg, rate in rad/s) within which the metrics count an episode as settled.
+    delay_process
+        ``(delay_min_s, delay_max_s, delay_hold_prob)``: the true lag varies around ``delay``
+        (a :class:`~quadattitude.delay.JitterDelayLine`, drawing from a child of each row's
+        seed); ``delay`` stays what the controllers are told. None: the FIFO delay.
     """
     R0 = np.asarray(R0, dtype=float)
     B = len(R0)
     n = horizon_steps(horizon, control_dt)
     delays = np.broadcast_to(np.asarray(delay, dtype=float), (B,))
-    line = DelayLine(delays, control_dt=control_dt, n_inputs=3, batch_size=B)
-    line.reset(torque_history)
+    line = make_delay_line(delays, control_dt, B, delay_process, seeds)
+    if torque_history is not None:
+        if delay_process is not None:
+            raise ValueError("a torque_history needs the constant delay; this scenario's delay varies")
+        line.reset(torque_history)
 
     covered = np.zeros(B, dtype=int)
     group_rows: list[tuple[Controller, slice | NDArray[np.int64]]] = []
@@ -379,7 +412,7 @@ def simulate(
         [(ctrl_obj, [0])], delay, horizon, R0[None], omega0[None], [plant],
         torque_history=None if history is None else history[None],
         control_dt=control_dt, record_full=True, seeds=[episode_seed(seed, 0)],
-        success_band=(world.success_angle_deg, world.success_rate_rad_s),
+        success_band=(world.success_angle_deg, world.success_rate_rad_s), delay_process=world.delay_process,
     )
     e = int(res.end[0]) + 1
     assert res.R is not None and res.omega is not None and res.torque_cmd is not None and res.torque_applied is not None

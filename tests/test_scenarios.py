@@ -228,3 +228,87 @@ def test_scenarios_command_and_cli_refusals(tmp_path):
     assert not (tmp_path / "x").exists()
     ep = cli("episode", "--controller", "lee", "--delay", "0.05", "--scenario", "gusty", "--json", "--no-plot", "--horizon", "5")
     assert ep.returncode == 0 and json.loads(ep.stdout)["rms_angle_deg"] > 0
+
+
+def test_rotor_allocation_round_trips_and_rotors_equal_the_torque_plant():
+    from quadattitude.plant.mujoco_plant import actuator_model
+    from quadattitude.plant.rotors import allocation_matrix, hover_thrust, mix
+
+    model = actuator_model("rotors", None, 0.0)
+    A = allocation_matrix(model)
+    hover, M = mix(model)
+    u = np.array([0.3, -0.2, 0.05])
+    np.testing.assert_allclose(A @ (hover + M @ u), np.concatenate([[hover_thrust(model)], u]), atol=1e-12)
+    a = 0.175
+    np.testing.assert_allclose(A[1], [a, a, -a, -a]) and np.testing.assert_allclose(A[3], [-0.016, 0.016, -0.016, 0.016])
+    assert hover == pytest.approx(np.full(4, 2.0 * 9.80665 / 4))
+    # small motions keep every thrust inside [0, T_max]: the trajectory is the torque plant's
+    R0 = qa.so3.exp_so3(np.radians([3.0, -2.0, 2.0]))
+    w0 = np.array([0.05, 0.02, -0.03])
+    torque = qa.simulate("lee", 0.05, 5.0, R0=R0, omega0=w0)
+    rotors = qa.simulate("lee", 0.05, 5.0, R0=R0, omega0=w0, scenario="rotors")
+    assert rotors.metrics().saturation_fraction == 0.0
+    np.testing.assert_allclose(rotors.R, torque.R, atol=1e-9)
+    np.testing.assert_allclose(rotors.torque_applied, torque.torque_applied, atol=1e-9)
+
+
+def test_rotor_thrusts_are_clipped_by_ctrlrange_and_the_torque_reports_it():
+    from quadattitude.plant.mujoco_plant import actuator_model
+    from quadattitude.plant.rotors import allocation_matrix, mix
+
+    model = actuator_model("rotors", None, 0.0)
+    hover, M = mix(model)
+    A = allocation_matrix(model)
+    traj = qa.simulate("lee", 0.0, 0.5, scenario="rotors")  # the paper's start asks for 2 N m
+    wanted = hover + traj.torque_cmd @ M.T
+    thrust = np.clip(wanted, 0.0, 8.54858)
+    np.testing.assert_allclose(traj.torque_applied, thrust @ A[1:].T, atol=1e-12)
+    clipped = np.any((wanted < 0.0) | (wanted > 8.54858), axis=1)
+    assert traj.metrics().saturation_fraction == pytest.approx(clipped.mean(), abs=1e-12) and clipped.mean() > 0.25
+    # yaw: 0.23 N m while hover holds, at most 2 c T_max = 0.27 N m when the clip drops it
+    assert np.abs(traj.torque_applied[:, 2]).max() <= 2 * 0.016 * 8.54858 + 1e-12
+
+
+def test_jitter_lags_stay_in_range_in_order_and_reduce_to_the_fifo():
+    from quadattitude.delay import DelayLine, JitterDelayLine
+
+    line = JitterDelayLine([90, 60], [120, 60], 0.9, n_inputs=1, batch_size=2)
+    line.reset([np.random.default_rng(s) for s in (1, 2)])
+    fifo = DelayLine([0.06, 0.06], batch_size=2, n_inputs=1)
+    applied, lags, fifo_out, drawn = [], [], [], []
+    for k in range(5000):
+        u = np.full((2, 1), float(k))
+        applied.append(line.push(u)[:, 0])
+        lags.append(line.applied_lag_steps.copy())
+        drawn.append(line.lag[0])
+        fifo_out.append(fifo.push(u)[:, 0])
+    applied, lags = np.array(applied), np.array(lags)
+    assert lags[120:, 0].min() == 90 and lags[120:, 0].max() == 120  # the whole range is used
+    assert np.all(np.diff(applied[:, 0]) >= 0)  # issue order is never reversed
+    assert np.array_equal(applied[:, 1], np.array(fifo_out)[:, 1])  # one-value range: the FIFO
+    # the lag is redrawn on 10 % of the steps, and a redraw changes it with probability 30/31:
+    # binomial, mean 5000 x 0.0968 = 484, sd 21
+    changes = np.count_nonzero(np.diff(drawn))
+    assert abs(changes - 4999 * 0.1 * 30 / 31) < 4 * math.sqrt(4999 * 0.0968 * 0.9032)
+
+
+def test_per_episode_delay_is_constant_within_and_varies_between_episodes():
+    from quadattitude.delay import JitterDelayLine
+
+    line = JitterDelayLine(50, 150, 1.0, n_inputs=1, batch_size=64)
+    line.reset([np.random.default_rng(episode_seed(0, e)) for e in range(64)])
+    seen = []
+    for k in range(400):
+        line.push(np.full((64, 1), float(k)))
+        if k >= 150:
+            seen.append(line.applied_lag_steps.copy())
+    seen = np.array(seen)
+    assert np.all(seen == seen[0]) and len(set(seen[0].tolist())) > 20 and 50 <= seen.min() and seen.max() <= 150
+
+
+def test_jitter_scenario_applies_earlier_commands_within_its_range():
+    traj = qa.simulate("predictor", 0.1, 3.0, scenario="jitter", seed=5)
+    cmd = traj.torque_cmd
+    for k in range(200, len(traj.t)):
+        matches = [j for j in range(k - 120, k - 89) if np.array_equal(cmd[j], traj.torque_applied[k])]
+        assert matches, k

@@ -269,6 +269,7 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         self.action_space = spaces.Box(low=-1.0, high=1.0, shape=(3,), dtype=np.float64)
 
         self._steps: int | None = None  # None until the first reset
+        self._episode_seed: int | None = None
         self._terminated = False
         self._renderer: mujoco.Renderer | None = None
         self._scene_model: mujoco.MjModel | None = None
@@ -314,11 +315,11 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         """Start an episode from a random, given or the paper's initial state (see the class doc)."""
         super().reset(seed=seed)
         quat_wxyz, omega_body = self._initial_state({} if options is None else options)
+        self._episode_seed = seed
         seeds = None
         if self.plant.params[0].noisy or self.plant.params[0].disturbed:
             # reset(seed=s) draws the streams of simulate(..., seed=s); unseeded, from np_random
-            plant_seed = seed if seed is not None else int(self.np_random.integers(2**63))
-            seeds = [episode_seed(plant_seed, 0)]
+            seeds = [episode_seed(self.episode_seed(), 0)]
         self.plant.reset(quat_wxyz[None], omega_body[None], seeds)
         self.plant.sense()
         self._steps = 0
@@ -391,6 +392,13 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
             self._renderer = None
             self._scene_model = None
             self._scene_data = None
+
+    def episode_seed(self) -> int:
+        """The seed of this episode's random effects: ``reset``'s seed, else one drawn from
+        ``np_random`` (once per episode); the delay wrapper seeds its varying delay from it."""
+        if self._episode_seed is None:
+            self._episode_seed = int(self.np_random.integers(2**63))
+        return self._episode_seed
 
     # -- internals ------------------------------------------------------------------------
 

@@ -10,6 +10,7 @@ from numpy.typing import ArrayLike
 from .. import _validate
 from ..model import CONTROL_DT
 from ..plant import PlantParams, Scenario
+from ..plant.scenario import scenario as as_scenario
 from .attitude import (
     DEFAULT_DELAY_S,
     DEFAULT_HORIZON_S,
@@ -68,7 +69,8 @@ def make_attitude_env(
         height=height,
         camera=camera,
     )
-    delayed = InputDelay(env, delay_s=delay, control_dt=CONTROL_DT, observe_in_flight=observe_in_flight)
+    world = as_scenario(scenario)
+    delayed = InputDelay(env, delay_s=delay, control_dt=CONTROL_DT, observe_in_flight=observe_in_flight, delay_process=world.delay_process)
     delayed._recorded_in_env_kwargs = True
     return delayed
 

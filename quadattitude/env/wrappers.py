@@ -16,7 +16,8 @@ from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
 from .. import _validate
-from ..delay import DelayLine
+from ..delay import DelayLine, JitterDelayLine
+from ..plant.params import episode_seed
 
 __all__ = ["InputDelay"]
 
@@ -42,6 +43,11 @@ class InputDelay(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
     control_dt
         Duration of one env step in s. ``None`` takes ``env.unwrapped.dt`` (the attitude
         env's 1 ms control period, or a Gymnasium MuJoCo env's ``dt``).
+    delay_process
+        ``(delay_min_s, delay_max_s, delay_hold_prob)``: a varying delay around ``delay_s``
+        (:class:`~quadattitude.delay.JitterDelayLine`), seeded from the inner env's
+        ``episode_seed()`` when it has one (the attitude env), so that it draws the lags
+        :func:`quadattitude.simulate` draws for the same scenario and seed.
     observe_in_flight
         Append the actions in flight, flattened (N x action size), to the observation.
         Needs a one-dimensional ``Box`` observation space. Their bounds are the action
@@ -68,10 +74,12 @@ class InputDelay(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         *,
         control_dt: float | None = None,
         observe_in_flight: bool = False,
+        delay_process: tuple[float, float, float] | None = None,
     ) -> None:
-        gymnasium.utils.RecordConstructorArgs.__init__(
-            self, delay_s=delay_s, control_dt=control_dt, observe_in_flight=observe_in_flight
-        )
+        recorded: dict[str, Any] = {"delay_s": delay_s, "control_dt": control_dt, "observe_in_flight": observe_in_flight}
+        if delay_process is not None:
+            recorded["delay_process"] = delay_process
+        gymnasium.utils.RecordConstructorArgs.__init__(self, **recorded)
         gymnasium.Wrapper.__init__(self, env)
         if not isinstance(env.action_space, spaces.Box):
             raise ValueError(f"InputDelay needs a Box action space, got {env.action_space!r}")
@@ -88,6 +96,17 @@ class InputDelay(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         n_inputs = int(np.prod(self._action_shape))
         # DelayLine validates the delay with the core's message (name "delay")
         self._line = DelayLine(delay_s, control_dt=self.control_dt, n_inputs=n_inputs)
+        self.delay_process = delay_process
+        self._jitter: JitterDelayLine | None = None
+        if delay_process is not None:
+            if observe_in_flight:
+                raise ValueError("observe_in_flight needs the constant delay; delay_process makes it vary")
+            lo_s, hi_s, hold = delay_process
+            n = int(self._line.delay_steps)
+            self._jitter = JitterDelayLine(
+                max(n + int(round(lo_s / self.control_dt)), 0), max(n + int(round(hi_s / self.control_dt)), 0), hold,
+                n_inputs=n_inputs, batch_size=1,
+            )
         self.delay_steps: int = int(self._line.delay_steps)
         self.delay_s: float = self.delay_steps * self.control_dt
         self.observe_in_flight = bool(observe_in_flight)
@@ -140,6 +159,14 @@ class InputDelay(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
             ).reshape(self.delay_steps, -1)
         obs, info = self.env.reset(seed=seed, options=inner_options)
         self._line.reset(history)
+        if self._jitter is not None:
+            if history is not None:
+                raise ValueError("action_history needs the constant delay; delay_process makes it vary")
+            # the stream quadattitude.simulate draws: a child of the episode's seed sequence
+            source = getattr(self.env.unwrapped, "episode_seed", None)
+            base = int(source()) if callable(source) else (seed if seed is not None else int(self.np_random.integers(2**63)))
+            s = episode_seed(base, 0)
+            self._jitter.reset([np.random.default_rng(np.random.SeedSequence(s.entropy, spawn_key=tuple(s.spawn_key) + (1,)))])
         return self._augment(obs), info
 
     def step(self, action: ArrayLike) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
@@ -147,7 +174,8 @@ class InputDelay(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         # checked here, not when it comes out of the line N steps later
         issued = _validate.finite_vector(action, self._action_shape, "action")
         # in the action space's dtype, as the inner env would receive it undelayed
-        applied = self._line.push(issued.ravel()).reshape(self._action_shape).astype(self.action_space.dtype)
+        line_out = self._jitter.push(issued.reshape(1, -1))[0] if self._jitter is not None else self._line.push(issued.ravel())
+        applied = line_out.reshape(self._action_shape).astype(self.action_space.dtype)
         obs, reward, terminated, truncated, info = self.env.step(applied)
         info = dict(info)
         info["action_issued"] = issued.copy()

@@ -301,6 +301,7 @@ def run_episodes(config: SweepConfig, batch: Sequence[Episode], progress: Callab
         progress=progress,
         seeds=[episode_seed(config.seed, e.index) for e in eps],
         success_band=(world.success_angle_deg, world.success_rate_rad_s),
+        delay_process=world.delay_process,
     )
     wall = (time.perf_counter() - t0) / len(eps)
     return [_row(ep, res.metrics(b), wall, res.success_band) for b, ep in enumerate(eps)]

@@ -57,8 +57,9 @@ def _base_model() -> mujoco.MjModel:
 
 
 @functools.lru_cache(maxsize=16)
-def actuator_model(torque_limit_Nm: float | None, motor_tau_s: float) -> mujoco.MjModel:
-    """``models/quadrotor.xml`` with MuJoCo's own actuator limits and dynamics.
+def actuator_model(actuation: str, torque_limit_Nm: float | None, motor_tau_s: float) -> mujoco.MjModel:
+    """``models/quadrotor.xml`` (or ``quadrotor_rotors.xml``) with MuJoCo's own actuator
+    limits and dynamics.
 
     ``torque_limit_Nm``: ``ctrlrange = [-limit, limit]`` on the three torque motors (MuJoCo
     clamps the control). ``motor_tau_s``: ``dyntype="filter"``, ``dynprm = tau``, the
@@ -67,9 +68,10 @@ def actuator_model(torque_limit_Nm: float | None, motor_tau_s: float) -> mujoco.
     inside every Runge-Kutta stage and the step response is off by 4e-3 (measured), while
     ``filter`` integrated by RK4 follows 1 - exp(-t / tau) to 5e-10.
     """
-    if torque_limit_Nm is None and motor_tau_s == 0:
+    if actuation == "torque" and torque_limit_Nm is None and motor_tau_s == 0:
         return _base_model()
-    spec = mujoco.MjSpec.from_file(str(model_path()))
+    path = model_path() if actuation == "torque" else model_path().with_name("quadrotor_rotors.xml")
+    spec = mujoco.MjSpec.from_file(str(path))
     for a in spec.actuators:
         if torque_limit_Nm is not None:
             a.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
@@ -128,6 +130,15 @@ class BatchPlant:
         self._qvel = sim.bind("qvel")
         self._ctrl = sim.bind("ctrl")
         self._act = sim.bind("act") if model.na else None
+        self.rotors = plist[0].actuation == "rotors"
+        if self.rotors:
+            from .rotors import allocation_matrix, mix
+
+            self._hover, mix_M = mix(model)
+            self._mix_T = np.ascontiguousarray(mix_M.T)  # u (B,3) @ (3,4) -> thrust offsets
+            self._alloc_tau_T = np.ascontiguousarray(allocation_matrix(model)[1:].T)  # T (B,4) @ (4,3)
+            self._thrust_cmd = np.empty((B, model.nu))
+            self._thrust = np.empty((B, model.nu))
         self._qfrc = sim.bind("qfrc_applied")
         self._warning = sim.warning  # (B, mjNWARNING, 2): lastinfo, number (live view)
         # MuJoCo's actuator rule for a motor: ctrl clamped to ctrlrange when ctrllimited
@@ -173,7 +184,8 @@ class BatchPlant:
         self._qvel[:] = omega_body
         self._ctrl[:] = 0.0
         if self._act is not None:
-            self._act[:] = 0.0  # the motors start at rest: zero torque
+            # the motors start in equilibrium: zero torque, or the rotors at hover thrust
+            self._act[:] = self._hover if self.rotors else 0.0
         B = self.batch_size
         if self._noisy or self._disturbed:
             seq = [episode_seed(0, b) for b in range(B)] if seeds is None else list(seeds)
@@ -281,10 +293,19 @@ class BatchPlant:
         warn). Disturbance torques, if any, are set here too (``qfrc_applied``, body frame)
         and are not part of the returned torque.
         """
-        if _kernels.actuate(torque_cmd, self._ctrl, self._applied, self._lo, self._hi, self.alive, self._code, self.saturated_steps):
-            self._stop(self._code != _kernels.OK)
-        if self._act is not None:
-            np.copyto(self._applied, self._act)  # the motors' torque at t_k (act, N m)
+        if self.rotors:
+            # hold hover and mix the torque to thrusts; MuJoCo's ctrlrange rule clips them
+            np.matmul(torque_cmd, self._mix_T, out=self._thrust_cmd)
+            self._thrust_cmd += self._hover
+            if _kernels.actuate(self._thrust_cmd, self._ctrl, self._thrust, self._lo, self._hi, self.alive, self._code, self.saturated_steps):
+                self._stop(self._code != _kernels.OK)
+            thrust = self._act if self._act is not None else self._thrust
+            np.matmul(thrust, self._alloc_tau_T, out=self._applied)  # the body torque they give
+        else:
+            if _kernels.actuate(torque_cmd, self._ctrl, self._applied, self._lo, self._hi, self.alive, self._code, self.saturated_steps):
+                self._stop(self._code != _kernels.OK)
+            if self._act is not None:
+                np.copyto(self._applied, self._act)  # the motors' torque at t_k (act, N m)
         if self._disturbed:
             np.add(self._d_const, self.gust_Nm, out=self._qfrc)
             self.gust_Nm = self._gust_phi * self.gust_Nm + self._gust_kick * self._zk[:, 6:9]

@@ -69,6 +69,10 @@ class PlantParams:
         |Omega| above which the episode counts as diverged and stops (default 100 rad/s).
     torque_limit_Nm
         Per-axis box |u_i| <= limit, N m (MuJoCo's ``ctrlrange``); None: unlimited.
+    actuation
+        ``"torque"``: body-torque motors (``models/quadrotor.xml``). ``"rotors"``: four
+        thrust motors of an X airframe clipped to [0, T_max] (``models/quadrotor_rotors.xml``,
+        :mod:`quadattitude.plant.rotors`); the lag then acts on each rotor's thrust.
     motor_tau_s
         Time constant of a first-order lag between command and torque, s; 0: none.
     gyro_noise_density
@@ -89,6 +93,7 @@ class PlantParams:
     inertia: tuple[float, float, float] = field(default=tuple(float(x) for x in PAPER_INERTIA))  # type: ignore[assignment]
     diverged_rate_rad_s: float = DIVERGED_RATE
     torque_limit_Nm: float | None = None
+    actuation: str = "torque"
     motor_tau_s: float = 0.0
     gyro_noise_density: float = 0.0
     gyro_bias_sigma: float = 0.0
@@ -103,6 +108,10 @@ class PlantParams:
         set_(self, "diverged_rate_rad_s", _validate.number(self.diverged_rate_rad_s, "diverged_rate_rad_s", low=0.0, low_open=True, unit="rad/s"))
         if self.torque_limit_Nm is not None:
             set_(self, "torque_limit_Nm", _validate.number(self.torque_limit_Nm, "torque_limit_Nm", low=0.0, low_open=True, unit="N m"))
+        if self.actuation not in ("torque", "rotors"):
+            raise ValueError(f"actuation must be 'torque' or 'rotors', got {self.actuation!r}")
+        if self.actuation == "rotors" and self.torque_limit_Nm is not None:
+            raise ValueError("torque_limit_Nm applies to actuation = 'torque'; rotors are limited by their thrust range")
         for name in ("motor_tau_s", "gyro_noise_density", "gyro_bias_sigma", "attitude_noise_rad", "gust_sigma_Nm", "gust_tau_s"):
             set_(self, name, _validate.nonnegative(getattr(self, name), name))
         d = _validate.finite_vector(self.disturbance_torque_Nm, (3,), "disturbance_torque_Nm")
@@ -116,9 +125,9 @@ class PlantParams:
         return np.array(self.inertia)
 
     @property
-    def actuator_key(self) -> tuple[float | None, float]:
-        """What the MuJoCo model itself depends on (one model per batch): limit and lag."""
-        return (self.torque_limit_Nm, self.motor_tau_s)
+    def actuator_key(self) -> tuple[str, float | None, float]:
+        """What the MuJoCo model itself depends on (one model per batch)."""
+        return (self.actuation, self.torque_limit_Nm, self.motor_tau_s)
 
     @property
     def noisy(self) -> bool:

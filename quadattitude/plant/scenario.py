@@ -22,12 +22,13 @@ from pathlib import Path
 from typing import Any
 
 from .. import _validate
+from ..model import CONTROL_DT
 from .params import PlantParams
 
 __all__ = ["Scenario", "SCENARIOS", "scenario", "scenario_names"]
 
 _PLANT_FIELDS = (
-    "torque_limit_Nm", "motor_tau_s", "gyro_noise_density", "gyro_bias_sigma", "attitude_noise_rad",
+    "torque_limit_Nm", "actuation", "motor_tau_s", "gyro_noise_density", "gyro_bias_sigma", "attitude_noise_rad",
     "disturbance_torque_Nm", "gust_sigma_Nm", "gust_tau_s",
 )
 
@@ -37,7 +38,12 @@ class Scenario:
     """A world to run episodes in: the plant's effects and what counts as success.
 
     The effect fields are those of :class:`PlantParams` (same names, units and defaults:
-    all off). ``success_angle_deg`` and ``success_rate_rad_s`` are the settling band: an
+    all off). The delay process: the true lag of each step lies in
+    ``[D + delay_min_s, D + delay_max_s]`` (whole control periods, at least 0) around the
+    episode's nominal delay D, the one delay-compensating controllers are told; it is drawn
+    per episode and redrawn each step with probability ``1 - delay_hold_prob``
+    (:class:`~quadattitude.delay.JitterDelayLine`). ``delay_hold_prob = 1`` is one random
+    delay per episode; the defaults are the constant FIFO delay D. ``success_angle_deg`` and ``success_rate_rad_s`` are the settling band: an
     episode has settled at t_s when the true attitude error stays below the angle and the
     true |Omega| below the rate from t_s to the end (``paper``: 1 deg, 0.01 rad/s).
     ``sources`` and ``band_reason`` document the numbers.
@@ -46,6 +52,7 @@ class Scenario:
     name: str = "paper"
     description: str = "the paper's ideal world: unlimited torque, perfect sensors, no disturbance"
     torque_limit_Nm: float | None = None
+    actuation: str = "torque"
     motor_tau_s: float = 0.0
     gyro_noise_density: float = 0.0
     gyro_bias_sigma: float = 0.0
@@ -53,6 +60,9 @@ class Scenario:
     disturbance_torque_Nm: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gust_sigma_Nm: float = 0.0
     gust_tau_s: float = 0.0
+    delay_min_s: float = 0.0
+    delay_max_s: float = 0.0
+    delay_hold_prob: float = 1.0
     success_angle_deg: float = 1.0
     success_rate_rad_s: float = 0.01
     band_reason: str = "the paper's convergence to (I, 0): theta < 1 deg, |Omega| < 0.01 rad/s"
@@ -68,6 +78,22 @@ class Scenario:
         object.__setattr__(self, "success_angle_deg", _validate.number(self.success_angle_deg, "success_angle_deg", low=0.0, high=180.0, low_open=True, unit="deg"))
         object.__setattr__(self, "success_rate_rad_s", _validate.number(self.success_rate_rad_s, "success_rate_rad_s", low=0.0, low_open=True, unit="rad/s"))
         object.__setattr__(self, "sources", tuple(str(s) for s in self.sources))
+        lo = _validate.number(self.delay_min_s, "delay_min_s", unit="s")
+        hi = _validate.number(self.delay_max_s, "delay_max_s", unit="s")
+        if lo > hi:
+            raise ValueError(f"delay_min_s = {lo!r} s must be <= delay_max_s = {hi!r} s")
+        for name, v in (("delay_min_s", lo), ("delay_max_s", hi)):
+            _validate.delay_steps(abs(v), CONTROL_DT, name)
+        object.__setattr__(self, "delay_min_s", lo)
+        object.__setattr__(self, "delay_max_s", hi)
+        object.__setattr__(self, "delay_hold_prob", _validate.number(self.delay_hold_prob, "delay_hold_prob", low=0.0, high=1.0))
+
+    @property
+    def delay_process(self) -> tuple[float, float, float] | None:
+        """``(delay_min_s, delay_max_s, delay_hold_prob)``, or None for the constant delay."""
+        if self.delay_min_s == 0 and self.delay_max_s == 0:
+            return None
+        return (self.delay_min_s, self.delay_max_s, self.delay_hold_prob)
 
     def plant_params(self, **kw: Any) -> PlantParams:
         """The :class:`PlantParams` of this world (``kw``: inertia, diverged_rate_rad_s)."""
@@ -131,6 +157,45 @@ SCENARIOS: dict[str, Scenario] = {
                 "up to 3 sigma / k_R = 1.7 deg: 4 deg; the rate band covers the gusts' 3 sigma / k_Omega = 0.04 rad/s"
             ),
             sources=("disturbance sizes: assumptions, 5 % and 2 % of the torque the paper's scenario uses (about 1 N m)",),
+        ),
+        Scenario(
+            name="rotors",
+            description="four thrust motors of an X airframe (PX4 x500: 2 kg, 0.175 m, 8.55 N each), hover held, thrusts clipped to [0, T_max]",
+            actuation="rotors",
+            sources=(
+                "PX4 Gazebo x500: mass 2.0 kg, rotors at (+-0.175, +-0.175) m, motorConstant 8.54858e-6 x maxRotVelocity 1000^2 = 8.55 N, momentConstant 0.016 m",
+                "inertia: the paper's (section 5), not x500's 0.022/0.022/0.040 kg m^2, so that the attitude problem stays the paper's",
+            ),
+        ),
+        Scenario(
+            name="jitter",
+            description="the lag varies within D - 10 ms .. D + 20 ms, redrawn on 5 % of the steps; controllers are told D",
+            delay_min_s=-0.01,
+            delay_max_s=0.02,
+            delay_hold_prob=0.95,
+            sources=(
+                "semantics: Isaac Lab's and mjlab's delay buffers (lag resampled with probability 1 - hold, applied index never decreasing)",
+                "range and hold probability: assumptions, the order of the scheduling and bus jitter of an onboard loop at 1 kHz",
+            ),
+        ),
+        Scenario(
+            name="realistic",
+            description="rotors with 50 ms motor lag, the noisy IMU, the gusts and the delay jitter together",
+            actuation="rotors",
+            motor_tau_s=0.05,
+            gyro_noise_density=3.39e-4,
+            gyro_bias_sigma=8.7e-3,
+            attitude_noise_rad=0.005,
+            disturbance_torque_Nm=(0.05, 0.0, 0.0),
+            gust_sigma_Nm=0.02,
+            gust_tau_s=0.5,
+            delay_min_s=-0.01,
+            delay_max_s=0.02,
+            delay_hold_prob=0.95,
+            success_angle_deg=5.0,
+            success_rate_rad_s=0.05,
+            band_reason="the gusty band (4 deg) plus the 2 deg that the noisy IMU's bias and estimate noise add at 3 sigma, rounded down to 5 deg since both rarely peak together; the rate band of noisy-imu and gusty",
+            sources=("the sources of rotors, motor-lag, noisy-imu, gusty and jitter",),
         ),
     )
 }
