@@ -312,3 +312,15 @@ def test_jitter_scenario_applies_earlier_commands_within_its_range():
     for k in range(200, len(traj.t)):
         matches = [j for j in range(k - 120, k - 89) if np.array_equal(cmd[j], traj.torque_applied[k])]
         assert matches, k
+
+
+def test_monte_carlo_runs_in_a_scenario_with_the_episode_seeds():
+    from quadattitude.analysis import monte_carlo
+    from quadattitude.initial import initial_conditions
+
+    mc = monte_carlo(["lee"], [0.05], 2, seed=1, horizon_s=6.0, scenario="noisy-imu")
+    _, R0, w0 = initial_conditions("random", 2, 1)[0]
+    first = qa.simulate("lee", 0.05, 6.0, R0=R0, omega0=w0, scenario="noisy-imu", seed=1).metrics()  # episode 0
+    assert first.converged and first.settling_time in mc.cells[0].settling_times_s
+    paper = monte_carlo(["lee"], [0.05], 2, seed=1, horizon_s=6.0)
+    assert sorted(paper.cells[0].settling_times_s) != sorted(mc.cells[0].settling_times_s)

@@ -13,6 +13,8 @@ from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, uses_delay_model
 from ..initial import initial_conditions
 from ..model import CONTROL_DT
 from ._common import DEFAULT_DELAYS, MAX_BATCH, ProgressCallback, _controllers, _delays, _gain_pair, _horizon, _plain
+from ..plant.scenario import Scenario
+from ..plant.scenario import scenario as as_scenario
 from .robustness import _converged, _options
 from .stats import _confidence, median_interval, wilson_interval
 
@@ -96,6 +98,7 @@ def monte_carlo(
     control_dt: float = CONTROL_DT,
     progress: ProgressCallback | None = None,
     controller_options: Mapping[str, Mapping[str, Any]] | None = None,
+    scenario: str | Scenario = "paper",
 ) -> MonteCarloResult:
     """Fraction converged and settling-time distribution over random initial conditions.
 
@@ -115,6 +118,7 @@ def monte_carlo(
     scale = _validate.gain(inertia_scale, "inertia_scale")
     horizon = _horizon(horizon_s, control_dt)
     options = _options(names, controller_options)
+    world = as_scenario(scenario)
     ics = initial_conditions("random", int(n_initial), int(seed))
     R0 = np.array([r for _, r, _ in ics])
     w0 = np.array([w for _, _, w in ics])
@@ -132,7 +136,7 @@ def monte_carlo(
             progress(start / len(eps))
         part = eps[start : start + chunk]
         k = len(part) // len(ics)
-        metrics += _converged(part, k_R, k_Omega, horizon, control_dt, np.tile(R0, (k, 1, 1)), np.tile(w0, (k, 1)), options)
+        metrics += _converged(part, k_R, k_Omega, horizon, control_dt, np.tile(R0, (k, 1, 1)), np.tile(w0, (k, 1)), options, world, int(seed))
     if progress is not None:
         progress(1.0)
     cells = []

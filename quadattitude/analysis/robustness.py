@@ -13,6 +13,8 @@ from numpy.typing import NDArray
 from .. import _validate
 from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, controller_spec, uses_delay_model
 from ..model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0
+from ..plant import SCENARIOS, Scenario, episode_seed
+from ..plant.scenario import scenario as as_scenario
 from ..simulator import controller_groups, run_batch
 from ._common import (
     DEFAULT_DELAYS,
@@ -147,6 +149,8 @@ def _converged(
     R0: NDArray[np.float64] | None = None,
     omega0: NDArray[np.float64] | None = None,
     controller_options: Mapping[str, Mapping[str, Any]] | None = None,
+    world: Scenario | None = None,
+    seed: int = 0,
 ) -> list[Any]:
     """Metrics of episodes (controller, D steps, inertia scale, D_hat steps or None).
 
@@ -154,6 +158,7 @@ def _converged(
     run_batch calls of at most MAX_BATCH episodes; R0 / omega0 per episode or the paper's.
     """
     out: list[Any] = [None] * len(episodes)
+    w = SCENARIOS["paper"] if world is None else world
     order = sorted(range(len(episodes)), key=lambda i: (episodes[i][0], episodes[i][3] or 0, i))
     names = sorted({e[0] for e in episodes})
     options = {n: {k: v for k, v in (("k_R", k_R), ("k_Omega", k_Omega)) if controller_spec(n).has_option(k)} for n in names}
@@ -167,10 +172,14 @@ def _converged(
         _, groups = controller_groups(rows, options, control_dt=control_dt, rank=names)
         B = len(idx)
         delays = np.array([episodes[k][1] * control_dt for k in idx])
-        inertia = np.array([episodes[k][2] * PAPER_INERTIA for k in idx])
+        plants = [w.plant_params(inertia=episodes[k][2] * PAPER_INERTIA) for k in idx]
         r0 = np.repeat(PAPER_R0[None], B, 0) if R0 is None else R0[idx]
         w0 = np.tile(PAPER_OMEGA0, (B, 1)) if omega0 is None else omega0[idx]
-        res = run_batch(groups, delays, horizon_s, r0, w0, inertia, control_dt=control_dt)
+        # random effects: SeedSequence([seed, episode index]), as in a sweep
+        res = run_batch(
+            groups, delays, horizon_s, r0, w0, plants, control_dt=control_dt, seeds=[episode_seed(seed, k) for k in idx],
+            success_band=(w.success_angle_deg, w.success_rate_rad_s), delay_process=w.delay_process,
+        )
         for b, k in enumerate(idx):
             out[k] = res.metrics(b)
     return out
@@ -189,6 +198,7 @@ def _robustness(
     control_dt: float,
     progress: ProgressCallback | None,
     controller_options: Mapping[str, Mapping[str, Any]] | None = None,
+    world: Scenario | None = None,
 ) -> RobustnessMap:
     dt = control_dt
     cells = [_Cell(c, _validate.delay_steps(d, dt)) for c in controllers for d in delays_s]
@@ -205,7 +215,7 @@ def _robustness(
     noms = [nominal if nominal is not None else float(c.delay_steps) for c in cells]
     if progress is not None:
         progress(0.0)
-    first = _converged([episode(c, x) for c, x in zip(cells, noms)], k_R, k_Omega, horizon_s, dt, controller_options=controller_options)
+    first = _converged([episode(c, x) for c, x in zip(cells, noms)], k_R, k_Omega, horizon_s, dt, controller_options=controller_options, world=world)
     sides: list[_Side] = []
     for ci, (c, x, m) in enumerate(zip(cells, noms, first)):
         c.results[x] = m.converged
@@ -221,7 +231,7 @@ def _robustness(
                 sides.append(_Side(key=ci, good=x, edge=e, tol=tol, integer=integer))
 
     def judge(points: list[tuple[Any, float]]) -> list[bool]:
-        ms = _converged([episode(cells[ci], x) for ci, x in points], k_R, k_Omega, horizon_s, dt, controller_options=controller_options)
+        ms = _converged([episode(cells[ci], x) for ci, x in points], k_R, k_Omega, horizon_s, dt, controller_options=controller_options, world=world)
         for (ci, x), m in zip(points, ms):
             cells[ci].results[x] = m.converged
         return [m.converged for m in ms]
@@ -266,6 +276,7 @@ def inertia_scale_map(
     control_dt: float = CONTROL_DT,
     progress: ProgressCallback | None = None,
     controller_options: Mapping[str, Mapping[str, Any]] | None = None,
+    scenario: str | Scenario = "paper",
 ) -> RobustnessMap:
     """At each delay D, the interval of inertia scale around 1 that each controller tolerates.
 
@@ -283,7 +294,7 @@ def inertia_scale_map(
     lo, hi = _scale_range(scale_range)
     tol = _validate.gain(rel_tol, "rel_tol")
     _check_points(points_per_pass)
-    return _robustness("inertia_scale", names, delays, (lo, hi), tol, _horizon(horizon_s, control_dt), k_R, k_Omega, int(points_per_pass), control_dt, progress, _options(names, controller_options))
+    return _robustness("inertia_scale", names, delays, (lo, hi), tol, _horizon(horizon_s, control_dt), k_R, k_Omega, int(points_per_pass), control_dt, progress, _options(names, controller_options), as_scenario(scenario))
 
 
 def delay_mismatch_map(
@@ -298,6 +309,7 @@ def delay_mismatch_map(
     control_dt: float = CONTROL_DT,
     progress: ProgressCallback | None = None,
     controller_options: Mapping[str, Mapping[str, Any]] | None = None,
+    scenario: str | Scenario = "paper",
 ) -> RobustnessMap:
     """At each delay D, the interval of delay mismatch D_hat / D each predictor tolerates.
 
@@ -316,7 +328,7 @@ def delay_mismatch_map(
     k_R, k_Omega = _gain_pair((k_R, k_Omega), "(k_R, k_Omega)")
     lo, hi = _mismatch_range(mismatch_range)
     _check_points(points_per_pass)
-    return _robustness("delay_mismatch", names, delays, (lo, hi), 0.0, _horizon(horizon_s, control_dt), k_R, k_Omega, int(points_per_pass), control_dt, progress, _options(names, controller_options))
+    return _robustness("delay_mismatch", names, delays, (lo, hi), 0.0, _horizon(horizon_s, control_dt), k_R, k_Omega, int(points_per_pass), control_dt, progress, _options(names, controller_options), as_scenario(scenario))
 
 
 def _scale_range(pair: Any, name: str = "scale_range") -> tuple[float, float]:

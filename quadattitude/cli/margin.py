@@ -47,6 +47,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     m.add_argument("--robustness", nargs="?", const="both", default=None, choices=("both", "scale", "mismatch"),
                    help="also map the tolerated inertia scale and/or delay mismatch per delay (default when given: both)")
     c.add_controllers(m, "predictor,predictor-omega,lee", " of the robustness maps and Monte Carlo (lee has no mismatch map)")
+    m.add_argument("--scenario", default="paper", help="the world of the robustness maps and Monte Carlo: a named scenario or a TOML file (default: paper)")
     c.add_set(m)
     c.add_plugins(m)
     c.add_delays(m)
@@ -115,6 +116,9 @@ def run(args: argparse.Namespace) -> int:
     if args.set_options and not names:
         raise ValueError("--set sets options of the --controllers of --robustness or --initial random:N; neither was given")
     options = parse_set(args.set_options, names)
+    from ..plant.scenario import scenario as as_scenario
+
+    world = as_scenario(args.scenario)
     if args.robustness in ("both", "mismatch") and not mismatch_names:
         raise ValueError("--robustness mismatch needs a controller with a model delay (predictor, predictor-omega) in --controllers")
     if args.robustness in ("both", "mismatch") and min(delays) <= 0:
@@ -133,21 +137,21 @@ def run(args: argparse.Namespace) -> int:
     if args.robustness in ("both", "scale"):
         bar, tick = _bar("inertia-scale map", quiet)
         try:
-            maps.append(inertia_scale_map(names, delays, scale_range=scale_range, horizon_s=horizon, progress=tick, controller_options=options))
+            maps.append(inertia_scale_map(names, delays, scale_range=scale_range, horizon_s=horizon, progress=tick, controller_options=options, scenario=world))
         finally:
             bar.close()
     if args.robustness in ("both", "mismatch"):
         bar, tick = _bar("delay-mismatch map", quiet)
         try:
             maps.append(delay_mismatch_map(mismatch_names, delays, mismatch_range=mismatch_range, horizon_s=horizon, progress=tick,
-                                           controller_options={n: o for n, o in options.items() if n in mismatch_names}))
+                                           controller_options={n: o for n, o in options.items() if n in mismatch_names}, scenario=world))
         finally:
             bar.close()
     mc = None
     if kind == "random":
         bar, tick = _bar("monte carlo", quiet)
         try:
-            mc = monte_carlo(names, delays, n_initial, args.seed, horizon_s=horizon, progress=tick, controller_options=options)
+            mc = monte_carlo(names, delays, n_initial, args.seed, horizon_s=horizon, progress=tick, controller_options=options, scenario=world)
         finally:
             bar.close()
     wall = time.perf_counter() - t0
@@ -163,11 +167,14 @@ def run(args: argparse.Namespace) -> int:
         plot_monte_carlo(mc, out / "monte_carlo.png")
         files.append("monte_carlo.png")
     text = _report(table, maps, mc, mismatch_skipped=[n for n in names if n not in mismatch_names] if args.robustness in ("both", "mismatch") else [])
+    if world.name != "paper":
+        text = f"Robustness maps and Monte Carlo in the scenario {world.name} ({world.description}); success band theta < {world.success_angle_deg:g} deg, |Omega| < {world.success_rate_rad_s:g} rad/s.\n\n" + text
     (out / "margin.md").write_text(text + "\n")
     record = {
         "margin_table": table.as_dict(),
         "robustness": {m.kind: m.as_dict() for m in maps},
         "monte_carlo": None if mc is None else mc.as_dict(),
+        "scenario": world.as_dict(),
         "wall_s": wall,
     }
     (out / "margin.json").write_text(json.dumps(record, indent=1) + "\n")
