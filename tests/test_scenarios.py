@@ -324,3 +324,19 @@ def test_monte_carlo_runs_in_a_scenario_with_the_episode_seeds():
     assert first.converged and first.settling_time in mc.cells[0].settling_times_s
     paper = monte_carlo(["lee"], [0.05], 2, seed=1, horizon_s=6.0)
     assert sorted(paper.cells[0].settling_times_s) != sorted(mc.cells[0].settling_times_s)
+
+
+def test_constant_disturbance_steady_state_of_the_predictor():
+    """The predictor ignores d: at rest its model drifts by the commands in flight.
+
+    About x, at rest with U = -d held: p(D) = -d D / I_x and phi_p = theta - d D^2 / (2 I_x)
+    (exact for a constant torque, also for the RK4 prediction), so kappa = U gives
+    sin(theta - d D^2 / (2 I_x)) = d (1 + k_Omega D / I_x) / k_R: the error grows with D.
+    """
+    d, k_R, k_O, D, I = 0.05, 2.0, 1.5, 0.1, qa.PAPER_INERTIA[0]
+    traj = qa.simulate("predictor", D, 40.0, R0=np.eye(3), omega0=np.zeros(3), k_R=k_R, k_Omega=k_O,
+                       scenario=Scenario(name="push", disturbance_torque_Nm=(d, 0.0, 0.0)))
+    theta = math.radians(traj.metrics().final_angle_deg)
+    expected = math.asin(d * (1 + k_O * D / I) / k_R) + d * D**2 / (2 * I)
+    assert theta == pytest.approx(expected, abs=1e-9)
+    assert math.degrees(expected) == pytest.approx(4.231, abs=1e-3)  # Lee: 1.433 deg

@@ -43,7 +43,7 @@ def _load_plotting() -> None:
 def run(a: argparse.Namespace) -> int:
     from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R
     from ..harness.grid import parse_inertia_scales, parse_initial, parse_numbers, parse_set
-    from ..harness.report import settling_tables, tables_markdown
+    from ..harness.report import scenario_summary, settling_tables, tables_markdown
     from ..harness.sweep import SweepConfig, run_sweep
 
     if a.resume and a.out is None:
@@ -79,6 +79,8 @@ def run(a: argparse.Namespace) -> int:
     wall = time.perf_counter() - t0
     tables = settling_tables(rows, config)
     text = tables_markdown(tables, config)
+    if len(config.scenarios) > 1:
+        text += "\n\n## Per scenario\n\n" + scenario_summary(rows, config)
     (out / "summary.md").write_text(text + "\n")
     from ..plots import plot_settling_heatmaps  # matplotlib: loaded while workers ran
 

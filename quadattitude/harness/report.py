@@ -108,3 +108,28 @@ def tables_markdown(tables: list[SettlingTable], config: SweepConfig) -> str:
     for t in tables:
         lines += [t.markdown(), ""]
     return "\n".join(lines)
+
+
+def scenario_summary(rows: list[dict[str, str]], config: SweepConfig) -> str:
+    """Per scenario x controller x delay: converged / total, diverged, median settling time (s).
+
+    Settling is judged against each scenario's own success band (recorded in the rows).
+    """
+    cells: dict[tuple[str, str, float], list[dict[str, str]]] = {}
+    for r in rows:
+        cells.setdefault((r["scenario"], r["controller"], float(r["delay"])), []).append(r)
+    delays = sorted({k[2] for k in cells})
+    head = "| scenario | band (deg, rad/s) | controller | " + " | ".join(f"D = {d:g} s: converged, median settling (s)" for d in delays) + " |"
+    lines = [head, "|---|---|---|" + "---|" * len(delays)]
+    worlds = config.worlds()
+    for world in worlds.values():
+        for name in config.controllers:
+            out = []
+            for d in delays:
+                rs = cells.get((world.name, name, d), [])
+                conv = [float(r["settling_time"]) for r in rs if r["converged"] == "true"]
+                div = sum(r["diverged"] == "true" for r in rs)
+                med = f"{float(np.median(conv)):.2f}" if conv else "-"
+                out.append(f"{len(conv)}/{len(rs)}{f' ({div} diverged)' if div else ''}, {med}")
+            lines.append(f"| {world.name} | {world.success_angle_deg:g}, {world.success_rate_rad_s:g} | {name} | " + " | ".join(out) + " |")
+    return "\n".join(lines)
