@@ -340,3 +340,22 @@ def test_constant_disturbance_steady_state_of_the_predictor():
     expected = math.asin(d * (1 + k_O * D / I) / k_R) + d * D**2 / (2 * I)
     assert theta == pytest.approx(expected, abs=1e-9)
     assert math.degrees(expected) == pytest.approx(4.231, abs=1e-3)  # Lee: 1.433 deg
+
+
+def test_paper_world_reproduces_the_previous_release_sweep(tmp_path):
+    """tests/data/previous_release_sweep.csv: written by the release before the plant layer
+    and scenarios (commit d223c36, `quadattitude sweep --controllers lee,predictor,predictor-omega
+    --delays 0.05,0.1,0.3 --inertia-scales 0.8,1.2 --delay-mismatch 0.9,1`); every column it
+    has must come out identical, digit for digit."""
+    import csv
+    from pathlib import Path
+
+    from quadattitude.harness import SweepConfig, run_sweep
+
+    with open(Path(__file__).parent / "data" / "previous_release_sweep.csv") as fh:
+        before = list(csv.DictReader(fh))
+    config = SweepConfig(controllers=("lee", "predictor", "predictor-omega"), delays=(0.05, 0.1, 0.3),
+                         inertia_scales=((0.8, 0.8, 0.8), (1.2, 1.2, 1.2)), delay_mismatch=(0.9, 1.0), scenarios=("paper",))
+    now = run_sweep(config, tmp_path / "s", jobs=1)
+    assert len(now) == len(before) == 30
+    assert [{k: r[k] for k in before[0]} for r in now] == before
