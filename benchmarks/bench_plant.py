@@ -32,11 +32,22 @@ from quadattitude.plant import BatchPlant, PlantParams
 from quadattitude.plant import _kernels
 
 
-def bare(B: int, steps: int) -> float:
+def _batch(B: int) -> tuple[mujoco.batch.Batch, np.ndarray, np.ndarray, np.ndarray]:
     sim = mujoco.batch.Batch(qa.load_model(), B, nthread=1)
     qpos, qvel, ctrl = sim.bind("qpos"), sim.bind("qvel"), sim.bind("ctrl")
     qpos[:] = [1.0, 0.0, 0.0, 0.0]
     qvel[:] = qa.PAPER_OMEGA0
+    return sim, qpos, qvel, ctrl
+
+
+def _plant(B: int) -> BatchPlant:
+    p = BatchPlant([PlantParams()] * B)
+    p.reset(np.tile([1.0, 0.0, 0.0, 0.0], (B, 1)), np.tile(qa.PAPER_OMEGA0, (B, 1)))
+    return p
+
+
+def bare(B: int, steps: int) -> float:
+    sim, _, _, ctrl = _batch(B)
     u = np.full((B, 3), 1e-3)
     t0 = time.perf_counter()
     for _ in range(steps):
@@ -46,8 +57,7 @@ def bare(B: int, steps: int) -> float:
 
 
 def plant(B: int, steps: int) -> float:
-    p = BatchPlant([PlantParams()] * B)
-    p.reset(np.tile([1.0, 0.0, 0.0, 0.0], (B, 1)), np.tile(qa.PAPER_OMEGA0, (B, 1)))
+    p = _plant(B)
     u = np.full((B, 3), 1e-3)
     t0 = time.perf_counter()
     for _ in range(steps):
@@ -58,9 +68,7 @@ def plant(B: int, steps: int) -> float:
 
 
 def bookkeeping_bare(B: int, steps: int) -> float:
-    sim = mujoco.batch.Batch(qa.load_model(), B, nthread=1)
-    qpos, qvel, ctrl = sim.bind("qpos"), sim.bind("qvel"), sim.bind("ctrl")
-    qpos[:] = [1.0, 0.0, 0.0, 0.0]
+    _, qpos, qvel, ctrl = _batch(B)
     R, w = np.empty((B, 3, 3)), np.empty((B, 3))
     u = np.full((B, 3), 1e-3)
     t0 = time.perf_counter()
@@ -72,8 +80,7 @@ def bookkeeping_bare(B: int, steps: int) -> float:
 
 
 def bookkeeping_plant(B: int, steps: int) -> float:
-    p = BatchPlant([PlantParams()] * B)
-    p.reset(np.tile([1.0, 0.0, 0.0, 0.0], (B, 1)), np.tile(qa.PAPER_OMEGA0, (B, 1)))
+    p = _plant(B)
     u = np.full((B, 3), 1e-3)
     t0 = time.perf_counter()
     for _ in range(steps):
