@@ -178,3 +178,16 @@ def test_per_row_delay_model_must_match_the_batch():
         p(Rs[:3], ws[:3])
     with pytest.raises(ValueError, match=r"delay_model\[1\] = 0.0105 s is not a whole multiple"):
         qa.Predictor(delay_model=[0.01, 0.0105])
+
+
+def test_pd_is_its_law_and_lee_minus_the_gyroscopic_term():
+    rng = np.random.default_rng(4)
+    R = qa.so3.exp_so3(rng.normal(size=(16, 3)))
+    w = rng.normal(size=(16, 3))
+    pd = qa.make_controller("pd", k_R=1.7, k_Omega=0.6)
+    expected = -1.7 * qa.so3.attitude_error_vector(R) - 0.6 * w
+    np.testing.assert_allclose(pd(R, w), expected, rtol=0, atol=1e-14)
+    lee = qa.Lee(k_R=1.7, k_Omega=0.6)
+    np.testing.assert_allclose(lee(R, w) - pd(R, w), np.cross(w, qa.PAPER_INERTIA * w), rtol=0, atol=1e-13)
+    spec = qa.controller_spec("pd")
+    assert [o.name for o in spec.options] == ["k_R", "k_Omega"] and not spec.compensates_delay

@@ -1,7 +1,7 @@
 """Controllers behind one interface, and their registry by name.
 
 Each controller module registers itself with its declared options (``lee.py``,
-``predictor.py``); a new controller is one new module plus its import here.
+``pd.py``, ``predictor.py``); a new controller is one new module plus its import here.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from .base import (
     uses_delay_model,
 )
 from .lee import Lee
+from .pd import PD
 from .predictor import Predictor, PredictorOmega
 
 __all__ = [
@@ -31,6 +32,7 @@ __all__ = [
     "Option",
     "ENTRY_POINT_GROUP",
     "Lee",
+    "PD",
     "Predictor",
     "PredictorOmega",
     "register",
