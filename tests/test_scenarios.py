@@ -359,3 +359,41 @@ def test_paper_world_reproduces_the_previous_release_sweep(tmp_path):
     now = run_sweep(config, tmp_path / "s", jobs=1)
     assert len(now) == len(before) == 30
     assert [{k: r[k] for k in before[0]} for r in now] == before
+
+
+@pytest.mark.parametrize("D", [0.05, 0.2])
+def test_predictor_lag_with_the_exact_lag_is_the_undelayed_lagged_loop_shifted(D):
+    """Plant and model with the same motor lag: after t = D the delayed loop is the
+    undelayed one (with that lag), started from the state the vehicle coasted to."""
+    tau = 0.05
+    world = Scenario(name="lag", motor_tau_s=tau)
+    delayed = qa.simulate("predictor-lag", D, 5.0, scenario=world, tau_model_s=tau)
+    N = round(D / 0.001)
+    undelayed = qa.simulate("predictor-lag", 0.0, 5.0 - D, scenario=world, tau_model_s=tau, R0=delayed.R[N], omega0=delayed.omega[N])
+    np.testing.assert_allclose(delayed.R[N:], undelayed.R, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(delayed.omega[N:], undelayed.omega, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(delayed.torque_applied[N:], undelayed.torque_applied, rtol=0, atol=1e-12)
+    # the plain predictor ignores the lag: its loop is not that one
+    plain = qa.simulate("predictor", D, 5.0, scenario=world)
+    assert np.abs(plain.R[N:] - undelayed.R).max() > 1e-3
+
+
+def test_predictor_lag_without_lag_is_the_predictor_bit_for_bit():
+    a = qa.simulate("predictor-lag", 0.1, 3.0, tau_model_s=0.0)
+    b = qa.simulate("predictor", 0.1, 3.0)
+    assert np.array_equal(a.R, b.R) and np.array_equal(a.torque_cmd, b.torque_cmd)
+    spec = qa.controller_spec("predictor-lag")
+    assert spec.compensates_delay and spec.option("tau_model_s").default == 0.05
+    with pytest.raises(ValueError, match="predictor-lag.tau_model_s must be in"):
+        qa.make_controller("predictor-lag", delay=0.1, tau_model_s=-1)
+
+
+def test_predictor_lag_in_a_sweep_batches_per_row_delays(tmp_path):
+    from quadattitude.harness import SweepConfig, run_sweep
+
+    config = SweepConfig(controllers=("predictor-lag",), delays=(0.05, 0.1), inertia_scales=((1.0, 1.0, 1.0),), horizon=2.0,
+                         delay_mismatch=(0.8, 1.0), scenarios=("motor-lag",))
+    rows = run_sweep(config, tmp_path / "s", jobs=1)
+    for r in rows:  # each row is the episode run alone
+        alone = qa.simulate("predictor-lag", float(r["delay"]), 2.0, scenario="motor-lag", delay_model=float(r["delay_model"])).metrics()
+        assert repr(alone.final_rate) == r["final_rate"]

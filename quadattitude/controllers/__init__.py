@@ -24,6 +24,7 @@ from .base import (
 from .lee import Lee
 from .pd import PD
 from .predictor import Predictor, PredictorOmega
+from .predictor_lag import PredictorLag
 
 __all__ = [
     "Controller",
@@ -35,6 +36,7 @@ __all__ = [
     "PD",
     "Predictor",
     "PredictorOmega",
+    "PredictorLag",
     "register",
     "make_controller",
     "controller_spec",
