@@ -25,6 +25,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     e.add_argument("--scenario", default="paper", help="the world: a named scenario (quadattitude scenarios) or a TOML file (default: paper); --seed seeds its noise")
     e.add_argument("--inertia-scale", default="1", help="plant/model inertia scale, s or sx/sy/sz (default 1)")
     c.add_gains(e)
+    e.add_argument("--tuned", default=None, metavar="FILE", help="tuned.json of quadattitude tune: the controller's options at --delay (then --set overrides)")
     c.add_horizon(e)
     c.add_initial(e, "'paper' or 'random:1' with --seed")
     e.add_argument("--json", action="store_true", help="print the metrics as JSON")
@@ -58,7 +59,15 @@ def run(a: argparse.Namespace) -> int:
     if n != 1:
         raise ValueError("episode runs one initial condition: use --initial paper or random:1 with --seed")
     _, R0, w0 = initial_conditions(kind, 1, a.seed)[0]
-    options: dict[str, Any] = c.controller_options(a, (a.controller,)).get(a.controller, {})
+    options: dict[str, Any] = {}
+    if a.tuned is not None:
+        from ..harness.tune import load_tuned, tuned_options
+
+        data = load_tuned(a.tuned)
+        if data["controller"] != spec.name:
+            raise ValueError(f"--tuned {a.tuned} tunes {data['controller']!r}, not --controller {spec.name!r}")
+        options.update(spec.resolve(tuned_options(data, a.delay)))
+    options.update(c.controller_options(a, (a.controller,)).get(a.controller, {}))
     if a.delay_model is not None:
         if not spec.compensates_delay:
             raise ValueError(f"--delay-model {a.delay_model:g}: controller {a.controller!r} does not compensate a delay")

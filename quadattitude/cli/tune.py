@@ -1,0 +1,61 @@
+"""``quadattitude tune``: tune a controller's declared tunable options per delay (CMA-ES)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+from typing import Any
+
+from .. import _validate
+from . import _common as c
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub: Any) -> argparse.ArgumentParser:
+    t = sub.add_parser("tune", help="tune a controller's tunable options for a scenario, per delay (needs quadattitude[tune])")
+    t.add_argument("--controller", required=True, help="registered controller; its tunable options are searched in their declared ranges")
+    t.add_argument("--scenario", default="paper", help="the world: a named scenario or a TOML file (default: paper)")
+    c.add_delays(t)
+    c.add_initial(t, "'random:N': the fixed initial conditions every candidate runs from (default random:16)")
+    t.set_defaults(initial="random:16")
+    t.add_argument("--budget", type=c.positive_int, default=200, help="candidate evaluations per delay (default 200; each is N episodes)")
+    c.add_horizon(t)
+    c.add_set(t)
+    c.add_plugins(t)
+    c.add_out(t, "tune")
+    c.add_quiet(t, "no progress bar or table")
+    return t
+
+
+def run(a: argparse.Namespace) -> int:
+    from ..controllers import controller_spec
+    from ..harness.grid import parse_initial, parse_numbers, parse_set
+    from ..harness.tune import tune
+
+    c.load_plugins(a)
+    spec = controller_spec(a.controller)
+    kind, n = parse_initial(a.initial)
+    if kind != "random":
+        raise ValueError(f"--initial {a.initial}: tuning runs from random:N initial conditions")
+    fixed = parse_set(a.set_options, (a.controller,)).get(a.controller, {})
+    delays = parse_numbers(a.delays, "--delays")
+    out = Path(a.out) if a.out else c.timestamped("tune")
+    target = out / "tuned.json"
+    if target.exists():
+        raise ValueError(f"--out {out} already holds a tuned.json; choose another --out")
+    _validate.writable_dir(out, "--out")
+    bar = c.Progress("tune", a.quiet)
+    try:
+        result = tune(spec.name, delays, scenario=a.scenario, n_initial=n, seed=a.seed, budget=a.budget,
+                      horizon_s=a.horizon, fixed_options=fixed, progress=bar)
+    finally:
+        bar.close()
+    target.write_text(json.dumps(result.as_dict(), indent=1) + "\n")
+    table = result.markdown()
+    (out / "tuned.md").write_text(f"# {spec.name} tuned for {result.scenario.name}\n\n{result.as_dict()['objective']}\n\n{table}\n")
+    if not a.quiet:
+        print(table)
+        print(f"wrote {target} and tuned.md")
+    return 0

@@ -1,0 +1,238 @@
+"""Tuning: the same effort for every controller, per world and per delay.
+
+:func:`tune` searches a registered controller's *tunable* options (as its spec declares
+them, within their search ranges, on a log scale where declared) with CMA-ES (the ``cma``
+package, ``pip install "quadattitude[tune]"``). Each generation's candidates run as one
+lockstep batch through :func:`quadattitude.run_batch`, over a fixed set of initial conditions.
+
+**Objective** (minimised): the mean over the initial conditions of the settling time, an
+episode that does not settle (in the scenario's success band, by the horizon) being charged
+``horizon + penalty_s`` (default penalty: one more horizon), so that a candidate that settles
+everywhere always beats one that fails anywhere. Ties are broken by the seed's determinism:
+the same seed gives the same ``tuned.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .. import _validate
+from ..controllers import controller_spec
+from ..controllers.base import Option
+from ..initial import initial_conditions
+from ..model import CONTROL_DT, PAPER_INERTIA
+from ..plant import Scenario, episode_seed
+from ..plant.scenario import scenario as as_scenario
+from ..simulator import controller_groups, run_batch
+
+__all__ = ["TuneResult", "tune", "objective", "load_tuned", "TUNED_FORMAT"]
+
+#: Identifies the file format of tuned.json.
+TUNED_FORMAT: str = "quadattitude-tuned/1"
+#: Episodes per run_batch call at most while tuning.
+_MAX_BATCH = 256
+
+
+def _require_cma() -> Any:
+    try:
+        import cma
+    except ImportError:
+        raise ValueError('tuning needs the optimiser extra: pip install "quadattitude[tune]" (the cma package)') from None
+    return cma
+
+
+@dataclass(frozen=True)
+class TuneResult:
+    """The tuned options of one controller in one world, per delay."""
+
+    controller: str
+    scenario: Scenario
+    per_delay: dict[float, dict[str, Any]]
+    n_initial: int
+    seed: int
+    budget: int
+    horizon_s: float
+    penalty_s: float
+    fixed_options: dict[str, Any] = field(default_factory=dict)
+
+    def options_for(self, delay_s: float) -> dict[str, Any]:
+        """The tuned options at ``delay_s`` (a delay that was tuned, to 1 us)."""
+        for d, entry in self.per_delay.items():
+            if abs(d - delay_s) < 1e-6:
+                return dict(entry["options"])
+        raise ValueError(f"delay {delay_s:g} s was not tuned; tuned delays: {', '.join(f'{d:g}' for d in self.per_delay)}")
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "format": TUNED_FORMAT,
+            "controller": self.controller,
+            "scenario": self.scenario.as_dict(),
+            "objective": f"mean settling time over {self.n_initial} initial conditions (random, seed {self.seed}); "
+                         f"not settled = horizon {self.horizon_s:g} s + {self.penalty_s:g} s",
+            "n_initial": self.n_initial,
+            "seed": self.seed,
+            "budget": self.budget,
+            "horizon_s": self.horizon_s,
+            "penalty_s": self.penalty_s,
+            "fixed_options": self.fixed_options,
+            "delays": [{"delay_s": d, **entry} for d, entry in self.per_delay.items()],
+        }
+
+    def markdown(self) -> str:
+        names = [o for o in next(iter(self.per_delay.values()))["options"]]
+        head = "| D (s) | " + " | ".join(names) + " | objective (s) | converged | evaluations |"
+        lines = [head, "|---|" + "---|" * (len(names) + 3)]
+        for d, e in self.per_delay.items():
+            lines.append(
+                f"| {d:g} | " + " | ".join(f"{e['options'][n]:.4g}" for n in names)
+                + f" | {e['objective']:.3f} | {e['converged']}/{self.n_initial} | {e['evaluations']} |"
+            )
+        return "\n".join(lines)
+
+
+def objective(settling: Sequence[float | None], horizon_s: float, penalty_s: float) -> float:
+    """Mean of the settling times, None (not settled) charged ``horizon_s + penalty_s``."""
+    return float(np.mean([horizon_s + penalty_s if t is None else t for t in settling]))
+
+
+def _encode(opts: Sequence[Option], values: Mapping[str, float]) -> list[float]:
+    return [math.log(values[o.name]) if o.log else float(values[o.name]) for o in opts]
+
+
+def _decode(opts: Sequence[Option], x: Sequence[float]) -> dict[str, float]:
+    out = {}
+    for o, v in zip(opts, x):
+        lo, hi = o.search  # type: ignore[misc]
+        value = math.exp(v) if o.log else float(v)
+        out[o.name] = float(min(max(value, lo), hi))  # the declared range, whatever the optimiser does
+    return out
+
+
+def tune(
+    controller: str,
+    delays_s: Sequence[float],
+    *,
+    scenario: str | Scenario = "paper",
+    n_initial: int = 16,
+    seed: int = 0,
+    budget: int = 200,
+    horizon_s: float = 10.0,
+    penalty_s: float | None = None,
+    fixed_options: Mapping[str, Any] | None = None,
+    popsize: int | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> TuneResult:
+    """Tune ``controller``'s tunable options for ``scenario``, separately at each delay.
+
+    ``budget`` caps the candidate evaluations per delay (each is ``n_initial`` episodes);
+    ``fixed_options`` are set and not searched. CMA-ES starts at the options' defaults with a
+    step of a quarter of the (log) search range; ``seed`` seeds it, the initial conditions
+    and the episodes' noise. ``progress(done, total)`` counts evaluations.
+    """
+    cma = _require_cma()
+    spec = controller_spec(controller)
+    fixed = spec.resolve(dict(fixed_options or {}))
+    opts = [o for o in spec.tunable() if o.name not in fixed]
+    if not opts:
+        raise ValueError(f"controller {controller!r} has no tunable options left to tune (declared: {', '.join(o.name for o in spec.options) or 'none'})")
+    world = as_scenario(scenario)
+    n_initial = _validate.positive_int(n_initial, "--initial random:N")
+    seed = _validate.integer(seed, "--seed", low=0)
+    budget = _validate.integer(budget, "--budget", low=1, high=100_000)
+    steps = _validate.horizon_steps(horizon_s, CONTROL_DT, "--horizon")
+    horizon_s = steps * CONTROL_DT
+    penalty = horizon_s if penalty_s is None else _validate.nonnegative(penalty_s, "penalty_s")
+    delays = [_validate.delay_steps(d, CONTROL_DT, "--delays value") * CONTROL_DT for d in delays_s]
+    ics = initial_conditions("random", n_initial, seed)
+    R0 = np.array([r for _, r, _ in ics])
+    w0 = np.array([w for _, _, w in ics])
+    plant = world.plant_params(inertia=PAPER_INERTIA)
+    lo = [math.log(o.search[0]) if o.log else o.search[0] for o in opts]  # type: ignore[index]
+    hi = [math.log(o.search[1]) if o.log else o.search[1] for o in opts]  # type: ignore[index]
+    x0 = [min(max(v, a), b) for v, a, b in zip(_encode(opts, {o.name: o.default for o in opts}), lo, hi)]
+    sigma0 = 0.25 * float(np.min(np.subtract(hi, lo)))
+    total = budget * len(delays)
+    done = 0
+    per_delay: dict[float, dict[str, Any]] = {}
+    for d in delays:
+        es = cma.CMAEvolutionStrategy(
+            x0, sigma0, {"bounds": [lo, hi], "seed": seed + 1, "popsize": popsize or 4 + int(3 * math.log(len(opts))), "verbose": -9},
+        )
+        best: tuple[float, dict[str, float], int] | None = None
+        used = 0
+        while used < budget:
+            X = es.ask()
+            X = X[: budget - used]
+            cands = [_decode(opts, x) for x in X]
+            J, conv = _evaluate(controller, cands, fixed, d, world, plant, R0, w0, horizon_s, penalty, seed)
+            used += len(cands)
+            done += len(cands)
+            for c, j, k in zip(cands, J, conv):
+                if best is None or j < best[0]:
+                    best = (j, c, k)
+            if progress is not None:
+                progress(done, total)
+            if len(X) < es.popsize:
+                break
+            es.tell(X, J)
+        assert best is not None
+        per_delay[d] = {"options": {**fixed, **best[1]}, "objective": best[0], "converged": best[2], "evaluations": used}
+    return TuneResult(controller, world, per_delay, n_initial, seed, budget, horizon_s, penalty, dict(fixed))
+
+
+def _evaluate(
+    controller: str, cands: list[dict[str, float]], fixed: Mapping[str, Any], delay: float, world: Scenario, plant: Any,
+    R0: np.ndarray, w0: np.ndarray, horizon_s: float, penalty_s: float, seed: int,
+) -> tuple[list[float], list[int]]:
+    """Objective and number settled for each candidate: one lockstep batch per <= 256 episodes."""
+    n = len(R0)
+    per_batch = max(1, _MAX_BATCH // n)
+    J: list[float] = []
+    conv: list[int] = []
+    for start in range(0, len(cands), per_batch):
+        part = cands[start : start + per_batch]
+        groups = []
+        for c_i, cand in enumerate(part):
+            # one controller per candidate: the same name, its own options
+            _, g = controller_groups([(controller, delay, None)] * n, {controller: {**fixed, **cand}})
+            groups.append((g[0][0], range(c_i * n, (c_i + 1) * n)))
+        B = len(part) * n
+        res = run_batch(
+            groups, delay, horizon_s, np.tile(R0, (len(part), 1, 1)), np.tile(w0, (len(part), 1)), [plant] * B,
+            seeds=[episode_seed(seed, i % n) for i in range(B)],
+            success_band=(world.success_angle_deg, world.success_rate_rad_s), delay_process=world.delay_process,
+        )
+        for c_i in range(len(part)):
+            ms = [res.metrics(c_i * n + i) for i in range(n)]
+            J.append(objective([m.settling_time for m in ms], horizon_s, penalty_s))
+            conv.append(sum(m.converged for m in ms))
+    return J, conv
+
+
+def load_tuned(path: str) -> dict[str, Any]:
+    """Read a tuned.json (``ValueError`` naming the file when it is not one)."""
+    try:
+        with open(path) as fh:
+            data = json.load(fh)
+    except OSError as exc:
+        raise ValueError(f"--tuned {path}: {exc.strerror or exc}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"--tuned {path} is not JSON: {exc}") from None
+    if not isinstance(data, dict) or data.get("format") != TUNED_FORMAT:
+        raise ValueError(f"--tuned {path} is not a tuned.json written by quadattitude tune (format {TUNED_FORMAT})")
+    return data
+
+
+def tuned_options(data: Mapping[str, Any], delay_s: float) -> dict[str, Any]:
+    """The options a tuned.json gives its controller at ``delay_s``."""
+    for entry in data["delays"]:
+        if abs(float(entry["delay_s"]) - delay_s) < 1e-6:
+            return dict(entry["options"])
+    tuned = ", ".join(f"{float(e['delay_s']):g}" for e in data["delays"])
+    raise ValueError(f"--tuned: delay {delay_s:g} s was not tuned for {data['controller']} (tuned delays: {tuned})")

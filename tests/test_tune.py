@@ -1,0 +1,66 @@
+"""quadattitude tune: CMA-ES over a controller's declared tunable options, per delay."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import quadattitude as qa
+from quadattitude.harness import tune as tune_mod
+
+pytest.importorskip("cma", reason="the tuner needs the optimiser extra: pip install 'quadattitude[tune]'")
+
+
+def test_tuned_lee_at_the_paper_delay_has_margin_and_converges(monkeypatch):
+    seen = []
+    evaluate = tune_mod._evaluate
+
+    def recording(controller, cands, *args, **kw):
+        seen.extend(cands)
+        return evaluate(controller, cands, *args, **kw)
+
+    monkeypatch.setattr(tune_mod, "_evaluate", recording)
+    result = tune_mod.tune("lee", [0.1], n_initial=3, budget=24, horizon_s=8.0, seed=0)
+    gains = result.options_for(0.1)
+    # the default gains' margin is 0.082 s < 0.1 s; the tuned ones clear the paper's delay
+    assert qa.lee_delay_margin(gains["k_R"], gains["k_Omega"], qa.PAPER_INERTIA).min() > 0.1
+    assert qa.simulate("lee", 0.1, **gains).metrics().converged
+    assert len(seen) == 24 and result.per_delay[0.1]["evaluations"] == 24
+    spec = qa.controller_spec("lee")
+    for cand in seen:  # never outside the declared search ranges
+        for name, value in cand.items():
+            lo, hi = spec.option(name).search
+            assert lo <= value <= hi
+
+
+def test_objective_and_reproducibility():
+    assert tune_mod.objective([1.0, None, 3.0], horizon_s=10.0, penalty_s=10.0) == pytest.approx((1 + 20 + 3) / 3)
+    a = tune_mod.tune("pd", [0.05, 0.1], n_initial=2, budget=6, horizon_s=3.0, seed=5).as_dict()
+    b = tune_mod.tune("pd", [0.05, 0.1], n_initial=2, budget=6, horizon_s=3.0, seed=5).as_dict()
+    assert a == b and [d["delay_s"] for d in a["delays"]] == [0.05, 0.1]
+    with pytest.raises(ValueError, match="has no tunable options"):
+        tune_mod.tune("pd", [0.1], fixed_options={"k_R": 1.0, "k_Omega": 1.0}, budget=1)
+
+
+def test_tune_cli_writes_tuned_json_that_episode_reads(tmp_path):
+    def cli(*args):
+        return subprocess.run([sys.executable, "-m", "quadattitude.cli", *args], cwd=tmp_path, capture_output=True, text=True, timeout=600)
+
+    done = cli("tune", "--controller", "predictor", "--delays", "0.1", "--initial", "random:2", "--budget", "4",
+               "--horizon", "3", "--out", "t", "--quiet")
+    assert done.returncode == 0, done.stderr
+    data = json.loads((tmp_path / "t" / "tuned.json").read_text())
+    assert data["format"] == tune_mod.TUNED_FORMAT and data["controller"] == "predictor" and data["scenario"]["name"] == "paper"
+    opts = data["delays"][0]["options"]
+    ep = cli("episode", "--controller", "predictor", "--delay", "0.1", "--tuned", "t/tuned.json", "--json", "--no-plot", "--horizon", "3")
+    assert ep.returncode == 0, ep.stderr
+    alone = qa.simulate("predictor", 0.1, 3.0, **opts).metrics()
+    assert json.loads(ep.stdout)["final_rate"] == alone.final_rate
+    again = cli("tune", "--controller", "predictor", "--delays", "0.1", "--initial", "random:2", "--budget", "4", "--horizon", "3", "--out", "t")
+    assert again.returncode == 2 and "already holds a tuned.json" in again.stderr
+    wrong = cli("episode", "--controller", "predictor", "--delay", "0.2", "--tuned", "t/tuned.json", "--no-plot")
+    assert wrong.returncode == 2 and "delay 0.2 s was not tuned" in wrong.stderr and len(wrong.stderr.splitlines()) == 1
