@@ -351,7 +351,8 @@ def simulate(
         ``inertia`` and ``scenario``'s effects).
     scenario
         The world: a named scenario (``quadattitude.plant.SCENARIOS``: ``"paper"``,
-        ``"saturated"``, ``"motor-lag"``, ``"noisy-imu"``, ``"gusty"``), a TOML file, or a
+        ``"saturated"``, ``"motor-lag"``, ``"noisy-imu"``, ``"gusty"``, ``"rotors"``,
+        ``"jitter"``, ``"realistic"``), a TOML file, or a
         :class:`~quadattitude.Scenario`. Its effects act on the plant (with ``inertia``), and
         its success band judges settling.
     seed

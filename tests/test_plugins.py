@@ -180,3 +180,42 @@ def test_readme_custom_controller_example_runs_as_written(tmp_path):
     rows = _final_rates(tmp_path / "sweep")
     assert {c for c, _ in rows} == {"lee", "damper"}
     assert all(np.isfinite(v) for v in rows.values())
+
+
+def test_set_gives_a_plugin_controller_all_its_required_options(tmp_path):
+    (tmp_path / "twoopt.py").write_text(
+        "import numpy as np\nimport quadattitude as qa\n\n"
+        "class PD2:\n"
+        "    def __init__(self, *, a, b):\n        self.a, self.b = a, b\n"
+        "    def reset(self, torque_history=None):\n        pass\n"
+        "    def __call__(self, R, omega_body):\n        return -self.b * np.asarray(omega_body)\n\n"
+        "qa.register('pd2', PD2)\n"
+    )
+    done = _cli(["episode", "--plugin", "twoopt", "--controller", "pd2", "--delay", "0.05", "--set", "pd2.a=2", "--set", "pd2.b=1.5",
+                 "--no-plot", "--json", "--horizon", "1"], tmp_path, _env(tmp_path))
+    assert done.returncode == 0, done.stderr
+    missing = _cli(["episode", "--plugin", "twoopt", "--controller", "pd2", "--delay", "0.05", "--set", "pd2.a=2", "--no-plot"], tmp_path, _env(tmp_path))
+    assert missing.returncode == 2 and "needs option(s) b" in missing.stderr
+
+
+def test_a_broken_entry_point_or_plugin_is_one_line_and_hides_nothing(tmp_path):
+    site = tmp_path / "site"
+    dist = site / "two_plugins-0.1.dist-info"
+    dist.mkdir(parents=True)
+    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: two-plugins\nVersion: 0.1\n")
+    (dist / "entry_points.txt").write_text("[quadattitude.controllers]\naaa_broken = no_such_module_q:X\nzzz_good = goodmod:Good\n")
+    (site / "goodmod.py").write_text(DAMPER.replace("class Damper", "class Good"))
+    (site / "raising.py").write_text("raise RuntimeError('plugin exploded')\n")
+    env = _env(site)
+    listed = subprocess.run([sys.executable, "-c", "import quadattitude as qa; print(qa.available_controllers())"],
+                            env=env, capture_output=True, text=True, timeout=120)
+    assert listed.returncode == 0 and "'zzz_good'" in listed.stdout and "aaa_broken" not in listed.stdout, listed.stderr
+    good = _cli(["episode", "--controller", "zzz_good", "--delay", "0.05", "--no-plot", "--horizon", "1"], tmp_path, env)
+    assert good.returncode == 0, good.stderr
+    broken = _cli(["episode", "--controller", "aaa_broken", "--delay", "0.05", "--no-plot"], tmp_path, env)
+    assert broken.returncode == 2 and "failed to load" in broken.stderr and len(broken.stderr.strip().splitlines()) == 1
+    raising = _cli(["sweep", "--plugin", "raising", "--out", str(tmp_path / "x")], tmp_path, env)
+    assert raising.returncode == 2 and "RuntimeError: plugin exploded" in raising.stderr and len(raising.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "x").exists()
+    seed = _cli(["sweep", "--seed", "-1", "--out", str(tmp_path / "y")], tmp_path, env)
+    assert seed.returncode == 2 and "--seed must be an integer in [0, inf], got -1" in seed.stderr and not (tmp_path / "y").exists()

@@ -397,3 +397,22 @@ def test_predictor_lag_in_a_sweep_batches_per_row_delays(tmp_path):
     for r in rows:  # each row is the episode run alone
         alone = qa.simulate("predictor-lag", float(r["delay"]), 2.0, scenario="motor-lag", delay_model=float(r["delay_model"])).metrics()
         assert repr(alone.final_rate) == r["final_rate"]
+
+
+def test_review_fixes_lag_in_flight_toml_names_and_monte_carlo_seeds(tmp_path):
+    from quadattitude.analysis import monte_carlo
+
+    p = qa.PredictorLag(delay_model=0.003)
+    for _ in range(5):
+        p(np.eye(3), np.array([0.1, 0.0, 0.0]))
+    assert p.in_flight().shape == (1, 3, 3)
+    clash = tmp_path / "gusty.toml"
+    clash.write_text('base = "gusty"\ngust_sigma_Nm = 0.03\n')
+    with pytest.raises(ValueError, match="named 'gusty' like a named scenario"):
+        scenario(str(clash))
+    clash.write_text('base = "gusty"\nname = "gusty-2"\ngust_sigma_Nm = 0.03\n')
+    assert scenario(str(clash)).name == "gusty-2"
+    # a cell's noise depends on its start, not on which other cells share the run
+    alone = monte_carlo(["lee"], [0.05], 6, seed=0, horizon_s=3.0, scenario="noisy-imu").cells[0]
+    shared = monte_carlo(["lee"], [0.03, 0.05], 6, seed=0, horizon_s=3.0, scenario="noisy-imu").cells[1]
+    assert alone.delay_s == shared.delay_s == 0.05 and alone.settling_times_s == shared.settling_times_s

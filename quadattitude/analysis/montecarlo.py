@@ -136,7 +136,10 @@ def monte_carlo(
             progress(start / len(eps))
         part = eps[start : start + chunk]
         k = len(part) // len(ics)
-        metrics += _converged(part, k_R, k_Omega, horizon, control_dt, np.tile(R0, (k, 1, 1)), np.tile(w0, (k, 1)), options, world, int(seed))
+        metrics += _converged(
+            part, k_R, k_Omega, horizon, control_dt, np.tile(R0, (k, 1, 1)), np.tile(w0, (k, 1)), options, world, int(seed),
+            seed_ids=[i % len(ics) for i in range(len(part))],
+        )
     if progress is not None:
         progress(1.0)
     cells = []

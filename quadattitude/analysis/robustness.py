@@ -151,6 +151,7 @@ def _converged(
     controller_options: Mapping[str, Mapping[str, Any]] | None = None,
     world: Scenario | None = None,
     seed: int = 0,
+    seed_ids: Sequence[int] | None = None,
 ) -> list[Any]:
     """Metrics of episodes (controller, D steps, inertia scale, D_hat steps or None).
 
@@ -175,9 +176,10 @@ def _converged(
         plants = [w.plant_params(inertia=episodes[k][2] * PAPER_INERTIA) for k in idx]
         r0 = np.repeat(PAPER_R0[None], B, 0) if R0 is None else R0[idx]
         w0 = np.tile(PAPER_OMEGA0, (B, 1)) if omega0 is None else omega0[idx]
-        # random effects: SeedSequence([seed, episode index]), as in a sweep
+        # random effects: SeedSequence([seed, id]), id = the initial condition's index (one
+        # stream per start, the same in every cell whatever else shares the run)
         res = run_batch(
-            groups, delays, horizon_s, r0, w0, plants, control_dt=control_dt, seeds=[episode_seed(seed, k) for k in idx],
+            groups, delays, horizon_s, r0, w0, plants, control_dt=control_dt, seeds=[episode_seed(seed, 0 if seed_ids is None else seed_ids[k]) for k in idx],
             success_band=(w.success_angle_deg, w.success_rate_rad_s), delay_process=w.delay_process,
         )
         for b, k in enumerate(idx):

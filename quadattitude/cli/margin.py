@@ -166,7 +166,8 @@ def run(args: argparse.Namespace) -> int:
     if mc is not None:
         plot_monte_carlo(mc, out / "monte_carlo.png")
         files.append("monte_carlo.png")
-    text = _report(table, maps, mc, mismatch_skipped=[n for n in names if n not in mismatch_names] if args.robustness in ("both", "mismatch") else [])
+    text = _report(table, maps, mc, mismatch_skipped=[n for n in names if n not in mismatch_names] if args.robustness in ("both", "mismatch") else [],
+                   band=(world.success_angle_deg, world.success_rate_rad_s))
     if world.name != "paper":
         text = f"Robustness maps and Monte Carlo in the scenario {world.name} ({world.description}); success band theta < {world.success_angle_deg:g} deg, |Omega| < {world.success_rate_rad_s:g} rad/s.\n\n" + text
     (out / "margin.md").write_text(text + "\n")
@@ -186,7 +187,10 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _report(table: MarginTable, maps: Sequence[RobustnessMap], mc: MonteCarloResult | None, mismatch_skipped: Sequence[str] = ()) -> str:
+def _report(
+    table: MarginTable, maps: Sequence[RobustnessMap], mc: MonteCarloResult | None, mismatch_skipped: Sequence[str] = (),
+    band: tuple[float, float] = (1.0, 0.01),
+) -> str:
     I = "/".join(f"{v:g}" for v in table.inertia)
     parts = [
         "## Lee's delay margin: analytic vs simulated",
@@ -208,7 +212,7 @@ def _report(table: MarginTable, maps: Sequence[RobustnessMap], mc: MonteCarloRes
             f"## {title}",
             "",
             (
-                f"Paper's initial condition, converged within {m.horizon_s:g} s (theta < 1 deg, |Omega| < 0.01 rad/s); "
+                f"Paper's initial condition, converged within {m.horizon_s:g} s (theta < {band[0]:g} deg, |Omega| < {band[1]:g} rad/s); "
                 f"searched in [{m.search_range[0]:g}, {m.search_range[1]:g}]; resolution: {m.resolution}. "
                 "A bound is where settling within the horizon stops, which can be before the loop turns unstable: "
                 "just outside, an episode may still decay slowly (a longer --horizon widens the region)."

@@ -6,7 +6,6 @@ import argparse
 import json
 from typing import Any
 
-from . import _common as c
 
 __all__ = ["add_parser", "run"]
 

@@ -17,7 +17,7 @@ from numba import njit
 
 from ._kernels import _lee_law, _quat_from_matrix, _quat_step, _rate_dot, _rkmk_theta, _write_prediction
 
-__all__ = ["predictor_lag_step", "lag_update"]
+__all__ = ["predictor_lag_step", "warm_up"]
 
 
 @njit(cache=True, inline="always")
@@ -34,14 +34,6 @@ def _a_rk4(a, u, inv_tau, h):  # pragma: no cover - compiled
     k3 = _lag_dot(a + hh * k2, u, inv_tau)
     k4 = _lag_dot(a + h * k3, u, inv_tau)
     return a + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-
-
-@njit(cache=True)
-def lag_update(a_hat, u, inv_tau, h):  # pragma: no cover - compiled
-    """Advance the actuator-state estimate a_hat (B, 3) over one period with input u (B, 3)."""
-    for b in range(a_hat.shape[0]):
-        for i in range(3):
-            a_hat[b, i] = _a_rk4(a_hat[b, i], u[b, i], inv_tau, h)
 
 
 @njit(cache=True)

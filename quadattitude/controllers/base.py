@@ -23,7 +23,7 @@ from __future__ import annotations
 import importlib
 import inspect
 import math
-from collections.abc import Callable, Iterable, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib.metadata import entry_points
 from typing import Any, Protocol, runtime_checkable
@@ -375,7 +375,11 @@ def register_spec(spec: ControllerSpec) -> None:
     _REGISTRY[spec.name] = spec
 
 
+_ENTRY_POINT_ERRORS: dict[str, str] = {}
+
+
 def _load_entry_points() -> None:
+    """Register every installed entry point once; a broken one is remembered, not fatal."""
     global _ENTRY_POINTS_LOADED
     if _ENTRY_POINTS_LOADED:
         return
@@ -385,12 +389,15 @@ def _load_entry_points() -> None:
             continue
         try:
             factory = ep.load()
-        except Exception as exc:  # a broken plugin must not break the built-ins
-            raise ValueError(f"controller plugin {ep.name!r} ({ep.value}, entry point group {ENTRY_POINT_GROUP}) failed to load: {exc}") from None
-        if isinstance(factory, ControllerSpec):
-            register_spec(factory)
-        elif ep.name not in _REGISTRY:  # the module may have registered itself on import
-            register(ep.name, factory)
+            if isinstance(factory, ControllerSpec):
+                register_spec(factory)
+            elif ep.name not in _REGISTRY:  # the module may have registered itself on import
+                register(ep.name, factory)
+        except Exception as exc:  # a broken plugin must not hide the others or the built-ins
+            _ENTRY_POINT_ERRORS[ep.name] = (
+                f"controller plugin {ep.name!r} ({ep.value}, entry point group {ENTRY_POINT_GROUP}) failed to load: "
+                f"{type(exc).__name__}: {exc}"
+            )
 
 
 def load_plugin(module: str) -> None:
@@ -401,6 +408,8 @@ def load_plugin(module: str) -> None:
         importlib.import_module(module)
     except ImportError as exc:
         raise ValueError(f"--plugin {module}: cannot import it ({exc}); is it on PYTHONPATH or installed?") from None
+    except Exception as exc:
+        raise ValueError(f"--plugin {module}: importing it raised {type(exc).__name__}: {' '.join(str(exc).split())}") from None
 
 
 def available_controllers() -> list[str]:
@@ -414,6 +423,8 @@ def controller_spec(name: str) -> ControllerSpec:
     if name not in _REGISTRY:
         _load_entry_points()
     if name not in _REGISTRY:
+        if name in _ENTRY_POINT_ERRORS:
+            raise ValueError(_ENTRY_POINT_ERRORS[name])
         raise ValueError(f"unknown controller {name!r}; registered: {', '.join(available_controllers())}")
     return _REGISTRY[name]
 
@@ -427,14 +438,9 @@ def make_controller(name: str, *, delay: Any = None, control_dt: float | None = 
     return controller_spec(name).build(delay=delay, control_dt=control_dt, **options)
 
 
-def uses_delay_model(name: str, control_dt: float = 0.001) -> bool:
+def uses_delay_model(name: str, control_dt: float = 0.001) -> bool:  # control_dt: kept for compatibility
     """Whether registered controller ``name`` compensates a model delay D_hat (its spec says so)."""
     return controller_spec(name).compensates_delay
-
-
-def specs_for(names: Iterable[str]) -> tuple[ControllerSpec, ...]:
-    """The specs of ``names`` (to send to worker processes)."""
-    return tuple(controller_spec(n) for n in names)
 
 
 def as_batch(R: ArrayLike, omega_body: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

@@ -6,6 +6,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .. import _validate
+from ..so3 import attitude_error_vector
 from .base import DEFAULT_K_OMEGA, DEFAULT_K_R, K_OMEGA_OPTION, K_R_OPTION, as_batch, register
 
 __all__ = ["PD"]
@@ -34,8 +35,7 @@ class PD:
     def __call__(self, R: ArrayLike, omega_body: ArrayLike) -> NDArray[np.float64]:
         """Torque (B, 3) in N m for R (B, 3, 3) and omega_body (B, 3) in rad/s."""
         R, w = as_batch(R, omega_body)
-        e_R = 0.5 * np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=1)
-        return -self.k_R * e_R - self.k_Omega * w
+        return -self.k_R * attitude_error_vector(R) - self.k_Omega * w
 
     def __repr__(self) -> str:
         return f"PD(k_R={self.k_R:g}, k_Omega={self.k_Omega:g})"

@@ -82,6 +82,18 @@ class PredictorLag(Predictor):
         self._k += 1
         return out
 
+    def in_flight(self) -> NDArray[np.float64]:
+        """The recorded commands still in flight, oldest first, (B, N_hat, 3); one N_hat only."""
+        if self.tau_model_s == 0:
+            return super().in_flight()
+        if self._lag_state is None:
+            raise ValueError("no commands recorded yet: call the controller first")
+        if not isinstance(self.horizon_steps, int):
+            raise ValueError("in_flight() needs one delay_model for the whole batch")
+        N, L = self.horizon_steps, self._lag_hist.shape[1]
+        slots = (self._k - N + np.arange(N)) % L
+        return self._lag_hist[:, slots].copy()
+
     @property
     def actuator_estimate(self) -> NDArray[np.float64] | None:
         """The estimated motor torque a (B, 3) at the next control step, N m."""

@@ -142,8 +142,13 @@ def parse_set(items: Sequence[str], controllers: Sequence[str] | None = None) ->
         spec = controller_spec(name)
         if option in out.get(name, {}):
             raise ValueError(f"--set {_short(item)}: {name}.{option} is set twice")
-        parsed = spec.resolve({option: value.strip()})
-        out.setdefault(name, {})[option] = parsed[option]
+        if not spec.has_option(option):
+            if not spec.accepts_any:
+                spec.option(option)  # raises, naming the controller's options
+            parsed_value: Any = value.strip()
+        else:
+            parsed_value = spec.option(option).parse(value.strip(), spec.name)
+        out.setdefault(name, {})[option] = parsed_value
     return out
 
 

@@ -69,6 +69,16 @@ def _freeze_options(options: Mapping[str, Mapping[str, Any]] | _Options) -> _Opt
     return tuple(sorted(out))
 
 
+def _worlds(specs: tuple[str, ...]) -> tuple[tuple[str, Scenario], ...]:
+    out: dict[str, Scenario] = {}
+    for spec in specs:
+        world = as_scenario(spec)
+        if world.name in out:
+            raise ValueError(f"--scenarios: two scenarios are named {world.name!r}")
+        out[world.name] = world
+    return tuple(out.items())
+
+
 @dataclass(frozen=True)
 class SweepConfig:
     """A benchmark grid. Inertia scale = true plant inertia / controller's model inertia.
@@ -110,14 +120,8 @@ class SweepConfig:
         object.__setattr__(self, "scenarios", tuple(str(s) for s in self.scenarios))
 
     def worlds(self) -> dict[str, Scenario]:
-        """The scenarios by name (a TOML file's name is its stem)."""
-        out: dict[str, Scenario] = {}
-        for spec in self.scenarios:
-            world = as_scenario(spec)
-            if world.name in out:
-                raise ValueError(f"--scenarios: two scenarios are named {world.name!r}")
-            out[world.name] = world
-        return out
+        """The scenarios by name (a TOML file's name is its stem), read from their specs."""
+        return dict(_worlds(self.scenarios))
 
     def plant_for(self, world: Scenario, scale: tuple[float, float, float]) -> PlantParams:
         """The plant of an episode: the base plant, scaled, with the world's effects."""
@@ -163,6 +167,7 @@ class SweepConfig:
         for m in self.delay_mismatch:
             if not (math.isfinite(m) and m >= 0):
                 raise ValueError(f"--delay-mismatch values must be finite and >= 0, got {m!r}")
+        _validate.integer(self.seed, "--seed", low=0)
         _validate.gain(self.k_R, "k_R (--gains)")
         _validate.gain(self.k_Omega, "k_Omega (--gains)")
         horizon_steps(self.horizon, self.control_dt)
@@ -271,7 +276,12 @@ def _row(ep: Episode, m: EpisodeMetrics, wall_s: float, band: tuple[float, float
     }
 
 
-def run_episodes(config: SweepConfig, batch: Sequence[Episode], progress: Callable[[int], None] | None = None) -> list[dict[str, str]]:
+def run_episodes(
+    config: SweepConfig,
+    batch: Sequence[Episode],
+    progress: Callable[[int], None] | None = None,
+    worlds: Mapping[str, Scenario] | None = None,
+) -> list[dict[str, str]]:
     """Run ``batch`` in lockstep (one plant batch, one controller per name); CSV rows.
 
     ``wall_s`` of each row is the batch's wall time divided by its number of episodes.
@@ -280,7 +290,7 @@ def run_episodes(config: SweepConfig, batch: Sequence[Episode], progress: Callab
     names = {e.scenario for e in batch}
     if len(names) != 1:
         raise ValueError(f"a lockstep batch runs in one scenario, got {sorted(names)}")
-    world = config.worlds()[names.pop()]
+    world = (config.worlds() if worlds is None else worlds)[names.pop()]
     options = {name: config.options_for(name) for name in dict.fromkeys(e.controller for e in batch)}
     order, groups = controller_groups(
         [(e.controller, e.delay, e.delay_model) for e in batch], options, control_dt=config.control_dt, rank=config.controllers
@@ -318,6 +328,8 @@ class SweepJob:
 
     config: SweepConfig
     specs: tuple[ControllerSpec, ...] = ()
+    #: the scenarios as resolved when the sweep started (TOML files are not read again)
+    worlds: tuple[tuple[str, Scenario], ...] = ()
 
     def prepare(self) -> None:
         from ..controllers.base import _REGISTRY
@@ -328,11 +340,15 @@ class SweepJob:
             known = _REGISTRY.get(spec.name)
             if known is None or known.factory is not spec.factory:
                 register_spec(spec)
+        from ..controllers import _lag_kernels
+
         _kernels.warm_up()
         plant_kernels.warm_up()
+        if any(s.name == "predictor-lag" for s in self.specs):
+            _lag_kernels.warm_up()
 
     def __call__(self, batch: Sequence[Episode], tick: Callable[[int], None] | None) -> list[dict[str, str]]:
-        return run_episodes(self.config, batch, tick)
+        return run_episodes(self.config, batch, tick, dict(self.worlds) or None)
 
 
 def _chunks(todo: list[Episode], jobs: int) -> list[list[Episode]]:
@@ -398,7 +414,7 @@ def run_sweep(
     if executor is None:
         executor = make_executor(jobs, len(all_eps), start_method)
     # workers start (and load their kernels) while the output is prepared
-    executor.start(SweepJob(config, tuple(controller_spec(n) for n in config.controllers)))
+    executor.start(SweepJob(config, tuple(controller_spec(n) for n in config.controllers), tuple(config.worlds().items())))
     try:
         done = prepare_output(config, out, resume)
         todo = [e for e in all_eps if e.index not in done]

@@ -13,7 +13,7 @@ import math
 import numpy as np
 from numba import njit
 
-#: Reason codes written by :func:`sense` and the plant (index into ``REASONS``).
+#: Reason codes written by the kernels and the plant (``BatchPlant.reason`` turns them into text).
 OK = 0
 NONFINITE_STATE = 1
 RATE_BOUND = 2

@@ -4,7 +4,8 @@
 ``mujoco.batch.Batch`` (bit-identical to a loop of ``mj_step``). One control period is
 
 1. :meth:`~BatchPlant.sense`: read the true state ``(R, Omega)(t_k)`` and the measured one the
-   controller sees (identical today: perfect sensors), and stop rows whose state diverged;
+   controller sees (the true one plus the IMU errors of the plant's parameters), and stop
+   rows whose state diverged;
 2. :meth:`~BatchPlant.actuate`: turn the delayed command ``U(t_k - D)`` into what the
    actuators apply over the period (the only ``ctrl`` write of the package; MuJoCo's own
    rule: the command clamped to the actuator's ``ctrlrange`` when it has one) and report it;
@@ -152,6 +153,7 @@ class BatchPlant:
         self._disturbed = any(p.disturbed for p in plist)
         self._sigma_w = np.array([[p.gyro_noise_density / math.sqrt(self.control_dt)] for p in plist])
         self._sigma_R = np.array([[p.attitude_noise_rad] for p in plist])
+        self._attitude_noisy = any(p.attitude_noise_rad > 0 for p in plist)
         self._bias_sigma = np.array([[p.gyro_bias_sigma] for p in plist])
         self._d_const = np.array([p.disturbance_torque_Nm for p in plist])
         self._gust_sigma = np.array([[p.gust_sigma_Nm] for p in plist])
@@ -271,7 +273,10 @@ class BatchPlant:
             z = self._zk
             np.add(self.omega_body, self.gyro_bias, out=self.omega_measured)
             self.omega_measured += self._sigma_w * z[:, 0:3]
-            np.matmul(self.R, exp_so3(self._sigma_R * z[:, 3:6]), out=self.R_measured)
+            if self._attitude_noisy:
+                np.matmul(self.R, exp_so3(self._sigma_R * z[:, 3:6]), out=self.R_measured)
+            else:
+                np.copyto(self.R_measured, self.R)
         if nbad:
             bad = self._code != _kernels.OK
             rejected = bad & self.alive & (self._code == _kernels.MUJOCO_WARNING)

@@ -15,7 +15,6 @@ follows from what the scenario contains.
 from __future__ import annotations
 
 import dataclasses
-import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -99,10 +98,6 @@ class Scenario:
         """The :class:`PlantParams` of this world (``kw``: inertia, diverged_rate_rad_s)."""
         return PlantParams(**{f: getattr(self, f) for f in _PLANT_FIELDS}, **kw)
 
-    @property
-    def success_angle_rad(self) -> float:
-        return math.radians(self.success_angle_deg)
-
     def as_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d["disturbance_torque_Nm"] = list(self.disturbance_torque_Nm)
@@ -138,7 +133,7 @@ SCENARIOS: dict[str, Scenario] = {
             success_angle_deg=3.0,
             success_rate_rad_s=0.05,
             band_reason=(
-                "a gyro bias b holds Lee's loop at e_R = -(k_Omega / k_R) b: 0.65 k_Omega/k_R deg per 8.7 mrad/s; "
+                "a gyro bias b holds Lee's loop at e_R = -(k_Omega / k_R) b: 0.5 k_Omega/k_R deg per 8.7 mrad/s (0.37 deg at the default gains); "
                 "3 sigma over three axes is 2 deg, plus the 0.3 deg estimate noise: 3 deg; the rate band is "
                 "5 x the 0.0107 rad/s per-sample gyro sigma the loop feeds back"
             ),
@@ -233,6 +228,8 @@ def scenario(spec: str | Path | Scenario) -> Scenario:
     unknown = sorted(set(data) - fields)
     if unknown:
         raise ValueError(f"scenario file {path}: unknown field(s) {', '.join(unknown)}; fields: base, {', '.join(sorted(fields))}")
+    if "name" not in data and path.stem in SCENARIOS:
+        raise ValueError(f"scenario file {path} is named {path.stem!r} like a named scenario; set name = \"...\" in it or rename the file")
     data.setdefault("name", path.stem)
     if "disturbance_torque_Nm" in data and isinstance(data["disturbance_torque_Nm"], list):
         data["disturbance_torque_Nm"] = tuple(data["disturbance_torque_Nm"])
