@@ -125,6 +125,7 @@ def controller_groups(
     *,
     control_dt: float = CONTROL_DT,
     rank: Sequence[str] | None = None,
+    row_options: Sequence[Mapping[str, Any] | None] | None = None,
 ) -> tuple[list[int], list[tuple[Controller, range]]]:
     """One controller per name for a lockstep batch: the order of the rows and the groups.
 
@@ -132,21 +133,26 @@ def controller_groups(
     rows are ordered by (name's position in ``rank``, D_hat, original index): contiguous rows
     of one name share one controller built with ``options[name]``, the per-row delays as
     an array and, for controllers that compensate a delay, the per-row D_hat (rows with
-    equal D_hat are adjacent, which fills the predictor's vector blocks). Returns
-    ``(order, groups)``: ``order[i]`` is the original index of batch row i, and ``groups``
-    is what :func:`run_batch` takes.
+    equal D_hat are adjacent, which fills the predictor's vector blocks). ``row_options``
+    (one mapping or None per row, e.g. tuned gains per delay) override ``options`` for their
+    rows; rows with different ones get different controllers. Returns ``(order, groups)``:
+    ``order[i]`` is the original index of batch row i, and ``groups`` is what
+    :func:`run_batch` takes.
     """
     names = list(dict.fromkeys(r[0] for r in rows)) if rank is None else list(rank)
-    order = sorted(range(len(rows)), key=lambda i: (names.index(rows[i][0]), rows[i][2] or 0.0, i))
+    extra = [None] * len(rows) if row_options is None else list(row_options)
+    keys = [() if e is None else tuple(sorted((k, repr(v)) for k, v in e.items())) for e in extra]
+    order = sorted(range(len(rows)), key=lambda i: (names.index(rows[i][0]), keys[i], rows[i][2] or 0.0, i))
     groups: list[tuple[Controller, range]] = []
     start = 0
     while start < len(order):
-        name = rows[order[start]][0]
+        name, key = rows[order[start]][0], keys[order[start]]
         stop = start
-        while stop < len(order) and rows[order[stop]][0] == name:
+        while stop < len(order) and rows[order[stop]][0] == name and keys[order[stop]] == key:
             stop += 1
         block = [rows[i] for i in order[start:stop]]
         opts = dict((options or {}).get(name, {}))
+        opts.update(extra[order[start]] or {})
         if controller_spec(name).compensates_delay and "delay_model" not in opts:
             opts["delay_model"] = np.array([d if dm is None else dm for _, d, dm in block])
         ctrl = make_controller(name, delay=np.array([d for _, d, _ in block]), control_dt=control_dt, **opts)

@@ -64,3 +64,20 @@ def test_tune_cli_writes_tuned_json_that_episode_reads(tmp_path):
     assert again.returncode == 2 and "already holds a tuned.json" in again.stderr
     wrong = cli("episode", "--controller", "predictor", "--delay", "0.2", "--tuned", "t/tuned.json", "--no-plot")
     assert wrong.returncode == 2 and "delay 0.2 s was not tuned" in wrong.stderr and len(wrong.stderr.splitlines()) == 1
+
+
+def test_sweep_runs_the_tuned_options_of_each_delay(tmp_path):
+    from quadattitude.harness import SweepConfig, run_sweep
+
+    per_delay = ((0.05, {"k_R": 1.0, "k_Omega": 1.0}), (0.1, {"k_R": 0.8, "k_Omega": 0.5}))  # as tuned.json gives them
+    config = SweepConfig(controllers=("pd", "lee"), delays=(0.05, 0.1), inertia_scales=((1.0, 1.0, 1.0), (1.2, 1.2, 1.2)),
+                         horizon=3.0, tuned=(("pd", per_delay),))
+    rows = run_sweep(config, tmp_path / "s", jobs=1)
+    assert len(rows) == 8
+    for r in rows:  # each row is its episode run alone with that delay's options
+        d, scale = float(r["delay"]), float(r["inertia_scale"])
+        opts = dict(per_delay)[d] if r["controller"] == "pd" else {}
+        alone = qa.simulate(r["controller"], d, 3.0, inertia=scale * qa.PAPER_INERTIA, **opts).metrics()
+        assert repr(alone.final_rate) == r["final_rate"], r
+    with pytest.raises(ValueError, match="not tuned at D = 0.2 s"):
+        SweepConfig(controllers=("pd",), delays=(0.2,), tuned=(("pd", per_delay),)).validate()

@@ -23,6 +23,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     s.add_argument("--delay-mismatch", default="1", help="D_hat / D for the controllers that compensate a delay (default: 1)")
     c.add_initial(s)
     c.add_gains(s)
+    s.add_argument("--tuned", action="append", default=[], metavar="FILE",
+                   help="tuned.json of quadattitude tune: that controller runs with its tuned options at each delay (repeatable, one per controller)")
     c.add_horizon(s)
     s.add_argument("--jobs", type=c.positive_int, default=None, help="worker processes (default: all cores)")
     s.add_argument("--start-method", default="fork", choices=("fork", "spawn", "forkserver"),
@@ -38,6 +40,18 @@ def _load_plotting() -> None:
     from ..plots import warm_up
 
     warm_up()
+
+
+def _tuned(paths: list[str]) -> tuple[Any, ...]:
+    from ..harness.tune import load_tuned
+
+    out = []
+    for path in paths:
+        data = load_tuned(path)
+        out.append((data["controller"], tuple((e["delay_s"], e["options"]) for e in data["delays"])))
+    if len({name for name, _ in out}) != len(out):
+        raise ValueError("--tuned: two files tune the same controller")
+    return tuple(out)
 
 
 def run(a: argparse.Namespace) -> int:
@@ -66,6 +80,7 @@ def run(a: argparse.Namespace) -> int:
         controller_options=parse_set(a.set_options, controllers),
         plugins=plugins,
         scenarios=c.split_names(a.scenarios),
+        tuned=_tuned(a.tuned),
     )
     config.validate()
     out = Path(a.out) if a.out else c.timestamped("sweep")

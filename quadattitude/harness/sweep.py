@@ -113,11 +113,29 @@ class SweepConfig:
     plugins: tuple[str, ...] = ()
     plant: PlantParams = field(default_factory=PlantParams)
     scenarios: tuple[str, ...] = ("paper",)
+    #: tuned options per controller and delay (``quadattitude tune``'s tuned.json, ``--tuned``):
+    #: ``((controller, ((delay_s, ((option, value), ...)), ...)), ...)``; they override the
+    #: shorthand and ``controller_options`` for that controller at that delay
+    tuned: tuple[tuple[str, tuple[tuple[float, tuple[tuple[str, Any], ...]], ...]], ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "controller_options", _freeze_options(self.controller_options))
         object.__setattr__(self, "plugins", tuple(self.plugins))
         object.__setattr__(self, "scenarios", tuple(str(s) for s in self.scenarios))
+        object.__setattr__(self, "tuned", tuple(
+            (str(name), tuple((float(d), tuple(sorted((str(k), v) for k, v in dict(opts).items()))) for d, opts in per_delay))
+            for name, per_delay in self.tuned
+        ))
+
+    def tuned_for(self, name: str, delay_s: float) -> dict[str, Any] | None:
+        """The tuned options of ``name`` at ``delay_s``, or None when it was not tuned."""
+        for n, per_delay in self.tuned:
+            if n == name:
+                for d, opts in per_delay:
+                    if abs(d - delay_s) < 1e-6:
+                        return controller_spec(name).resolve(dict(opts))
+                raise ValueError(f"--tuned: {name} was not tuned at D = {delay_s:g} s (tuned: {', '.join(f'{d:g}' for d, _ in per_delay)})")
+        return None
 
     def worlds(self) -> dict[str, Scenario]:
         """The scenarios by name (a TOML file's name is its stem), read from their specs."""
@@ -180,11 +198,17 @@ class SweepConfig:
                 raise ValueError(f"--set {name}.delay_model: the sweep sets D_hat per episode; use --delay-mismatch")
         for name in self.controllers:
             make_controller(name, delay=self.delays[0], control_dt=self.control_dt, **self.options_for(name))
+        for name, _ in self.tuned:
+            if name not in self.controllers:
+                raise ValueError(f"--tuned tunes {name!r}, which is not in --controllers ({', '.join(self.controllers)})")
+            for d in self.delays:
+                self.tuned_for(name, _validate.delay_steps(d, self.control_dt) * self.control_dt)
 
     def as_dict(self) -> dict[str, Any]:
         """The configuration as JSON data, with each controller's resolved options and factory."""
         d: dict[str, Any] = {f: getattr(self, f) for f in self.__dataclass_fields__}
         d["controller_options"] = {name: dict(opts) for name, opts in self.controller_options}
+        d["tuned"] = {name: [{"delay_s": dl, "options": dict(o)} for dl, o in per_delay] for name, per_delay in self.tuned}
         d["plant"] = self.plant.as_dict()
         d["scenario_parameters"] = {name: w.as_dict() for name, w in self.worlds().items()}
         specs = {}
@@ -293,7 +317,8 @@ def run_episodes(
     world = (config.worlds() if worlds is None else worlds)[names.pop()]
     options = {name: config.options_for(name) for name in dict.fromkeys(e.controller for e in batch)}
     order, groups = controller_groups(
-        [(e.controller, e.delay, e.delay_model) for e in batch], options, control_dt=config.control_dt, rank=config.controllers
+        [(e.controller, e.delay, e.delay_model) for e in batch], options, control_dt=config.control_dt, rank=config.controllers,
+        row_options=[config.tuned_for(e.controller, e.delay) for e in batch] if config.tuned else None,
     )
     eps = [batch[i] for i in order]
     plants: dict[tuple[float, float, float], PlantParams] = {}
