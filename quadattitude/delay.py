@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike, NDArray
 from . import _validate
 from .model import CONTROL_DT
 
-__all__ = ["DelayLine"]
+__all__ = ["DelayLine", "JitterDelayLine", "delay_generator"]
 
 
 class DelayLine:
@@ -177,6 +177,18 @@ class JitterDelayLine:
 
     CHUNK = 1000
 
+    @classmethod
+    def around(
+        cls, nominal_steps: ArrayLike, process: tuple[float, float, float], control_dt: float, *, n_inputs: int = 3, batch_size: int = 1
+    ) -> JitterDelayLine:
+        """The line of a scenario's delay process ``(delay_min_s, delay_max_s, delay_hold_prob)``:
+        lags in ``nominal + [min, max]`` whole periods, at least 0."""
+        lo_s, hi_s, hold = process
+        n = np.asarray(nominal_steps, dtype=np.int64)
+        lo = np.maximum(n + int(round(lo_s / control_dt)), 0)
+        hi = np.maximum(n + int(round(hi_s / control_dt)), 0)
+        return cls(lo, hi, hold, n_inputs=n_inputs, batch_size=batch_size)
+
     def __init__(
         self,
         lag_min_steps: ArrayLike,
@@ -245,3 +257,9 @@ class JitterDelayLine:
     def applied_lag_steps(self) -> NDArray[np.int64]:
         """(B,) the lag k - a_k of the command applied at the last push, in control periods."""
         return (self._k - 1) - self._applied
+
+
+def delay_generator(seed: np.random.SeedSequence) -> np.random.Generator:
+    """The generator of an episode's delay process: the child ``spawn_key + (1,)`` of the
+    episode's seed sequence (the plant's noise draws from the sequence itself)."""
+    return np.random.default_rng(np.random.SeedSequence(seed.entropy, spawn_key=tuple(seed.spawn_key) + (1,)))

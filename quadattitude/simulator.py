@@ -20,7 +20,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import _validate
 from .controllers import Controller, controller_spec, make_controller
-from .delay import DelayLine, JitterDelayLine
+from .delay import DelayLine, JitterDelayLine, delay_generator
 from .metrics import EpisodeMetrics, episode_metrics, metrics_from_series
 from .model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0
 from .plant import BatchPlant, PlantParams
@@ -188,13 +188,10 @@ def make_delay_line(
     """
     if delay_process is None:
         return DelayLine(delays, control_dt=control_dt, n_inputs=3, batch_size=batch_size)
-    lo_s, hi_s, hold = delay_process
     n = np.rint(np.asarray(delays, dtype=float) / control_dt).astype(np.int64)
-    lo = np.maximum(n + int(round(lo_s / control_dt)), 0)
-    hi = np.maximum(n + int(round(hi_s / control_dt)), 0)
-    line = JitterDelayLine(lo, hi, hold, n_inputs=3, batch_size=batch_size)
+    line = JitterDelayLine.around(n, delay_process, control_dt, n_inputs=3, batch_size=batch_size)
     seq = [episode_seed(0, b) for b in range(batch_size)] if seeds is None else list(seeds)
-    line.reset([np.random.default_rng(np.random.SeedSequence(s.entropy, spawn_key=tuple(s.spawn_key) + (1,))) for s in seq])
+    line.reset([delay_generator(s) for s in seq])
     return line
 
 

@@ -16,7 +16,7 @@ from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
 from .. import _validate
-from ..delay import DelayLine, JitterDelayLine
+from ..delay import DelayLine, JitterDelayLine, delay_generator
 from ..plant.params import episode_seed
 
 __all__ = ["InputDelay"]
@@ -101,12 +101,7 @@ class InputDelay(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         if delay_process is not None:
             if observe_in_flight:
                 raise ValueError("observe_in_flight needs the constant delay; delay_process makes it vary")
-            lo_s, hi_s, hold = delay_process
-            n = int(self._line.delay_steps)
-            self._jitter = JitterDelayLine(
-                max(n + int(round(lo_s / self.control_dt)), 0), max(n + int(round(hi_s / self.control_dt)), 0), hold,
-                n_inputs=n_inputs, batch_size=1,
-            )
+            self._jitter = JitterDelayLine.around(self._line.delay_steps, delay_process, self.control_dt, n_inputs=n_inputs)
         self.delay_steps: int = int(self._line.delay_steps)
         self.delay_s: float = self.delay_steps * self.control_dt
         self.observe_in_flight = bool(observe_in_flight)
@@ -165,8 +160,7 @@ class InputDelay(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
             # the stream quadattitude.simulate draws: a child of the episode's seed sequence
             source = getattr(self.env.unwrapped, "episode_seed", None)
             base = int(source()) if callable(source) else (seed if seed is not None else int(self.np_random.integers(2**63)))
-            s = episode_seed(base, 0)
-            self._jitter.reset([np.random.default_rng(np.random.SeedSequence(s.entropy, spawn_key=tuple(s.spawn_key) + (1,)))])
+            self._jitter.reset([delay_generator(episode_seed(base, 0))])
         return self._augment(obs), info
 
     def step(self, action: ArrayLike) -> tuple[Any, SupportsFloat, bool, bool, dict[str, Any]]:
