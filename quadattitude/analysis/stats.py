@@ -29,16 +29,21 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[f
     return lo, hi
 
 
-def median_interval(values: ArrayLike, confidence: float = 0.95) -> tuple[float, float, float]:
+def median_interval(values: ArrayLike, confidence: float = 0.95, *, censored: bool = False) -> tuple[float, float, float]:
     """Distribution-free interval for the median from order statistics.
 
     Returns ``(low, high, coverage)``: ``[x_(j), x_(n - j + 1)]`` with the largest j whose
     coverage ``P(j <= Binomial(n, 1/2) <= n - j)`` is at least ``confidence``; with too few
     values for that (n < 6 at 95 %) it is the full range and ``coverage`` says what it has.
+    The interval only uses the ordering, so with ``censored=True`` a value may be ``+inf``
+    (an event that did not happen by the horizon, e.g. an episode that never settled): an
+    end of the interval is then ``inf`` when its order statistic is censored.
     """
     x = np.sort(np.asarray(values, dtype=float).ravel())
-    if x.size == 0 or not np.all(np.isfinite(x)):
-        raise ValueError("median_interval needs one or more finite values")
+    ok = (np.isfinite(x) | (x == np.inf)) if censored else np.isfinite(x)
+    if x.size == 0 or not np.all(ok):
+        what = "finite or +inf (censored)" if censored else "finite"
+        raise ValueError(f"median_interval needs one or more {what} values")
     conf = _confidence(confidence)
     n = x.size
     cdf = np.cumsum([math.comb(n, k) for k in range(n + 1)]) / 2.0**n  # P(B <= k)

@@ -1,4 +1,4 @@
-"""The ``quadattitude`` command: sweep, reproduce, episode, margin, scenarios, tune (one module per command).
+"""The ``quadattitude`` command: sweep, bench, reproduce, episode, margin, scenarios, tune (one module per command).
 
 Every error a user can cause ends with one line on stderr and exit code 2.
 """
@@ -9,12 +9,12 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from . import episode, margin, reproduce, scenarios, sweep, tune
+from . import bench, episode, margin, reproduce, scenarios, sweep, tune
 from ._common import Parser, Progress
 
 __all__ = ["main", "build_parser", "Progress"]
 
-_COMMANDS = {"sweep": sweep, "reproduce": reproduce, "episode": episode, "margin": margin, "scenarios": scenarios, "tune": tune}
+_COMMANDS = {"sweep": sweep, "bench": bench, "reproduce": reproduce, "episode": episode, "margin": margin, "scenarios": scenarios, "tune": tune}
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -7,6 +7,7 @@ which closes the figure, or call :func:`save_figure` yourself.
 
 * :mod:`.trajectories`: :func:`plot_trajectories`, :func:`plot_paper_figures` (episodes);
 * :mod:`.heatmaps`: :func:`plot_settling_heatmaps` (a sweep);
+* :mod:`.scorecard`: :func:`plot_scorecard` (a bench score card);
 * :mod:`.stability`: :func:`plot_growth_rates`, :func:`plot_stability_region`,
   :func:`plot_monte_carlo` (the results of :mod:`quadattitude.analysis`);
 * :mod:`._style`: colours, :func:`save_figure`, :func:`warm_up`.
@@ -16,11 +17,13 @@ from __future__ import annotations
 
 from ._style import _COLOURS, _colour, plt, save_figure, warm_up
 from .heatmaps import plot_settling_heatmaps
+from .scorecard import plot_scorecard
 from .stability import plot_growth_rates, plot_monte_carlo, plot_stability_region
 from .trajectories import plot_paper_figures, plot_trajectories
 
 __all__ = [
     "plot_settling_heatmaps",
+    "plot_scorecard",
     "plot_trajectories",
     "plot_paper_figures",
     "plot_growth_rates",

@@ -13,7 +13,7 @@ from matplotlib.figure import Figure  # noqa: E402
 
 __all__ = ["plt", "Figure", "save_figure", "warm_up"]
 
-_COLOURS = {"lee": "tab:red", "predictor": "tab:blue", "predictor-omega": "tab:green"}
+_COLOURS = {"lee": "tab:red", "predictor": "tab:blue", "predictor-omega": "tab:green", "pd": "tab:orange", "predictor-lag": "tab:purple"}
 
 
 def _colour(name: str, i: int) -> str:

@@ -1,0 +1,97 @@
+"""``quadattitude bench``: the benchmark suite in one command, and its score card."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+from typing import Any
+
+from . import _common as c
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(sub: Any) -> argparse.ArgumentParser:
+    b = sub.add_parser(
+        "bench",
+        help="run the benchmark suite (quadattitude-bench/1) and write its score card",
+        description="Run the versioned benchmark suite: every controller x scenario x delay from the same random "
+        "initial conditions, then score it (success rate with 95%% Wilson interval, median settling time with its "
+        "interval, RMS error mean and CVaR0.5, effort, saturation) into scorecard.md, scorecard.json and scorecard.png. "
+        "Default suite: controllers lee,pd,predictor,predictor-omega; scenarios paper,realistic; D = 0.05..0.30 s; 32 starts.",
+    )
+    b.add_argument("--quick", action="store_true", help="the reduced suite quadattitude-bench/1-quick (D = 0.1, 0.2, 0.3 s; 8 starts; about a minute)")
+    b.add_argument("--controllers", default=None, help="comma list of registered controllers instead of the suite's (id becomes +custom); see --plugin")
+    b.add_argument("--scenarios", default=None, help="comma list of scenarios or TOML files instead of the suite's (id becomes +custom)")
+    b.add_argument("--delays", default=None, help="delays D in s instead of the suite's: comma list and start:stop:step ranges (id becomes +custom)")
+    b.add_argument("--initial", default=None, help="'random:N' starts per cell instead of the suite's 32 (8 with --quick) (id becomes +custom)")
+    b.add_argument("--seed", type=int, default=None, help="seed of the starts and the scenarios' noise (default 0; id becomes +custom)")
+    b.add_argument("--tuned", action="append", default=[], metavar="FILE",
+                   help="tuned.json of quadattitude tune: its controller runs with the tuned options, per delay, in the scenario it was tuned for (repeatable)")
+    c.add_plugins(b)
+    b.add_argument("--jobs", type=c.positive_int, default=None, help="worker processes (default: all cores)")
+    c.add_out(b, "bench")
+    b.add_argument("--resume", action="store_true", help="finish an interrupted bench run in --out")
+    c.add_quiet(b, "no progress bar or table (the files are still written)")
+    return b
+
+
+def suite_from_args(a: argparse.Namespace) -> Any:
+    """The suite the options ask for: --quick or the standard one, with any axes replaced."""
+    from ..harness.bench import SUITES
+    from ..harness.grid import parse_initial, parse_numbers
+
+    suite = SUITES["quick" if a.quick else "standard"]
+    n = None
+    if a.initial is not None:
+        kind, n = parse_initial(a.initial)
+        if kind != "random":
+            raise ValueError(f"--initial {a.initial}: the benchmark runs from random:N initial conditions")
+    if a.seed is not None and a.seed < 0:
+        raise ValueError(f"--seed must be >= 0, got {a.seed}")
+    return suite.with_changes(
+        controllers=c.split_names(a.controllers) if a.controllers is not None else None,
+        scenarios=c.split_names(a.scenarios) if a.scenarios is not None else None,
+        delays_s=tuple(parse_numbers(a.delays, "--delays")) if a.delays is not None else None,
+        n_initial=n,
+        seed=a.seed,
+    )
+
+
+def run(a: argparse.Namespace) -> int:
+    from ..harness.bench import run_bench
+
+    if a.resume and a.out is None:
+        raise ValueError("--resume needs --out DIR, the directory of the bench run to finish")
+    plugins = c.load_plugins(a)
+    suite = suite_from_args(a)
+    out = Path(a.out) if a.out else c.timestamped("bench")
+    jobs = a.jobs or c.default_jobs()
+    bars: dict[str, c.Progress] = {}
+
+    def progress(scenario: str, done: int, total: int) -> None:
+        if scenario not in bars:
+            for bar in bars.values():
+                bar.close()
+            bars[scenario] = c.Progress(f"bench {scenario}", a.quiet)
+        bars[scenario](done, total)
+
+    t0 = time.perf_counter()
+    try:
+        card = run_bench(suite, out, tuned_paths=a.tuned, plugins=plugins, jobs=jobs, resume=a.resume, progress=progress)
+    finally:
+        for bar in bars.values():
+            bar.close()
+    wall = time.perf_counter() - t0
+    text = card.markdown()
+    (out / "scorecard.md").write_text(text + "\n")
+    (out / "scorecard.json").write_text(json.dumps(card.as_dict(), indent=1) + "\n")
+    from ..plots import plot_scorecard
+
+    plot_scorecard(card, out / "scorecard.png")
+    if not a.quiet:
+        print(text)
+        print(f"{suite.n_episodes} episodes in {wall:.1f} s with {jobs} job(s); wrote {out}/scorecard.md, scorecard.json, scorecard.png")
+    return 0

@@ -1,0 +1,200 @@
+"""``quadattitude bench``: the versioned benchmark suite, run as sweeps and scored.
+
+A :class:`BenchSuite` names the controllers, scenarios, delays and initial conditions of
+the benchmark. :func:`run_bench` runs it as one sweep per scenario (``OUT/<scenario>/``,
+each an ordinary sweep directory: ``config.json`` and the durable ``results.csv``, so
+``resume=True`` finishes a killed run), every episode from the same random initial
+conditions, with the plant's inertia equal to the model's and D_hat = D, and scores the
+rows (:mod:`quadattitude.harness.scorecard`). A tuned.json (``quadattitude tune``) gives
+its controller its tuned options, per delay, in the scenario it was tuned for; elsewhere a
+controller runs with its documented defaults, and the card says which.
+
+``SUITES["standard"]`` is suite ``quadattitude-bench/1``; ``SUITES["quick"]`` is a reduced
+version of it for CI and for trying it out. Changing an axis makes the id
+``<id>+custom`` and the card records the axes actually run.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from .. import _validate
+from ..controllers import controller_spec
+from ..plant.scenario import scenario as as_scenario
+from .scorecard import ScoreCard, score_card
+from .store import SweepRefused, _differences, _versions
+from .sweep import STANDARD_DELAYS, SweepConfig, run_sweep
+from .tune import load_tuned
+
+__all__ = ["BenchSuite", "SUITES", "run_bench", "bench_configs", "MAX_BENCH_EPISODES"]
+
+#: The most episodes one bench run may hold (a 10 s episode is 10^4 physics steps).
+MAX_BENCH_EPISODES: int = 200_000
+
+
+@dataclass(frozen=True)
+class BenchSuite:
+    """The axes of a benchmark run; ``suite_id`` versions them."""
+
+    suite_id: str = "quadattitude-bench/1"
+    controllers: tuple[str, ...] = ("lee", "pd", "predictor", "predictor-omega")
+    scenarios: tuple[str, ...] = ("paper", "realistic")
+    delays_s: tuple[float, ...] = STANDARD_DELAYS
+    n_initial: int = 32
+    seed: int = 0
+    horizon_s: float = 10.0
+
+    def with_changes(self, **changes: Any) -> BenchSuite:
+        """This suite with some axes replaced; the id becomes ``<id>+custom`` if any differs."""
+        changes = {k: v for k, v in changes.items() if v is not None}
+        new = dataclasses.replace(self, **changes)
+        if any(getattr(new, k) != getattr(self, k) for k in changes) and not self.suite_id.endswith("+custom"):
+            new = dataclasses.replace(new, suite_id=self.suite_id + "+custom")
+        return new
+
+    @property
+    def n_episodes(self) -> int:
+        return len(self.controllers) * len(self.scenarios) * len(self.delays_s) * self.n_initial
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` naming the bad axis before anything runs or is written."""
+        for axis, values in (("--controllers", self.controllers), ("--scenarios", self.scenarios), ("--delays", self.delays_s)):
+            if not values:
+                raise ValueError(f"{axis} is empty")
+            if len(set(values)) != len(values):
+                raise ValueError(f"{axis} has repeated values: {', '.join(map(str, values))}")
+        _validate.integer(self.n_initial, "--initial random:N", low=1, high=100_000)
+        _validate.integer(self.seed, "--seed", low=0)
+        if self.n_episodes > MAX_BENCH_EPISODES:
+            raise ValueError(f"the suite holds {self.n_episodes} episodes, more than {MAX_BENCH_EPISODES}; use fewer --delays or initial conditions")
+        for name in self.controllers:
+            controller_spec(name)
+
+    def as_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["n_episodes"] = self.n_episodes
+        return d
+
+
+SUITES: dict[str, BenchSuite] = {
+    "standard": BenchSuite(),
+    # about a minute on a 2-core machine: three delays, eight starts
+    "quick": BenchSuite(suite_id="quadattitude-bench/1-quick", delays_s=(0.1, 0.2, 0.3), n_initial=8),
+}
+
+
+def _tuned_by_scenario(
+    paths: Sequence[str], suite: BenchSuite,
+) -> dict[str, dict[str, tuple[str, tuple[tuple[float, dict[str, Any]], ...]]]]:
+    """``{scenario: {controller: (path, ((delay_s, options), ...))}}`` from tuned.json files."""
+    worlds = {name: as_scenario(name) for name in suite.scenarios}
+    by_name = {w.name: w for w in worlds.values()}
+    out: dict[str, dict[str, tuple[str, tuple[tuple[float, dict[str, Any]], ...]]]] = {}
+    for path in paths:
+        data = load_tuned(path)
+        name, world = data["controller"], data["scenario"]
+        sc = world.get("name") if isinstance(world, dict) else None
+        if name not in suite.controllers:
+            raise ValueError(f"--tuned {path} tunes {name!r}, which is not in the suite's controllers ({', '.join(suite.controllers)})")
+        if sc not in by_name:
+            raise ValueError(f"--tuned {path} was tuned in scenario {sc!r}, which is not in the suite's scenarios ({', '.join(by_name)})")
+        if by_name[sc].as_dict() != world:
+            raise ValueError(f"--tuned {path} was tuned in a different {sc!r} world than this suite's (its parameters differ)")
+        if name in out.get(sc, {}):
+            raise ValueError(f"--tuned: {out[sc][name][0]} and {path} both tune {name} in {sc}")
+        per_delay = tuple((float(e["delay_s"]), dict(e["options"])) for e in data["delays"])
+        for d in suite.delays_s:
+            if not any(abs(td - d) < 1e-6 for td, _ in per_delay):
+                raise ValueError(f"--tuned {path}: {name} was not tuned at D = {d:g} s (tuned: {', '.join(f'{td:g}' for td, _ in per_delay)})")
+        out.setdefault(sc, {})[name] = (path, per_delay)
+    return out
+
+
+def bench_configs(
+    suite: BenchSuite, tuned_paths: Sequence[str] = (), plugins: Sequence[str] = (),
+) -> dict[str, tuple[SweepConfig, dict[str, str]]]:
+    """Per scenario: its sweep configuration and each controller's options source."""
+    tuned = _tuned_by_scenario(tuned_paths, suite)
+    out = {}
+    for spec in suite.scenarios:
+        name = as_scenario(spec).name
+        per = tuned.get(name, {})
+        config = SweepConfig(
+            controllers=suite.controllers,
+            delays=suite.delays_s,
+            inertia_scales=((1.0, 1.0, 1.0),),
+            delay_mismatch=(1.0,),
+            initial="random",
+            n_initial=suite.n_initial,
+            seed=suite.seed,
+            horizon=suite.horizon_s,
+            plugins=tuple(plugins),
+            scenarios=(spec,),
+            tuned=tuple((c, d) for c, (_, d) in per.items()),
+        )
+        sources = {c: (f"tuned: {per[c][0]}" if c in per else "defaults") for c in suite.controllers}
+        out[name] = (config, sources)
+    return out
+
+
+def run_bench(
+    suite: BenchSuite,
+    out_dir: str | os.PathLike[str],
+    *,
+    tuned_paths: Sequence[str] = (),
+    plugins: Sequence[str] = (),
+    jobs: int = 1,
+    resume: bool = False,
+    progress: Callable[[str, int, int], None] | None = None,
+    start_method: str = "fork",
+) -> ScoreCard:
+    """Run ``suite`` into ``out_dir`` (``bench.json`` and one sweep directory per scenario).
+
+    ``progress(scenario, done_steps, total_steps)`` follows each scenario's sweep. Refuses
+    (``SweepRefused``, nothing written) a directory holding another bench or a score card
+    unless ``resume`` and the same suite.
+    """
+    suite.validate()
+    out = Path(out_dir)
+    configs = bench_configs(suite, tuned_paths, plugins)
+    for config, _ in configs.values():
+        config.validate()
+    record = json.loads(json.dumps({"suite": suite.as_dict(), "tuned": list(tuned_paths), "plugins": list(plugins)}))
+    marker = out / "bench.json"
+    if resume:
+        if not marker.is_file():
+            raise SweepRefused(f"--resume: {marker} does not exist; nothing to resume")
+        try:
+            old = json.loads(marker.read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise SweepRefused(f"--resume: cannot read {marker}: {exc}") from None
+        diff = _differences(old, record) if isinstance(old, dict) else ["not a bench record"]
+        if diff:
+            raise SweepRefused(f"--resume: {out} holds a different bench run: " + "; ".join(diff))
+    else:
+        held = [p.name for p in (marker, out / "scorecard.md", out / "scorecard.json") if p.exists()]
+        held += [n for n in configs if (out / n).exists()]
+        if held:
+            raise SweepRefused(f"--out {out} already holds a bench run ({', '.join(held)}); use --resume or choose another --out")
+        _validate.writable_dir(out, "--out")
+        tmp = marker.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(record, indent=2) + "\n")
+        os.replace(tmp, marker)
+    rows: list[dict[str, str]] = []
+    options: dict[tuple[str, str, float], tuple[Mapping[str, Any], str]] = {}
+    for name, (config, sources) in configs.items():
+        sub = out / name
+        tick = None if progress is None else (lambda d, t, _n=name: progress(_n, d, t))
+        part = run_sweep(config, sub, jobs=jobs, resume=resume and (sub / "config.json").exists(), progress=tick, start_method=start_method)
+        rows.extend(part)
+        for c in suite.controllers:
+            for d in {float(r["delay"]) for r in part}:
+                opts = config.tuned_for(c, d) or config.options_for(c)
+                options[(c, name, round(d, 9))] = (opts, sources[c])
+    return score_card(rows, suite.as_dict(), options=options, versions=_versions())
