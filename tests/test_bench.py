@@ -13,7 +13,13 @@ import pytest
 from quadattitude import simulate
 from quadattitude.cli import main
 from quadattitude.harness.bench import SUITES, BenchSuite
-from quadattitude.harness.scorecard import cvar, horizon_rms_deg, score_card, score_cell, summarise
+from quadattitude.harness.scorecard import (
+    cvar,
+    horizon_rms_deg,
+    score_card,
+    score_cell,
+    summarise,
+)
 from quadattitude.initial import initial_conditions
 from quadattitude.plant import SCENARIOS
 
@@ -146,8 +152,7 @@ def test_bench_quick_runs_scores_and_resumes(tmp_path, capsys):
     real.write_text("".join(lines[: 1 + len(lines) // 3]))
     assert main(["bench", "--quick", "--out", str(out), "--resume", "--quiet"]) == 0
     again = json.loads((out / "scorecard.json").read_text())
-    strip = lambda cs: [{k: v for k, v in c.items()} for c in cs]  # noqa: E731
-    assert strip(again["cells"]) == strip(card["cells"])
+    assert again["cells"] == card["cells"]
 
 
 def _tuned_file(path: Path, delays: list[float], options: dict) -> Path:

@@ -84,7 +84,7 @@ def cvar(values: ArrayLike, alpha: float = 0.5) -> float:
     if not 0.0 <= alpha < 1.0:
         raise ValueError(f"cvar alpha must be in [0, 1), got {alpha!r}")
     tail = (1.0 - alpha) * x.size  # mass in units of 1/n
-    full = int(math.floor(tail + 1e-12))
+    full = math.floor(tail + 1e-12)
     frac = tail - full
     total = float(np.sum(x[:full]))
     if frac > 1e-12:
