@@ -39,6 +39,9 @@ def test_tuned_lee_at_the_paper_delay_has_margin_and_converges(monkeypatch):
 
 def test_objective_and_reproducibility():
     assert tune_mod.objective([1.0, None, 3.0], horizon_s=10.0, penalty_s=10.0) == pytest.approx((1 + 20 + 3) / 3)
+    # graded: an unsettled episode costs horizon + penalty x RMS / 180 deg, never less than the horizon
+    assert tune_mod.objective([1.0, None, None], 10.0, 10.0, [0.5, 90.0, 180.0]) == pytest.approx((1 + 15 + 20) / 3)
+    assert tune_mod.objective([None], 10.0, 10.0, [0.0]) == 10.0
     a = tune_mod.tune("pd", [0.05, 0.1], n_initial=2, budget=6, horizon_s=3.0, seed=5).as_dict()
     b = tune_mod.tune("pd", [0.05, 0.1], n_initial=2, budget=6, horizon_s=3.0, seed=5).as_dict()
     assert a == b and [d["delay_s"] for d in a["delays"]] == [0.05, 0.1]

@@ -42,6 +42,7 @@ __all__ = [
     "ScoreCell",
     "ScoreSummary",
     "ScoreCard",
+    "charged_rms_deg",
     "cvar",
     "horizon_rms_deg",
     "score_card",
@@ -100,10 +101,16 @@ def horizon_rms_deg(row: Mapping[str, str], horizon_s: float) -> float:
     :data:`DIVERGED_ANGLE_DEG`, time-weighted.
     """
     rms = float(row["rms_angle_deg"]) if row.get("rms_angle_deg") else float("nan")
-    if row["diverged"] != "true":
-        return rms
-    end = min(max(float(row["end_time"]), 0.0), horizon_s)
-    ran = 0.0 if not math.isfinite(rms) else rms * rms * end
+    return charged_rms_deg(rms, row["diverged"] == "true", float(row["end_time"]), horizon_s)
+
+
+def charged_rms_deg(rms_deg: float, diverged: bool, end_time_s: float, horizon_s: float) -> float:
+    """:func:`horizon_rms_deg` from the numbers: an episode's RMS error (deg) over what it
+    ran, whether it diverged, when it stopped, and the horizon."""
+    if not diverged:
+        return rms_deg
+    end = min(max(end_time_s, 0.0), horizon_s)
+    ran = 0.0 if not math.isfinite(rms_deg) else rms_deg * rms_deg * end
     return math.sqrt((ran + DIVERGED_ANGLE_DEG**2 * (horizon_s - end)) / horizon_s)
 
 

@@ -5,11 +5,17 @@ them, within their search ranges, on a log scale where declared) with CMA-ES (th
 package, ``pip install "quadattitude[tune]"``). Each generation's candidates run as one
 lockstep batch through :func:`quadattitude.run_batch`, over a fixed set of initial conditions.
 
-**Objective** (minimised): the mean over the initial conditions of the settling time, an
-episode that does not settle (in the scenario's success band, by the horizon) being charged
-``horizon + penalty_s`` (default penalty: one more horizon), so that a candidate that settles
-everywhere always beats one that fails anywhere. Ties are broken by the seed's determinism:
-the same seed gives the same ``tuned.json``.
+**Objective** (minimised): the mean over the initial conditions of a per-episode cost, the
+settling time for an episode that settles (in the scenario's success band, by the horizon),
+and ``horizon + penalty_s * rms / 180 deg`` for one that does not, ``rms`` being its RMS
+attitude error over the horizon (a diverged episode charged 180 deg after it stopped, as in
+the score card). Every unsettled episode thus costs at least the horizon, more than any
+settled one, and the objective keeps a slope where nothing settles yet (a flat penalty gives
+CMA-ES nothing to follow there). Default penalty: one more horizon.
+
+Delays are tuned in increasing order, each search starting from the best options of the
+delay before it (the first from the declared defaults): the optimum moves continuously with
+D. The same seed gives the same ``tuned.json``.
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ from ..model import CONTROL_DT, PAPER_INERTIA
 from ..plant import Scenario, episode_seed
 from ..plant.scenario import scenario as as_scenario
 from ..simulator import controller_groups, run_batch
+from .scorecard import DIVERGED_ANGLE_DEG, charged_rms_deg
 
 __all__ = ["TuneResult", "tune", "objective", "load_tuned", "TUNED_FORMAT"]
 
@@ -73,8 +80,9 @@ class TuneResult:
             "format": TUNED_FORMAT,
             "controller": self.controller,
             "scenario": self.scenario.as_dict(),
-            "objective": f"mean settling time over {self.n_initial} initial conditions (random, seed {self.seed}); "
-                         f"not settled = horizon {self.horizon_s:g} s + {self.penalty_s:g} s",
+            "objective": f"mean over {self.n_initial} initial conditions (random, seed {self.seed}) of the settling time; "
+                         f"not settled = horizon {self.horizon_s:g} s + {self.penalty_s:g} s x RMS attitude error over the horizon / 180 deg "
+                         "(diverged: 180 deg after it stopped); delays in increasing order, each started from the previous delay's best",
             "n_initial": self.n_initial,
             "seed": self.seed,
             "budget": self.budget,
@@ -96,9 +104,16 @@ class TuneResult:
         return "\n".join(lines)
 
 
-def objective(settling: Sequence[float | None], horizon_s: float, penalty_s: float) -> float:
-    """Mean of the settling times, None (not settled) charged ``horizon_s + penalty_s``."""
-    return float(np.mean([horizon_s + penalty_s if t is None else t for t in settling]))
+def objective(settling: Sequence[float | None], horizon_s: float, penalty_s: float, rms_deg: Sequence[float] | None = None) -> float:
+    """Mean per-episode cost: the settling time, or for None (not settled)
+    ``horizon_s + penalty_s * rms / 180`` with that episode's horizon RMS error in deg
+    (``rms_deg``; without it, 180: the flat penalty ``horizon_s + penalty_s``)."""
+    rms = [DIVERGED_ANGLE_DEG] * len(settling) if rms_deg is None else list(rms_deg)
+    if len(rms) != len(settling):
+        raise ValueError(f"objective: {len(settling)} settling times but {len(rms)} RMS errors")
+    cost = [horizon_s + penalty_s * min(max(r, 0.0), DIVERGED_ANGLE_DEG) / DIVERGED_ANGLE_DEG if t is None else t
+            for t, r in zip(settling, rms)]
+    return float(np.mean(cost))
 
 
 def _encode(opts: Sequence[Option], values: Mapping[str, float]) -> list[float]:
@@ -148,7 +163,7 @@ def tune(
     steps = _validate.horizon_steps(horizon_s, CONTROL_DT, "--horizon")
     horizon_s = steps * CONTROL_DT
     penalty = horizon_s if penalty_s is None else _validate.nonnegative(penalty_s, "penalty_s")
-    delays = [_validate.delay_steps(d, CONTROL_DT, "--delays value") * CONTROL_DT for d in delays_s]
+    delays = sorted({_validate.delay_steps(d, CONTROL_DT, "--delays value") * CONTROL_DT for d in delays_s})
     ics = initial_conditions("random", n_initial, seed)
     R0 = np.array([r for _, r, _ in ics])
     w0 = np.array([w for _, _, w in ics])
@@ -161,6 +176,9 @@ def tune(
     done = 0
     per_delay: dict[float, dict[str, Any]] = {}
     for d in delays:
+        if per_delay:  # continuation: start from the best options of the previous delay
+            x0 = [min(max(v, a), b) for v, a, b in zip(_encode(opts, per_delay[prev]["options"]), lo, hi)]
+        prev = d
         es = cma.CMAEvolutionStrategy(
             x0, sigma0, {"bounds": [lo, hi], "seed": seed + 1, "popsize": popsize or 4 + int(3 * math.log(len(opts))), "verbose": -9},
         )
@@ -210,7 +228,8 @@ def _evaluate(
         )
         for c_i in range(len(part)):
             ms = [res.metrics(c_i * n + i) for i in range(n)]
-            J.append(objective([m.settling_time for m in ms], horizon_s, penalty_s))
+            rms = [charged_rms_deg(m.rms_angle_deg, m.diverged, m.end_time, horizon_s) for m in ms]
+            J.append(objective([m.settling_time for m in ms], horizon_s, penalty_s, rms))
             conv.append(sum(m.converged for m in ms))
     return J, conv
 
