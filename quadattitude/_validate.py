@@ -14,6 +14,31 @@ from numpy.typing import ArrayLike, NDArray
 # and nothing a user would mean as a fractional delay.
 _WHOLE_PERIOD_TOL = 1e-6
 
+# Bounds on every input that sets a size (memory or work), checked before anything is
+# allocated or written. They are far outside the benchmark's range (D <= 0.3 s, 10 s
+# episodes, 32 starts) and keep one batch of 64 episodes within a few hundred MB.
+#: Longest delay D or model delay D_hat, s: 5,000 control periods at 1 ms (the paper's
+#: largest is 0.3 s; a predictor's buffers grow linearly with D_hat).
+MAX_DELAY_S: float = 5.0
+#: Longest episode, s: 120,000 control steps at 1 ms (the paper's are 10 s); a batch keeps
+#: three float64 series of this length per episode.
+MAX_HORIZON_S: float = 120.0
+#: Most episodes in one sweep or bench run (2 x 10^9 physics steps at 10 s each, hours on
+#: a few cores); larger studies are several runs (or a cluster).
+MAX_EPISODES: int = 200_000
+#: Most random initial conditions in one run.
+MAX_INITIAL: int = 100_000
+#: Longest value echoed in an error message, characters.
+_SHOW_MAX = 60
+
+
+def show(value: object) -> str:
+    """``repr``-like text of a bad value for an error message, shortened when long."""
+    text = value if isinstance(value, str) else repr(value)
+    if len(text) > _SHOW_MAX:
+        text = f"{text[: _SHOW_MAX - 20]}...{text[-10:]} ({len(text)} characters)"
+    return repr(text) if isinstance(value, str) else text
+
 
 def _is_number(value: object) -> bool:
     return not isinstance(value, (bool, np.bool_)) and isinstance(value, (Real, np.floating, np.integer))
@@ -80,10 +105,25 @@ def flag(value: object, name: str) -> bool:
 
 
 def horizon_steps(horizon_s: object, control_dt: float, name: str = "horizon") -> int:
-    """Number of control steps in a horizon of ``horizon_s`` s (positive, finite)."""
+    """Number of control steps in a horizon of ``horizon_s`` s.
+
+    A valid horizon is a whole number (>= 1) of control periods, at most
+    :data:`MAX_HORIZON_S`.
+    """
     if not _is_number(horizon_s) or not (math.isfinite(float(horizon_s)) and float(horizon_s) > 0):  # type: ignore[arg-type]
-        raise ValueError(f"{name} must be a positive finite number of seconds, got {horizon_s!r}")
-    return max(1, int(round(float(horizon_s) / control_dt)))  # type: ignore[arg-type]
+        raise ValueError(f"{name} must be a positive finite number of seconds, got {show(horizon_s)}")
+    h = float(horizon_s)  # type: ignore[arg-type]
+    if h > MAX_HORIZON_S:
+        raise ValueError(f"{name} = {h:g} s is longer than the {MAX_HORIZON_S:g} s an episode may last")
+    ratio = h / control_dt
+    n = round(ratio)
+    if n < 1 or abs(ratio - n) > _WHOLE_PERIOD_TOL:
+        lo, hi = max(1, math.floor(ratio)) * control_dt, max(1, math.ceil(ratio)) * control_dt
+        raise ValueError(
+            f"{name} = {h!r} s is not a whole number of control periods {control_dt:g} s; "
+            f"nearest valid horizons: {lo:.10g} s" + (f" and {hi:.10g} s" if hi != lo else "")
+        )
+    return int(n)
 
 
 def delay_steps(delay_s: object, control_dt: float, name: str = "delay") -> int:
@@ -98,6 +138,8 @@ def delay_steps(delay_s: object, control_dt: float, name: str = "delay") -> int:
         raise ValueError(f"{name} must be finite, got {d!r}; valid delays are whole multiples of the control period {control_dt:g} s, e.g. 0, {control_dt:g}, {2 * control_dt:g} s")
     if d < 0:
         raise ValueError(f"{name} must be >= 0 s, got {d!r}; nearest valid delay: 0 s")
+    if d > MAX_DELAY_S:
+        raise ValueError(f"{name} = {d:g} s is longer than the longest delay {MAX_DELAY_S:g} s")
     ratio = d / control_dt
     n = round(ratio)
     if abs(ratio - n) > _WHOLE_PERIOD_TOL:

@@ -11,6 +11,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from . import _validate
 from .model import PAPER_OMEGA0, PAPER_R0
 from .so3 import quat_wxyz_to_matrix
 
@@ -55,6 +56,9 @@ def initial_conditions(kind: str, n: int, seed: int) -> list[tuple[str, NDArray[
     """
     if kind == "paper":
         return [("paper", PAPER_R0.copy(), PAPER_OMEGA0.copy())]
+    if kind != "random":
+        raise ValueError(f"initial conditions are 'paper' or 'random', got {kind!r}")
+    n = _validate.integer(n, "random:N (number of initial conditions)", low=1, high=_validate.MAX_INITIAL)
     rng = np.random.default_rng(seed)
     out = []
     for i in range(n):

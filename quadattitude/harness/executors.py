@@ -17,7 +17,11 @@ A new executor (a cluster, say) is one class with ``start``, ``run`` and ``close
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing as mp
+import os
+import signal
+import sys
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any, Protocol
@@ -101,8 +105,25 @@ _worker_job: Any = None
 _worker_counter: Any = None
 
 
-def _init_worker(job: BatchJob, counter: Any) -> None:
+def _die_with_parent(parent_pid: int | None) -> None:
+    """Make this worker exit when the process that started it dies, even by SIGKILL
+    (Linux ``prctl(PR_SET_PDEATHSIG, SIGTERM)``); elsewhere the pool's own shutdown applies."""
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(1, signal.SIGTERM, 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+        except (OSError, AttributeError):  # pragma: no cover - no libc prctl
+            pass
+    if parent_pid is not None and os.getppid() != parent_pid:  # the parent died before the line above ran
+        os._exit(1)
+
+
+def _init_worker(job: BatchJob, counter: Any, parent_pid: int | None = None) -> None:
     global _worker_job, _worker_counter
+    _die_with_parent(parent_pid)  # with forkserver the parent is the server, which exits with us
+    from .store import close_inherited_locks
+
+    close_inherited_locks()  # a forked worker must not keep the sweep's --out lock alive
     _worker_job, _worker_counter = job, counter
     job.prepare()
 
@@ -143,7 +164,8 @@ class ProcessPool:
         # each worker loads the compiled kernels in its initializer, all in parallel,
         # while the harness prepares its output
         self._pool = ProcessPoolExecutor(
-            max_workers=self.workers, mp_context=ctx, initializer=_init_worker, initargs=(job, self._counter)
+            max_workers=self.workers, mp_context=ctx, initializer=_init_worker,
+            initargs=(job, self._counter, os.getpid() if self.start_method != "forkserver" else None),
         )
 
     def run(

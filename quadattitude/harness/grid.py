@@ -18,24 +18,24 @@ def _number(text: str, name: str) -> float:
     try:
         value = float(text)
     except ValueError:
-        raise ValueError(f"{name}: {text!r} is not a number") from None
+        raise ValueError(f"{name}: {_validate.show(text)} is not a number") from None
     if not math.isfinite(value):
-        raise ValueError(f"{name}: {text!r} is not finite")
+        raise ValueError(f"{name}: {_validate.show(text)} is not finite")
     return value
 
 
 def _range(text: str, name: str) -> list[float]:
     parts = text.split(":")
     if len(parts) != 3:
-        raise ValueError(f"{name}: range {text!r} must be start:stop:step")
+        raise ValueError(f"{name}: range {_validate.show(text)} must be start:stop:step")
     start, stop, step = (_number(p, name) for p in parts)
     if step <= 0:
-        raise ValueError(f"{name}: range {text!r} needs a positive step")
+        raise ValueError(f"{name}: range {_validate.show(text)} needs a positive step")
     if stop < start:
-        raise ValueError(f"{name}: range {text!r} has stop < start")
+        raise ValueError(f"{name}: range {_validate.show(text)} has stop < start")
     count = int(math.floor((stop - start) / step + 1e-9)) + 1
     if count > 100_000:
-        raise ValueError(f"{name}: range {text!r} has {count} values; at most 100000")
+        raise ValueError(f"{name}: range {_validate.show(text)} has {count} values; at most 100000")
     # round to 12 significant digits so 0.7:1.3:0.1 gives 0.8, not 0.7999999999999999
     return [float(f"{start + i * step:.12g}") for i in range(count)]
 
@@ -52,10 +52,10 @@ def parse_numbers(text: str, name: str) -> list[float]:
     values: list[float] = []
     for item in items:
         if not item:
-            raise ValueError(f"{name}: empty item in {text!r}")
+            raise ValueError(f"{name}: empty item in {_validate.show(text)}")
         values.extend(_range(item, name) if ":" in item else [_number(item, name)])
     if len(set(values)) != len(values):
-        raise ValueError(f"{name}: repeated values in {text!r}")
+        raise ValueError(f"{name}: repeated values in {_validate.show(text)}")
     return values
 
 
@@ -70,14 +70,14 @@ def parse_inertia_scales(text: str, name: str = "--inertia-scales") -> list[tupl
         if "/" in item:
             parts = item.split("/")
             if len(parts) != 3:
-                raise ValueError(f"{name}: per-axis scale {item!r} must be sx/sy/sz")
+                raise ValueError(f"{name}: per-axis scale {_validate.show(item)} must be sx/sy/sz")
             sx, sy, sz = (_number(p, name) for p in parts)
             out.append((sx, sy, sz))
         else:
             out.extend((v, v, v) for v in parse_numbers(item, name))
     check_scales(out, name)
     if len(set(out)) != len(out):
-        raise ValueError(f"{name}: repeated values in {text!r}")
+        raise ValueError(f"{name}: repeated values in {_validate.show(text)}")
     return out
 
 
@@ -98,23 +98,25 @@ def parse_initial(text: str) -> tuple[str, int]:
             n = int(text.split(":", 1)[1])
         except ValueError:
             n = 0
+        if n > _validate.MAX_INITIAL:
+            raise ValueError(f"--initial {_validate.show(text)}: at most random:{_validate.MAX_INITIAL} initial conditions")
         if n >= 1:
             return "random", n
-        raise ValueError(f"--initial: {text!r} needs a positive integer count, e.g. random:20")
-    raise ValueError(f"--initial must be 'paper' or 'random:N', got {text!r}")
+        raise ValueError(f"--initial: {_validate.show(text)} needs a positive integer count, e.g. random:20")
+    raise ValueError(f"--initial must be 'paper' or 'random:N', got {_validate.show(text)}")
 
 
 def parse_gain_pair(text: str) -> tuple[float, float]:
     """``"k_R,k_Omega"`` -> (k_R, k_Omega), both positive and finite (``--gains``)."""
     parts = [p.strip() for p in str(text).split(",")]
     if len(parts) != 2:
-        raise ValueError(f"--gains takes k_R,k_Omega pairs, e.g. 2,1.5; got {text!r}")
+        raise ValueError(f"--gains takes k_R,k_Omega pairs, e.g. 2,1.5; got {_validate.show(text)}")
     values = []
     for p, name in zip(parts, ("k_R", "k_Omega")):
         try:
             values.append(float(p))
         except ValueError:
-            raise ValueError(f"--gains {text!r}: {name} {p!r} is not a number") from None
+            raise ValueError(f"--gains {_validate.show(text)}: {name} {p!r} is not a number") from None
     return _validate.gain(values[0], f"k_R of --gains {text}"), _validate.gain(values[1], f"k_Omega of --gains {text}")
 
 

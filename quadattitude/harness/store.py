@@ -2,16 +2,21 @@
 
 ``config.json`` records the configuration and the versions; ``results.csv`` gets one row
 per finished episode, appended, flushed and fsync'd batch by batch (:class:`ResultsCsv`).
-``prepare_output`` refuses a directory holding another sweep and, for ``--resume``, a
-different configuration, naming what differs; :func:`read_results` drops a row cut short
-by a kill.
+``prepare_output`` refuses a directory holding another sweep (or a user's files of the
+same names, unless forced) and, for ``--resume``, a different configuration, naming what
+differs; on resume it sets damaged lines aside in ``results.damaged.txt`` (file, line and
+reason first) and rebuilds a missing config.json. :class:`OutputLock` gives one run at a
+time a directory. :func:`read_results` drops a row cut short by a kill.
 """
 
 from __future__ import annotations
 
 import csv
+import fcntl
 import json
 import os
+import warnings
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -20,7 +25,10 @@ import numpy as np
 
 from .. import _validate
 
-__all__ = ["CSV_COLUMNS", "SweepRefused", "ResultsCsv", "read_results", "prepare_output", "config_record"]
+__all__ = [
+    "CSV_COLUMNS", "SweepRefused", "ResultsCsv", "read_results", "scan_results", "set_aside_damage",
+    "prepare_output", "config_record", "OutputLock", "SWEEP_FILES", "DAMAGED_NAME",
+]
 
 CSV_COLUMNS: tuple[str, ...] = (
     "episode", "controller", "delay", "delay_model", "inertia_scale",
@@ -58,56 +66,245 @@ def _differences(old: dict[str, Any], new: dict[str, Any], prefix: str = "") -> 
 
 
 def read_results(path: str | os.PathLike[str]) -> list[dict[str, str]]:
-    """Rows of a results.csv; a last line cut short by a kill is ignored."""
-    text = Path(path).read_text()
-    if text and not text.endswith("\n"):
-        text = text[: text.rfind("\n") + 1]
-    rows = list(csv.DictReader(text.splitlines()))
-    return [r for r in rows if None not in r and all(v is not None for v in r.values())]
+    """Rows of a results.csv; a last line cut short by a kill is ignored, and so is any
+    line that is not a whole row (``scan_results`` says which and why)."""
+    rows, _ = scan_results(Path(path))
+    return rows
 
 
-def prepare_output(config: Any, out_dir: Path, resume: bool) -> set[int]:
+#: Where ``--resume`` sets aside the damaged lines of ``results.csv``.
+DAMAGED_NAME = "results.damaged.txt"
+#: Files a sweep writes into ``--out``; a fresh sweep refuses a directory holding any of
+#: them unless forced.
+SWEEP_FILES: tuple[str, ...] = ("config.json", "results.csv", "summary.md", "heatmap_settling.png")
+
+_BOOL_COLUMNS = ("converged", "diverged")
+_FLOAT_COLUMNS = ("delay", "settling_time", "final_angle_deg", "final_rate", "max_angle_deg", "peak_torque", "effort", "end_time", "wall_s")
+
+
+def scan_results(
+    path: Path, check: Callable[[dict[str, str]], str | None] | None = None,
+) -> tuple[list[dict[str, str]], list[tuple[int, str, str]]]:
+    """Read ``path`` line by line: ``(rows, damaged)``, damaged = ``[(line number, why, text)]``.
+
+    A line is damaged when it is not valid UTF-8, does not have the header's columns, has
+    a non-integer or repeated episode id, a non-boolean or non-numeric field, or when
+    ``check(row)`` returns a reason (the row does not belong to this sweep). A last line
+    without its newline (a write cut short by a kill) is dropped and not reported.
+    """
+    data = path.read_bytes()
+    if data and not data.endswith(b"\n"):
+        data = data[: data.rfind(b"\n") + 1]
+    lines = data.split(b"\n")[:-1] if data else []
+    if not lines:
+        return [], []
+    try:
+        header = next(csv.reader([lines[0].decode("utf-8")]))
+    except (UnicodeDecodeError, csv.Error, StopIteration):
+        header = []
+    damaged: list[tuple[int, str, str]] = []
+    if tuple(header) != CSV_COLUMNS:
+        # a damaged header is set aside too; the lines after it are read with the known columns
+        damaged.append((1, "not the results.csv header", lines[0].decode("utf-8", "replace")))
+    start = 1
+    rows: list[dict[str, str]] = []
+    seen: set[int] = set()
+    for number, raw in enumerate(lines[start:], start + 1):
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError as exc:
+            damaged.append((number, f"not UTF-8 ({exc.reason} at byte {exc.start})", raw.decode("utf-8", "replace")))
+            continue
+        why = None
+        try:
+            fields = next(csv.reader([text]))
+        except (csv.Error, StopIteration):
+            fields = []
+        if len(fields) != len(CSV_COLUMNS):
+            why = f"{len(fields)} fields, not {len(CSV_COLUMNS)}"
+        else:
+            row = dict(zip(CSV_COLUMNS, fields))
+            why = _row_problem(row, seen) or (check(row) if check else None)
+        if why:
+            damaged.append((number, why, text))
+            continue
+        seen.add(int(row["episode"]))
+        rows.append(row)
+    return rows, damaged
+
+
+def _row_problem(row: dict[str, str], seen: set[int]) -> str | None:
+    try:
+        i = int(row["episode"])
+    except ValueError:
+        return f"episode id {_validate.show(row['episode'])} is not an integer"
+    if i in seen:
+        return f"episode {i} appears twice"
+    for col in _BOOL_COLUMNS:
+        if row[col] not in ("true", "false"):
+            return f"{col} = {_validate.show(row[col])} is not true/false"
+    for col in _FLOAT_COLUMNS:
+        if row[col] == "" and col == "settling_time":
+            continue
+        try:
+            float(row[col])
+        except ValueError:
+            return f"{col} = {_validate.show(row[col])} is not a number"
+    return None
+
+
+def set_aside_damage(csv_path: Path, rows: list[dict[str, str]], damaged: list[tuple[int, str, str]]) -> Path:
+    """Append the damaged lines to ``results.damaged.txt`` (line number and reason first),
+    then rewrite ``results.csv`` with the good rows only (atomically); return the side file."""
+    side = csv_path.with_name(DAMAGED_NAME)
+    with open(side, "a") as fh:
+        for number, why, text in damaged:
+            fh.write(f"# {csv_path.name} line {number}: {why}\n{text}\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+    tmp = csv_path.with_suffix(".csv.tmp")
+    with open(tmp, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=CSV_COLUMNS, lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(rows)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, csv_path)
+    return side
+
+
+class OutputLock:
+    """Exclusive ownership of an output directory for one run: an OS lock (``flock``) on the
+    directory itself, released when the run ends or its process dies (no lock file is left).
+
+    Entering creates the directory if needed; a second run on the same directory is refused
+    (``SweepRefused``) at once. A directory this lock created is removed again when the run
+    is refused before writing anything into it.
+    """
+
+    def __init__(self, path: Path, option: str = "--out") -> None:
+        self.path = Path(path)
+        self.option = option
+        self._fd: int | None = None
+        self.created = False
+
+    def __enter__(self) -> OutputLock:
+        if self.path.exists() and not self.path.is_dir():
+            raise SweepRefused(f"{self.option} {self.path} exists and is not a directory")
+        self.created = not self.path.exists()
+        try:
+            self.path.mkdir(parents=True, exist_ok=True)
+            fd = os.open(self.path, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
+        except OSError as exc:
+            raise SweepRefused(f"{self.option} {self.path} is not writable: {exc.strerror or exc}") from None
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            raise SweepRefused(f"{self.option} {self.path} is in use by another quadattitude run; wait for it or choose another {self.option}") from None
+        self._fd = fd
+        _HELD_LOCKS.add(fd)
+        return self
+
+    def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
+        if self._fd is not None:
+            _HELD_LOCKS.discard(self._fd)
+            os.close(self._fd)  # releases the lock
+            self._fd = None
+        if exc is not None and self.created:
+            try:
+                self.path.rmdir()  # only if still empty
+            except OSError:
+                pass
+
+
+#: Lock descriptors this process holds; forked workers close their copies (which does not
+#: release the parent's lock).
+_HELD_LOCKS: set[int] = set()
+
+
+def close_inherited_locks() -> None:
+    """In a forked worker: close the inherited lock descriptors."""
+    for fd in list(_HELD_LOCKS):
+        try:
+            os.close(fd)
+        except OSError:
+            pass
+    _HELD_LOCKS.clear()
+
+
+def prepare_output(
+    config: Any, out_dir: Path, resume: bool, *, force: bool = False,
+    check: Callable[[dict[str, str]], str | None] | None = None, notify: Callable[[str], None] | None = None,
+) -> set[int]:
     """Check and set up ``out_dir``; return the episode ids already done (for --resume).
 
     Refuses (``SweepRefused``) before writing anything when the directory holds another
-    sweep or a different configuration, or cannot be written.
+    sweep (or any file a sweep writes, unless ``force``), a different configuration, or
+    cannot be written. On resume, damaged lines of results.csv (``scan_results`` with
+    ``check``) are set aside in ``results.damaged.txt`` and their episodes run again;
+    a missing or unreadable config.json is rebuilt from ``config`` (the rows are checked
+    against it). ``notify(message)`` reports what resume repaired.
     """
     record = config_record(config)
     cfg_path, csv_path = out_dir / "config.json", out_dir / "results.csv"
     if out_dir.exists() and not out_dir.is_dir():
         raise SweepRefused(f"--out {out_dir} exists and is not a directory")
+    tell = notify or (lambda message: warnings.warn(message, stacklevel=3))
     done: set[int] = set()
     if resume:
-        if not cfg_path.is_file():
-            raise SweepRefused(f"--resume: {cfg_path} does not exist; nothing to resume")
-        try:
-            old = json.loads(cfg_path.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
-            raise SweepRefused(f"--resume: cannot read {cfg_path}: {exc}") from None
-        diff = _differences(old, record)
-        if diff:
-            raise SweepRefused(f"--resume: {out_dir} was made with a different configuration: " + "; ".join(diff))
+        old = None
+        if cfg_path.is_file():
+            try:
+                old = json.loads(cfg_path.read_text())
+            except (OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
+                aside = cfg_path.with_name("config.json.damaged")
+                os.replace(cfg_path, aside)
+                tell(f"--resume: {cfg_path} was unreadable ({' '.join(str(exc).split())[:80]}); moved to {aside.name} and rebuilt from this run's options")
+        if old is not None:
+            diff = _differences(old, record) if isinstance(old, dict) else ["not a config.json"]
+            if diff:
+                raise SweepRefused(f"--resume: {out_dir} was made with a different configuration: " + "; ".join(diff))
+        elif not csv_path.exists():
+            tell(f"--resume: {out_dir} holds no sweep yet; starting it")
+        else:
+            tell(f"--resume: {cfg_path} is missing; rebuilt from this run's options, rows checked against them")
         if csv_path.is_file():
-            rows = read_results(csv_path)
+            rows, damaged = scan_results(csv_path, check)
+            if damaged:
+                side = set_aside_damage(csv_path, rows, damaged)
+                lines = ", ".join(str(n) for n, _, _ in damaged[:5]) + (", ..." if len(damaged) > 5 else "")
+                tell(f"--resume: {csv_path} had {len(damaged)} damaged line(s) ({lines}: {damaged[0][1]}); set aside in {side.name}, their episodes run again")
+            else:
+                # drop a partial last line left by a kill, so appends start on a fresh line
+                with open(csv_path, "r+b") as fh:
+                    data = fh.read()
+                    if data and not data.endswith(b"\n"):
+                        fh.truncate(data.rfind(b"\n") + 1)
             done = {int(r["episode"]) for r in rows}
-            # drop a partial last line left by a kill, so appends start on a fresh line
-            with open(csv_path, "r+") as fh:
-                text = fh.read()
-                if text and not text.endswith("\n"):
-                    fh.truncate(text.rfind("\n") + 1)
+        if old is None:
+            _write_config(cfg_path, record)
         return done
-    if csv_path.exists() or cfg_path.exists():
-        raise SweepRefused(f"--out {out_dir} already holds a sweep; use --resume to finish it or choose another --out")
+    held = [name for name in SWEEP_FILES if (out_dir / name).exists()]
+    if held and not force:
+        if csv_path.exists() or cfg_path.exists():
+            raise SweepRefused(f"--out {out_dir} already holds a sweep; use --resume to finish it, --force to replace it, or another --out")
+        raise SweepRefused(f"--out {out_dir} already holds {', '.join(held)}; use --force to overwrite or choose another --out")
     try:
         _validate.writable_dir(out_dir, "--out")
     except ValueError as exc:
         raise SweepRefused(str(exc)) from None
-    tmp = cfg_path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(record, indent=2) + "\n")
-    os.replace(tmp, cfg_path)
+    if force:
+        for name in ("results.csv", DAMAGED_NAME):
+            (out_dir / name).unlink(missing_ok=True)
+    _write_config(cfg_path, record)
     return done
 
 
+def _write_config(cfg_path: Path, record: dict[str, Any]) -> None:
+    tmp = cfg_path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(record, indent=2) + "\n")
+    os.replace(tmp, cfg_path)
 
 
 class ResultsCsv:

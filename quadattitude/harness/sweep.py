@@ -34,7 +34,7 @@ from ..plant.scenario import scenario as as_scenario
 from ..simulator import controller_groups, horizon_steps, run_batch
 from .executors import Executor, make_executor
 from .grid import check_scales
-from .store import CSV_COLUMNS, ResultsCsv, SweepRefused, prepare_output, read_results
+from .store import CSV_COLUMNS, OutputLock, ResultsCsv, SweepRefused, prepare_output, read_results
 
 __all__ = [
     "SweepConfig",
@@ -184,11 +184,18 @@ class SweepConfig:
         check_scales(list(self.inertia_scales), "--inertia-scales", self.plant.inertia_array)
         for m in self.delay_mismatch:
             if not (math.isfinite(m) and m >= 0):
-                raise ValueError(f"--delay-mismatch values must be finite and >= 0, got {m!r}")
+                raise ValueError(f"--delay-mismatch values must be finite and >= 0, got {_validate.show(m)}")
+            if m * max(self.delays) > _validate.MAX_DELAY_S:
+                raise ValueError(f"--delay-mismatch {m:g}: D_hat = {m:g} x {max(self.delays):g} s is longer than the longest model delay {_validate.MAX_DELAY_S:g} s")
+        if self.initial == "random":
+            _validate.integer(self.n_initial, "--initial random:N", low=1, high=_validate.MAX_INITIAL)
+        n = self.n_episodes
+        if n > _validate.MAX_EPISODES:
+            raise ValueError(f"the grid holds {n} episodes, more than {_validate.MAX_EPISODES} in one sweep; split it (fewer --delays, --inertia-scales, --initial) into several sweeps")
         _validate.integer(self.seed, "--seed", low=0)
         _validate.gain(self.k_R, "k_R (--gains)")
         _validate.gain(self.k_Omega, "k_Omega (--gains)")
-        horizon_steps(self.horizon, self.control_dt)
+        _validate.horizon_steps(self.horizon, self.control_dt, "--horizon")
         if self.initial not in ("paper", "random") or self.n_initial < 1:
             raise ValueError(f"--initial must be 'paper' or 'random:N', got {self.initial}:{self.n_initial}")
         for name, opts in self.controller_options:
@@ -203,6 +210,13 @@ class SweepConfig:
                 raise ValueError(f"--tuned tunes {name!r}, which is not in --controllers ({', '.join(self.controllers)})")
             for d in self.delays:
                 self.tuned_for(name, _validate.delay_steps(d, self.control_dt) * self.control_dt)
+
+    @property
+    def n_episodes(self) -> int:
+        """Episodes in the grid, counted without building it."""
+        n_ic = 1 if self.initial == "paper" else self.n_initial
+        per_delay = sum(len(self.delay_mismatch) if controller_spec(c).compensates_delay else 1 for c in self.controllers)
+        return len(self.scenarios) * per_delay * len(self.delays) * len(self.inertia_scales) * n_ic
 
     def as_dict(self) -> dict[str, Any]:
         """The configuration as JSON data, with each controller's resolved options and factory."""
@@ -422,26 +436,65 @@ def run_sweep(
     while_waiting: Callable[[], None] | None = None,
     executor: Executor | None = None,
     start_method: str = "fork",
+    force: bool = False,
+    notify: Callable[[str], None] | None = None,
 ) -> list[dict[str, str]]:
     """Run the grid into ``out_dir`` (config.json, results.csv); return all rows by episode.
 
     ``progress(done_steps, total_steps)`` is called as episodes advance. Rows are appended
     to results.csv, flushed and fsync'd as each batch finishes; ``resume=True`` runs only
-    the episodes missing from it. ``executor`` runs the batches (default: in this process
-    for ``jobs=1``, else a process pool of ``jobs`` workers with ``start_method``);
-    ``while_waiting()`` runs once in this process while workers compute (the CLI loads
-    matplotlib there).
+    the episodes missing from it (damaged lines are set aside and their episodes run
+    again; ``notify(message)`` says so). ``force=True`` replaces a sweep or files of the
+    same names already in ``out_dir``. One run owns ``out_dir`` at a time
+    (:class:`~quadattitude.harness.store.OutputLock`). ``executor`` runs the batches
+    (default: in this process for ``jobs=1``, else a process pool of ``jobs`` workers with
+    ``start_method``); ``while_waiting()`` runs once in this process while workers compute
+    (the CLI loads matplotlib there).
     """
     config.validate()
     jobs = _validate.positive_int(jobs, "--jobs")
     out = Path(out_dir)
+    if resume and force:
+        raise ValueError("--resume and --force contradict each other: finish the sweep in --out, or replace it")
+    with OutputLock(out):
+        return _run_locked(config, out, jobs, resume, progress, while_waiting, executor, start_method, force, notify)
+
+
+def _belongs(all_eps: Sequence[Episode], dt: float) -> Callable[[dict[str, str]], str | None]:
+    """A check that a results.csv row is the episode of its id in this grid."""
+
+    def check(row: dict[str, str]) -> str | None:
+        i = int(row["episode"])
+        if not 0 <= i < len(all_eps):
+            return f"episode id {i} is not in this sweep (0 to {len(all_eps) - 1})"
+        e = all_eps[i]
+        try:
+            same = (
+                row["controller"] == e.controller and row["scenario"] == e.scenario and row["initial"] == e.initial
+                and abs(float(row["delay"]) - e.delay) < 1e-9
+                and all(abs(float(row[f"inertia_scale_{a}"]) - s) < 1e-9 for a, s in zip("xyz", e.scale))
+                and (e.delay_model is None) == (row["delay_model"] == "")
+                and (e.delay_model is None or abs(float(row["delay_model"]) - e.delay_model) < 1e-9)
+            )
+        except ValueError:
+            same = False
+        return None if same else f"episode {i} is not this sweep's episode {i} ({e.controller}, D = {e.delay:g} s, {e.initial}, {e.scenario})"
+
+    return check
+
+
+def _run_locked(
+    config: SweepConfig, out: Path, jobs: int, resume: bool, progress: Callable[[int, int], None] | None,
+    while_waiting: Callable[[], None] | None, executor: Executor | None, start_method: str, force: bool,
+    notify: Callable[[str], None] | None,
+) -> list[dict[str, str]]:
     all_eps = episodes(config)
     if executor is None:
         executor = make_executor(jobs, len(all_eps), start_method)
     # workers start (and load their kernels) while the output is prepared
     executor.start(SweepJob(config, tuple(controller_spec(n) for n in config.controllers), tuple(config.worlds().items())))
     try:
-        done = prepare_output(config, out, resume)
+        done = prepare_output(config, out, resume, force=force, check=_belongs(all_eps, config.control_dt), notify=notify)
         todo = [e for e in all_eps if e.index not in done]
         csv_path = out / "results.csv"
         n_steps = horizon_steps(config.horizon, config.control_dt)
