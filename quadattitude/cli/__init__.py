@@ -10,7 +10,7 @@ import sys
 from collections.abc import Sequence
 
 from . import bench, episode, margin, reproduce, scenarios, sweep, tune
-from ._common import Parser, Progress
+from ._common import Parser, Progress, one_line
 
 __all__ = ["main", "build_parser", "Progress"]
 
@@ -31,8 +31,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return _COMMANDS[args.command].run(args)
     except (ValueError, OSError) as exc:
-        message = " ".join(str(exc).split())
-        sys.stderr.write(f"quadattitude {args.command}: error: {message}\n")
+        sys.stderr.write(f"quadattitude {args.command}: error: {one_line(str(exc))}\n")
         return 2
     except KeyboardInterrupt:
         sys.stderr.write("quadattitude: interrupted\n")

@@ -7,6 +7,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
 import sys
 import time
 from collections.abc import Sequence
@@ -25,6 +26,10 @@ __all__ = [
     "add_gains",
     "add_out",
     "add_quiet",
+    "add_force",
+    "notice",
+    "refuse_existing",
+    "one_line",
     "load_plugins",
     "controller_options",
     "gains",
@@ -35,11 +40,28 @@ __all__ = [
 ]
 
 
+# a value that starts with '-' but is a number or a list of them (--gains -1,1,
+# --mismatch-range -1,5, --delays -0.1): argparse must hand it to the option, whose own
+# check then names the option and the value, instead of "expected one argument"
+_NEGATIVE_VALUE = re.compile(r"^-(\d|\.\d|inf|nan)[\w.,:/+\-]*$", re.IGNORECASE)
+_LONG_TOKEN = re.compile(r"\S{81,}")
+
+
+def one_line(message: str) -> str:
+    """``message`` on one line, any run of over 80 non-blank characters shortened."""
+    text = " ".join(str(message).split())
+    return _LONG_TOKEN.sub(lambda m: f"{m.group(0)[:40]}...{m.group(0)[-12:]} ({len(m.group(0))} characters)", text)
+
+
 class Parser(argparse.ArgumentParser):
-    """argparse with one-line errors and exit code 2."""
+    """argparse with one-line errors (long values shortened) and exit code 2."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_VALUE
 
     def error(self, message: str) -> NoReturn:
-        sys.stderr.write(f"{self.prog}: error: {message}\n")
+        sys.stderr.write(f"{self.prog}: error: {one_line(message)}\n")
         raise SystemExit(2)
 
 
@@ -131,6 +153,27 @@ def add_horizon(p: argparse.ArgumentParser) -> None:
 
 def add_out(p: argparse.ArgumentParser, what: str) -> None:
     p.add_argument("--out", default=None, help=f"output directory (default results/{what}-<timestamp>)")
+
+
+def notice(message: str) -> None:
+    """One line on stderr: what a run repaired or chose (it goes on)."""
+    sys.stderr.write(f"quadattitude: note: {one_line(message)}\n")
+    sys.stderr.flush()
+
+
+def add_force(p: argparse.ArgumentParser, what: str = "files in --out") -> None:
+    p.add_argument("--force", action="store_true", help=f"overwrite {what} that already exist (default: refuse and change nothing)")
+
+
+def refuse_existing(paths: Sequence[Path], force: bool, option: str = "--out") -> None:
+    """``ValueError`` naming the files of ``paths`` that exist, unless ``force``; a directory
+    where a file is to be written is refused even with ``force``."""
+    for p in paths:
+        if p.is_dir():
+            raise ValueError(f"{option} {p} is a directory; give a file path")
+    held = [str(p) for p in paths if p.exists()]
+    if held and not force:
+        raise ValueError(f"{option}: {', '.join(held)} already exist(s); use --force to overwrite or choose another {option}")
 
 
 def add_quiet(p: argparse.ArgumentParser, help_text: str = "no progress bar or table") -> None:

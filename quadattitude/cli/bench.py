@@ -34,6 +34,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     b.add_argument("--jobs", type=c.positive_int, default=None, help="worker processes (default: all cores)")
     c.add_out(b, "bench")
     b.add_argument("--resume", action="store_true", help="finish an interrupted bench run in --out")
+    c.add_force(b, "a bench run already in --out")
     c.add_quiet(b, "no progress bar or table (the files are still written)")
     return b
 
@@ -80,7 +81,8 @@ def run(a: argparse.Namespace) -> int:
 
     t0 = time.perf_counter()
     try:
-        card = run_bench(suite, out, tuned_paths=a.tuned, plugins=plugins, jobs=jobs, resume=a.resume, progress=progress)
+        card = run_bench(suite, out, tuned_paths=a.tuned, plugins=plugins, jobs=jobs, resume=a.resume, progress=progress,
+                         force=a.force, notify=c.notice)
     finally:
         for bar in bars.values():
             bar.close()

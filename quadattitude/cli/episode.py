@@ -29,7 +29,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     c.add_horizon(e)
     c.add_initial(e, "'paper' or 'random:1' with --seed")
     e.add_argument("--json", action="store_true", help="print the metrics as JSON")
-    e.add_argument("--plot", default=None, help="figure path (default results/episode-<controller>-<D>.png)")
+    e.add_argument("--plot", default=None, help="figure path (default results/episode-<controller>-<D>-<timestamp>.png); an existing file needs --force")
+    c.add_force(e, "the --plot file")
     e.add_argument("--no-plot", action="store_true", help="write no figure")
     c.add_quiet(e, "print nothing")
     return e
@@ -72,8 +73,11 @@ def run(a: argparse.Namespace) -> int:
         if not spec.compensates_delay:
             raise ValueError(f"--delay-model {a.delay_model:g}: controller {a.controller!r} does not compensate a delay")
         options["delay_model"] = a.delay_model
-    plot = None if a.no_plot else Path(a.plot) if a.plot else Path("results") / f"episode-{a.controller}-{a.delay:g}.png"
+    plot = None if a.no_plot else Path(a.plot) if a.plot else Path(f"{c.timestamped(f'episode-{a.controller}-{a.delay:g}')}.png")
     if plot is not None:
+        c.refuse_existing([plot], a.force, "--plot")
+        if plot.suffix.lower() != ".png":
+            raise ValueError(f"--plot {_validate.show(str(plot))}: the figure is a PNG; give a path ending in .png")
         _validate.writable_dir(plot.parent, "--plot: directory")
     world = as_scenario(a.scenario)
     plant = world.plant_params(inertia=np.asarray(scale) * PAPER_INERTIA)

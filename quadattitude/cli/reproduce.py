@@ -17,11 +17,14 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     c.add_gains(r)
     c.add_set(r)
     c.add_out(r, "reproduce")
+    c.add_force(r, "the figures and claims.md in --out")
     c.add_quiet(r)
     return r
 
 
 CLAIM_DELAYS = (0.05, 0.1, 0.2, 0.3)
+#: The figures ``plot_paper_figures`` writes into --out.
+FIGURES = ("fig1_attitude.png", "fig2_angular_velocity.png", "fig3_control_input.png")
 
 
 def run(a: argparse.Namespace) -> int:
@@ -31,6 +34,7 @@ def run(a: argparse.Namespace) -> int:
     controllers = ("lee", "predictor")
     per_controller = c.controller_options(a, controllers)
     out = Path(a.out) if a.out else c.timestamped("reproduce")
+    c.refuse_existing([out / name for name in (*FIGURES, "claims.md")], a.force)
     _validate.writable_dir(out, "--out")
     bar = c.Progress("reproduce", a.quiet)
     results: dict[tuple[str, float], Any] = {}

@@ -30,7 +30,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     s.add_argument("--start-method", default="fork", choices=("fork", "spawn", "forkserver"),
                    help="how worker processes start (default fork; spawn re-imports the package and the plugins)")
     c.add_out(s, "sweep")
-    s.add_argument("--resume", action="store_true", help="finish an interrupted sweep in --out")
+    s.add_argument("--resume", action="store_true", help="finish an interrupted sweep in --out (damaged CSV lines are set aside in results.damaged.txt and rerun)")
+    c.add_force(s, "a sweep or its files (config.json, results.csv, summary.md, heatmap_settling.png) already in --out")
     c.add_quiet(s)
     return s
 
@@ -88,7 +89,8 @@ def run(a: argparse.Namespace) -> int:
     bar = c.Progress("sweep", a.quiet)
     t0 = time.perf_counter()
     try:
-        rows = run_sweep(config, out, jobs=jobs, resume=a.resume, progress=bar, while_waiting=_load_plotting, start_method=a.start_method)
+        rows = run_sweep(config, out, jobs=jobs, resume=a.resume, progress=bar, while_waiting=_load_plotting, start_method=a.start_method,
+                         force=a.force, notify=c.notice)
     finally:
         bar.close()
     wall = time.perf_counter() - t0

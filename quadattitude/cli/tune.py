@@ -25,6 +25,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     c.add_set(t)
     c.add_plugins(t)
     c.add_out(t, "tune")
+    c.add_force(t, "tuned.json and tuned.md in --out")
     c.add_quiet(t, "no progress bar or table")
     return t
 
@@ -43,8 +44,7 @@ def run(a: argparse.Namespace) -> int:
     delays = parse_numbers(a.delays, "--delays")
     out = Path(a.out) if a.out else c.timestamped("tune")
     target = out / "tuned.json"
-    if target.exists():
-        raise ValueError(f"--out {out} already holds a tuned.json; choose another --out")
+    c.refuse_existing([target, out / "tuned.md"], a.force)
     _validate.writable_dir(out, "--out")
     bar = c.Progress("tune", a.quiet)
     try:

@@ -131,6 +131,13 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
 
     ``w = rate_weight`` (s^2/rad^2), ``c = torque_weight`` (1/(N m)^2). The return times
     dt (1 ms) approximates ``-integral (Psi + w |Omega|^2 + c |u|^2) dt`` over the episode.
+    Every reward is finite: on a diverged step |Omega| is capped at the observation bound
+    (200 rad/s) and |u| at the torque that reaches it in one step (I_min x 200 / dt).
+
+    **Observation** ``(R.ravel(), Omega)``, always inside ``observation_space``: |R_ij| <= 1
+    and |Omega| <= 2 x 100 rad/s hold for every state before divergence; the terminal state
+    of a diverged episode (a huge torque, a non-finite state) is clipped into the box, and
+    ``info["R_true"]`` / ``info["omega_body_true"]`` keep the state as it is.
 
     **Episode end**: ``terminated`` when the state diverges: |Omega| > 100 rad/s
     (:data:`quadattitude.metrics.DIVERGED_RATE`), a non-finite state, or MuJoCo rejecting
@@ -266,6 +273,10 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         omega_bound = np.full(3, _OMEGA_OBS_BOUND)
         high = np.concatenate([R_bound, omega_bound])
         self.observation_space = spaces.Box(low=-high, high=high, dtype=np.float64)
+        self._obs_high = high
+        # |u| that takes |Omega| from 0 to the observation bound in one step about the
+        # lightest axis: no finite controller needs more, so the torque cost is capped there
+        self._torque_cost_cap = float(_OMEGA_OBS_BOUND * np.min(moments) / CONTROL_DT)
         self.action_space = spaces.Box(low=-1.0, high=1.0, shape=(3,), dtype=np.float64)
 
         self._steps: int | None = None  # None until the first reset
@@ -334,7 +345,8 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         if self._terminated:
             raise RuntimeError("the episode has terminated (the state diverged); call reset() to start a new one")
         a = _validate.finite_vector(action, (3,), "action")
-        torque_Nm = a * self.torque_scale_Nm
+        with np.errstate(over="ignore"):  # an action near the float limit: an infinite torque, a diverged step
+            torque_Nm = a * self.torque_scale_Nm
         torque_applied = self.plant.actuate(torque_Nm[None])[0].copy()
         self.plant.step()
         self.plant.sense()
@@ -344,10 +356,13 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
 
         obs = self._observation()
         info = self._state_info(obs)
-        omega_body = info["omega_body_true"]
-        cost_rate = self.rate_weight * float(omega_body @ omega_body)
-        cost_torque = self.torque_weight * float(torque_applied @ torque_applied)
-        reward = -(info["psi"] + cost_rate + cost_torque)
+        # the costs of a diverged step are capped at the observation bound (rate) and at
+        # the torque that bound takes one step to reach (torque), so every reward is finite
+        rate = min(info["rate_norm_rad_s"], _OMEGA_OBS_BOUND) if math.isfinite(info["rate_norm_rad_s"]) else _OMEGA_OBS_BOUND
+        u_abs = np.minimum(np.abs(np.nan_to_num(torque_applied, nan=np.inf)), self._torque_cost_cap)
+        cost_rate = self.rate_weight * rate * rate
+        cost_torque = self.torque_weight * min(float(np.linalg.norm(u_abs)), self._torque_cost_cap) ** 2
+        reward = -(min(info["psi"], 2.0) + cost_rate + cost_torque)
         self._terminated = diverged
         info.update(cost_rate=cost_rate, cost_torque=cost_torque, torque_applied_Nm=torque_applied, diverged=diverged)
         if diverged:
@@ -404,8 +419,13 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
 
     def _observation(self) -> NDArray[np.float64]:
         # what the controller of quadattitude.simulate sees: the measured state (the true one
-        # with perfect sensors), from the plant's own kernel, so bit for bit the same
-        return np.concatenate([self.plant.R_measured[0].ravel(), self.plant.omega_measured[0]])
+        # with perfect sensors), from the plant's own kernel, so bit for bit the same. Only
+        # the terminal state of a diverged episode can leave the declared box (a huge torque
+        # or a non-finite state); it is clipped into it, info keeps the true state.
+        obs = np.concatenate([self.plant.R_measured[0].ravel(), self.plant.omega_measured[0]])
+        if not (np.all(np.isfinite(obs)) and np.all(np.abs(obs) <= self._obs_high)):
+            obs = np.clip(np.nan_to_num(obs, nan=0.0, posinf=np.inf, neginf=-np.inf), -self._obs_high, self._obs_high)
+        return obs
 
     def _state_info(self, obs: NDArray[np.float64]) -> dict[str, Any]:
         # the true state: metrics, reward and termination never use the measured one

@@ -28,7 +28,7 @@ from .. import _validate
 from ..controllers import controller_spec
 from ..plant.scenario import scenario as as_scenario
 from .scorecard import ScoreCard, score_card
-from .store import SweepRefused, _differences, _versions
+from .store import OutputLock, SweepRefused, _differences, _versions
 from .sweep import STANDARD_DELAYS, SweepConfig, run_sweep
 from .tune import load_tuned
 
@@ -153,18 +153,32 @@ def run_bench(
     resume: bool = False,
     progress: Callable[[str, int, int], None] | None = None,
     start_method: str = "fork",
+    force: bool = False,
+    notify: Callable[[str], None] | None = None,
 ) -> ScoreCard:
     """Run ``suite`` into ``out_dir`` (``bench.json`` and one sweep directory per scenario).
 
     ``progress(scenario, done_steps, total_steps)`` follows each scenario's sweep. Refuses
     (``SweepRefused``, nothing written) a directory holding another bench or a score card
-    unless ``resume`` and the same suite.
+    unless ``resume`` and the same suite, or ``force`` (which replaces it). One run owns
+    ``out_dir`` at a time.
     """
     suite.validate()
     out = Path(out_dir)
+    if resume and force:
+        raise ValueError("--resume and --force contradict each other: finish the bench run in --out, or replace it")
     configs = bench_configs(suite, tuned_paths, plugins)
     for config, _ in configs.values():
         config.validate()
+    with OutputLock(out):
+        return _run_locked(suite, out, configs, tuned_paths, plugins, jobs, resume, progress, start_method, force, notify)
+
+
+def _run_locked(
+    suite: BenchSuite, out: Path, configs: dict[str, tuple[SweepConfig, dict[str, str]]], tuned_paths: Sequence[str],
+    plugins: Sequence[str], jobs: int, resume: bool, progress: Callable[[str, int, int], None] | None, start_method: str,
+    force: bool, notify: Callable[[str], None] | None,
+) -> ScoreCard:
     record = json.loads(json.dumps({"suite": suite.as_dict(), "tuned": list(tuned_paths), "plugins": list(plugins)}))
     marker = out / "bench.json"
     if resume:
@@ -178,10 +192,10 @@ def run_bench(
         if diff:
             raise SweepRefused(f"--resume: {out} holds a different bench run: " + "; ".join(diff))
     else:
-        held = [p.name for p in (marker, out / "scorecard.md", out / "scorecard.json") if p.exists()]
+        held = [p.name for p in (marker, out / "scorecard.md", out / "scorecard.json", out / "scorecard.png") if p.exists()]
         held += [n for n in configs if (out / n).exists()]
-        if held:
-            raise SweepRefused(f"--out {out} already holds a bench run ({', '.join(held)}); use --resume or choose another --out")
+        if held and not force:
+            raise SweepRefused(f"--out {out} already holds a bench run ({', '.join(held)}); use --resume to finish it, --force to replace it, or another --out")
         _validate.writable_dir(out, "--out")
         tmp = marker.with_suffix(".json.tmp")
         tmp.write_text(json.dumps(record, indent=2) + "\n")
@@ -191,7 +205,8 @@ def run_bench(
     for name, (config, sources) in configs.items():
         sub = out / name
         tick = None if progress is None else (lambda d, t, _n=name: progress(_n, d, t))
-        part = run_sweep(config, sub, jobs=jobs, resume=resume and (sub / "config.json").exists(), progress=tick, start_method=start_method)
+        part = run_sweep(config, sub, jobs=jobs, resume=resume and sub.exists(), progress=tick, start_method=start_method,
+                         force=force, notify=notify)
         rows.extend(part)
         for c in suite.controllers:
             for d in {float(r["delay"]) for r in part}:

@@ -1,0 +1,300 @@
+"""Hostile input: every refusal is one line naming the option and the value, exit 2, nothing
+changed; size inputs are bounded; results never lie; one run owns a directory; damaged
+directories resume; workers die with their parent; the env's rewards and observations stay
+finite and inside its space."""
+
+from __future__ import annotations
+
+import csv
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import quadattitude as qa
+from quadattitude import _validate
+from quadattitude.cli import main
+from quadattitude.delay import DelayLine
+from quadattitude.harness.sweep import SweepConfig
+from quadattitude.initial import initial_conditions
+
+SMALL = ["--delays", "0.05,0.1", "--inertia-scales", "0.9,1.1", "--horizon", "2"]
+
+
+def run_cli(argv: list[str], capsys) -> tuple[int, list[str]]:
+    """main() in this process: exit code and the stderr lines (argparse exits via SystemExit)."""
+    try:
+        rc = main(argv)
+    except SystemExit as exc:
+        rc = int(exc.code or 0)
+    return rc, capsys.readouterr().err.strip().splitlines()
+
+
+def snapshot(root: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def rows(path: Path) -> list[dict[str, str]]:
+    with open(path) as fh:
+        return list(csv.DictReader(fh))
+
+
+def numeric(rs):
+    return sorted(({k: v for k, v in r.items() if k != "wall_s"} for r in rs), key=lambda r: int(r["episode"]))
+
+
+LONG = "x" * 100_000
+
+# (argv after the command's --out, what the one stderr line must contain)
+CLI_CASES = [
+    (["sweep", "--delays", "1e6"], ["--delays", "1e+06", "longest delay 5 s"]),
+    (["sweep", "--delays", "0:99:0.001"], ["--delays", "longest delay"]),
+    (["sweep", "--delay-mismatch", "1e6"], ["--delay-mismatch", "1e+06"]),
+    (["sweep", "--horizon", "1e9"], ["--horizon", "1e+09", "120 s"]),
+    (["sweep", "--horizon", "1e-9"], ["--horizon", "1e-09", "whole number of control periods"]),
+    (["sweep", "--horizon", "2.0005"], ["--horizon", "nearest valid horizons: 2 s and 2.001 s"]),
+    (["sweep", "--initial", "random:100000000"], ["--initial", "random:100000"]),
+    (["sweep", "--initial", "random:5000"], ["420000 episodes", "200000"]),
+    (["sweep", "--seed", "-1"], ["--seed", "-1"]),
+    (["sweep", "--gains", "-1,1"], ["--gains", "-1"]),
+    (["sweep", "--controllers", LONG], ["characters"]),
+    (["sweep", "--delays", LONG], ["--delays", "characters"]),
+    (["sweep", "--resume", "--force"], ["--resume and --force"]),
+    (["margin", "--mismatch-range", "-1,5", "--robustness", "mismatch"], ["--mismatch-range", "-1"]),
+    (["margin", "--gain-pairs", "-2,1"], ["-2"]),
+    (["bench", "--quick", "--initial", "random:200000"], ["--initial", "random:100000"]),
+    (["bench", "--quick", "--initial", "random:30000"], ["720000 episodes", "200000"]),
+    (["bench", "--quick", "--delays", "-0.1"], ["--delays", "-0.1"]),
+    (["tune", "--controller", "lee", "--budget", "0"], ["--budget", "0"]),
+    (["tune", "--controller", "lee", "--horizon", "500"], ["--horizon", "500"]),
+    (["episode", "--controller", "lee", "--delay", "1e5", "--no-plot"], ["delay = 100000 s", "longest delay"]),
+    (["episode", "--controller", "lee", "--delay", "0.1", "--horizon", "1e12", "--no-plot"], ["horizon", "1e+12"]),
+]
+
+
+@pytest.mark.parametrize(("argv", "needles"), CLI_CASES, ids=[" ".join(a)[:50] for a, _ in CLI_CASES])
+def test_cli_refusals_are_one_line_and_change_nothing(tmp_path, capsys, monkeypatch, argv, needles):
+    monkeypatch.chdir(tmp_path)
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "notes.md").write_text("a user's file\n")
+    before = snapshot(tmp_path)
+    command, rest = argv[0], argv[1:]
+    has_out = command in ("sweep", "bench", "tune", "margin")
+    rc, err = run_cli([command, *(["--out", str(out)] if has_out else []), *rest], capsys)
+    assert rc == 2 and len(err) == 1, err
+    assert "Traceback" not in err[0] and len(err[0]) < 400, err[0]
+    for needle in needles:
+        assert needle in err[0], err[0]
+    assert snapshot(tmp_path) == before
+    assert not Path("MUJOCO_LOG.TXT").exists()
+
+
+API_CASES = [
+    (lambda: qa.simulate("lee", 1e6), "delay"),
+    (lambda: qa.simulate("lee", 0.1, horizon=1e9), "horizon"),
+    (lambda: qa.simulate("lee", 0.1, horizon=1e-9), "whole number"),
+    (lambda: qa.make_controller("predictor", delay=0.1, delay_model=1e5), "delay_model"),
+    (lambda: qa.Predictor(delay_model=np.array([0.1, 1e5])), "delay_model[1]"),
+    (lambda: DelayLine(1e6, n_inputs=3), "longest delay"),
+    (lambda: initial_conditions("random", 10**9, 0), "random:N"),
+    (lambda: SweepConfig(initial="random", n_initial=5000).validate(), "episodes"),
+    (lambda: SweepConfig(delay_mismatch=(1e6,)).validate(), "--delay-mismatch"),
+    (lambda: gym.make("quadattitude/Attitude-v0", delay=1e5), "delay"),
+]
+
+
+@pytest.mark.parametrize(("call", "needle"), API_CASES, ids=[n for _, n in API_CASES])
+def test_api_size_inputs_are_bounded(call, needle):
+    with pytest.raises(ValueError, match=None) as info:
+        call()
+    assert needle in str(info.value) and "\n" not in str(info.value)
+
+
+def test_bounds_are_documented_constants():
+    assert _validate.MAX_DELAY_S == 5.0 and _validate.MAX_HORIZON_S == 120.0
+    assert _validate.MAX_EPISODES == 200_000 and _validate.MAX_INITIAL == 100_000
+    # the largest allowed cell still fits: D = 5 s, 120 s horizon is accepted
+    qa.make_controller("predictor", delay=5.0)
+    assert _validate.horizon_steps(120.0, 0.001) == 120_000
+
+
+def test_a_nan_controller_and_absurd_gains_are_diverged_rows_with_reasons(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+
+    class NaNController:
+        def reset(self, torque_history=None):
+            pass
+
+        def __call__(self, R, omega_body):
+            return np.full((len(R), 3), np.nan)
+
+    tr = qa.simulate(NaNController(), 0.0, horizon=0.5)
+    assert tr.diverged and "non-finite" in tr.reason
+    m = tr.metrics()
+    assert not m.converged and m.diverged and m.reason
+    out = tmp_path / "s"
+    rc = main(["sweep", "--controllers", "lee", "--gains", "1e300,1e300", "--delays", "0.1", "--inertia-scales", "1",
+               "--horizon", "1", "--out", str(out), "--quiet", "--jobs", "1"])
+    assert rc == 0
+    (row,) = rows(out / "results.csv")
+    assert row["diverged"] == "true" and row["converged"] == "false" and "mjWARN_BADCTRL" in row["reason"]
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def test_existing_files_are_not_overwritten_without_force(tmp_path, capsys):
+    out = tmp_path / "s"
+    out.mkdir()
+    (out / "summary.md").write_text("mine\n")
+    rc, err = run_cli(["sweep", *SMALL, "--out", str(out), "--quiet"], capsys)
+    assert rc == 2 and "summary.md" in err[0] and "--force" in err[0] and (out / "summary.md").read_text() == "mine\n"
+    rc, err = run_cli(["sweep", *SMALL, "--out", str(out), "--quiet", "--force", "--jobs", "1"], capsys)
+    assert rc == 0 and len(rows(out / "results.csv")) == 8
+    rep = tmp_path / "r"
+    rep.mkdir()
+    (rep / "claims.md").write_text("mine\n")
+    rc, err = run_cli(["reproduce", "--out", str(rep), "--quiet"], capsys)
+    assert rc == 2 and "claims.md" in err[0] and (rep / "claims.md").read_text() == "mine\n"
+    fig = tmp_path / "fig.png"
+    fig.write_bytes(b"mine")
+    rc, err = run_cli(["episode", "--controller", "lee", "--delay", "0.05", "--horizon", "0.5", "--plot", str(fig)], capsys)
+    assert rc == 2 and "--plot" in err[0] and "--force" in err[0] and fig.read_bytes() == b"mine"
+    rc, err = run_cli(["episode", "--controller", "lee", "--delay", "0.05", "--horizon", "0.5", "--plot", str(tmp_path)], capsys)
+    assert rc == 2 and "is a directory" in err[0]
+    rc, _ = run_cli(["episode", "--controller", "lee", "--delay", "0.05", "--horizon", "0.5", "--plot", str(fig), "--force"], capsys)
+    assert rc == 0 and fig.read_bytes()[:4] == b"\x89PNG"
+
+
+def _cli(*args: str, **kw) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "quadattitude.cli", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+
+
+def test_one_run_owns_an_output_directory(tmp_path):
+    out = tmp_path / "s"
+    args = ["sweep", *SMALL, "--out", str(out), "--quiet", "--jobs", "1"]
+    procs = [_cli(*args) for _ in range(4)]
+    results = [(p.wait(timeout=300), p.stderr.read()) for p in procs]
+    assert sorted(rc for rc, _ in results) == [0, 2, 2, 2], results
+    for rc, err in results:
+        if rc == 2:
+            assert len(err.strip().splitlines()) == 1 and ("in use by another quadattitude run" in err or "already holds a sweep" in err), err
+    rs = rows(out / "results.csv")
+    assert sorted(int(r["episode"]) for r in rs) == list(range(8))
+    # a --resume while a sweep runs is refused, and the sweep's rows stay exactly once
+    out2 = tmp_path / "t"
+    long_args = ["sweep", "--delays", "0.05,0.1", "--inertia-scales", "0.8,0.9,1,1.1", "--horizon", "8", "--out", str(out2), "--quiet", "--jobs", "1"]
+    first = _cli(*long_args)
+    for _ in range(200):
+        if (out2 / "config.json").exists():
+            break
+        time.sleep(0.05)
+    second = _cli(*long_args, "--resume")
+    assert second.wait(timeout=300) == 2 and "in use by another quadattitude run" in second.stderr.read()
+    assert first.wait(timeout=300) == 0
+    assert sorted(int(r["episode"]) for r in rows(out2 / "results.csv")) == list(range(16))
+
+
+def test_resume_repairs_damaged_and_partial_directories(tmp_path, capsys):
+    ref = tmp_path / "ref"
+    args = ["sweep", *SMALL, "--quiet", "--jobs", "1"]
+    assert main([*args, "--out", str(ref)]) == 0
+    good = rows(ref / "results.csv")
+    # killed before config.json existed: an empty directory resumes as a fresh sweep
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    rc, err = run_cli([*args, "--out", str(empty), "--resume"], capsys)
+    assert rc == 0 and "holds no sweep yet" in err[0]
+    assert numeric(rows(empty / "results.csv")) == numeric(good)
+    # config.json deleted: the finished rows are kept (checked), the rest run
+    lost = tmp_path / "lost"
+    lost.mkdir()
+    text = (ref / "results.csv").read_text().splitlines(keepends=True)
+    (lost / "results.csv").write_text("".join(text[:5]))
+    rc, err = run_cli([*args, "--out", str(lost), "--resume"], capsys)
+    assert rc == 0 and len(err) == 1 and "config.json is missing" in err[0]
+    assert numeric(rows(lost / "results.csv")) == numeric(good) and (lost / "config.json").exists()
+    # junk: a non-numeric id, an id out of range, invalid UTF-8, a short line, a duplicate,
+    # a row of another sweep; and two real rows lost
+    bad = tmp_path / "bad"
+    assert main([*args, "--out", str(bad)]) == 0
+    lines = (bad / "results.csv").read_bytes().splitlines(keepends=True)
+    header, body = lines[0], lines[1:]
+    other = body[2].replace(b",lee,", b",predictor-omega,", 1)  # episode 2's id on another controller's row
+    damaged = [b"x" + body[0][1:], b"99" + body[0][1:], b"\xff\xfe garbage\n", other, b"1,2,3\n", body[1]]
+    (bad / "results.csv").write_bytes(header + body[0] + body[1] + b"".join(damaged) + b"".join(body[4:6]))
+    rc, err = run_cli([*args, "--out", str(bad), "--resume"], capsys)
+    assert rc == 0 and len(err) == 1, err
+    assert "results.csv had 6 damaged line(s)" in err[0] and "results.damaged.txt" in err[0]
+    side = (bad / "results.damaged.txt").read_text(errors="replace")
+    for reason in ("is not an integer", "episode id 99 is not in this sweep", "not UTF-8", "3 fields", "appears twice", "is not this sweep's episode"):
+        assert reason in side, (reason, side)
+    assert "results.csv line 4:" in side
+    assert numeric(rows(bad / "results.csv")) == numeric(good)
+
+
+def _children(pid: int) -> list[int]:
+    out = []
+    for entry in os.listdir("/proc"):
+        if entry.isdigit():
+            try:
+                stat = Path(f"/proc/{entry}/stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                out.append(int(entry))
+    return out
+
+
+def _running(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc and relies on PR_SET_PDEATHSIG")
+@pytest.mark.parametrize("start_method", ["fork", "spawn"])
+def test_workers_exit_when_the_sweep_is_killed(tmp_path, start_method):
+    p = _cli("sweep", "--delays", "0.05,0.1,0.15,0.2", "--initial", "random:4", "--horizon", "10", "--jobs", "2",
+             "--start-method", start_method, "--out", str(tmp_path / "s"), "--quiet")
+    workers: list[int] = []
+    for _ in range(600):
+        workers = _children(p.pid)
+        if len(workers) >= 2 and (tmp_path / "s" / "config.json").exists():
+            break
+        time.sleep(0.05)
+    assert len(workers) >= 2, "the sweep did not start its workers"
+    os.kill(p.pid, signal.SIGKILL)
+    p.wait()
+    deadline = time.time() + 5
+    alive = workers
+    while alive and time.time() < deadline:
+        time.sleep(0.05)
+        alive = [w for w in workers if _running(w)]
+    assert not alive, f"workers {alive} outlived their parent"
+    # and the killed directory resumes to completion
+    r = subprocess.run([sys.executable, "-m", "quadattitude.cli", "sweep", "--delays", "0.05,0.1,0.15,0.2", "--initial", "random:4",
+                        "--horizon", "10", "--jobs", "2", "--out", str(tmp_path / "s"), "--quiet", "--resume"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert sorted(int(x["episode"]) for x in rows(tmp_path / "s" / "results.csv")) == list(range(2 * 4 * 7 * 4))
+
+
+def test_env_rewards_stay_finite_and_observations_inside_the_space():
+    for action in (np.full(3, 1e300), np.full(3, 1e5), np.array([np.finfo(float).max, 0, 0])):
+        env = gym.make("quadattitude/Attitude-v0", delay=0.0)
+        obs, _ = env.reset(seed=0)
+        with np.errstate(all="raise"):
+            for _ in range(5):
+                obs, reward, terminated, truncated, info = env.step(action)
+                assert np.isfinite(reward) and env.observation_space.contains(obs), (action, reward, obs)
+                if terminated:
+                    break
+        assert terminated and info["diverged"]
+        env.close()
