@@ -298,3 +298,32 @@ def test_env_rewards_stay_finite_and_observations_inside_the_space():
                     break
         assert terminated and info["diverged"]
         env.close()
+
+
+class _ConstantTorque:
+    def __init__(self, torque_Nm):
+        self.u = np.asarray(torque_Nm, dtype=float)
+
+    def reset(self, torque_history=None):
+        pass
+
+    def __call__(self, R, omega_body):
+        return np.tile(self.u, (len(R), 1))
+
+
+@pytest.mark.parametrize("torque_x_Nm", [40.0, 4e5, 4e300])
+def test_env_and_simulate_end_a_diverging_episode_at_the_same_state(torque_x_Nm):
+    """|Omega| > 100 rad/s after 205 steps of 40 N m (0.082 kg m^2: 100 / (40 / 0.082) s), after
+    one of 4e5 N m; 4e300 N m is MuJoCo's BADCTRL: rejected, both end at t = 0."""
+    u = np.array([torque_x_Nm, 0.0, 0.0])
+    tr = qa.simulate(_ConstantTorque(u), 0.0, horizon=2.0)
+    env = gym.make("quadattitude/Attitude-v0", delay=0.0)
+    env.reset(options={"initial": "paper"})
+    while True:
+        obs, reward, terminated, truncated, info = env.step(u / 4.0)
+        if terminated or truncated:
+            break
+    assert tr.diverged and terminated and info["diverged_reason"] == tr.reason
+    assert info["t_s"] == pytest.approx(tr.t[-1], abs=1e-12)
+    np.testing.assert_array_equal(info["omega_body_true"], tr.omega[-1])
+    env.close()

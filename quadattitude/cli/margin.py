@@ -56,6 +56,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     c.add_initial(m, "'random:N' runs a Monte Carlo over N random initial conditions per cell (default: paper, no Monte Carlo)")
     c.add_horizon(m)
     c.add_out(m, "margin")
+    c.add_force(m, "margin.md, margin.json and the figures in --out")
     m.add_argument("--json", action="store_true", help="print the results as JSON instead of tables")
     c.add_quiet(m)
     return m
@@ -124,6 +125,7 @@ def run(args: argparse.Namespace) -> int:
     if args.robustness in ("both", "mismatch") and min(delays) <= 0:
         raise ValueError("--delays must be > 0 s for the delay-mismatch map (D_hat / D)")
     out = Path(args.out) if args.out else c.timestamped("margin")
+    c.refuse_existing([out / n for n in ("margin.md", "margin.json", "growth_rate.png", "stability_region.png", "monte_carlo.png")], args.force)
     _validate.writable_dir(out, "--out")
 
     quiet = args.quiet or False

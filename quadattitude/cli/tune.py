@@ -33,6 +33,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 def run(a: argparse.Namespace) -> int:
     from ..controllers import controller_spec
     from ..harness.grid import parse_initial, parse_numbers, parse_set
+    from ..harness.store import OutputLock
     from ..harness.tune import tune
 
     c.load_plugins(a)
@@ -47,14 +48,16 @@ def run(a: argparse.Namespace) -> int:
     c.refuse_existing([target, out / "tuned.md"], a.force)
     _validate.writable_dir(out, "--out")
     bar = c.Progress("tune", a.quiet)
-    try:
-        result = tune(spec.name, delays, scenario=a.scenario, n_initial=n, seed=a.seed, budget=a.budget,
-                      horizon_s=a.horizon, fixed_options=fixed, progress=bar)
-    finally:
-        bar.close()
-    target.write_text(json.dumps(result.as_dict(), indent=1) + "\n")
-    table = result.markdown()
-    (out / "tuned.md").write_text(f"# {spec.name} tuned for {result.scenario.name}\n\n{result.as_dict()['objective']}\n\n{table}\n")
+    with OutputLock(out):  # one tune writes into --out at a time
+        c.refuse_existing([target, out / "tuned.md"], a.force)
+        try:
+            result = tune(spec.name, delays, scenario=a.scenario, n_initial=n, seed=a.seed, budget=a.budget,
+                          horizon_s=a.horizon, fixed_options=fixed, progress=bar)
+        finally:
+            bar.close()
+        target.write_text(json.dumps(result.as_dict(), indent=1) + "\n")
+        table = result.markdown()
+        (out / "tuned.md").write_text(f"# {spec.name} tuned for {result.scenario.name}\n\n{result.as_dict()['objective']}\n\n{table}\n")
     if not a.quiet:
         print(table)
         print(f"wrote {target} and tuned.md")

@@ -315,8 +315,12 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
 
     @property
     def time_s(self) -> float:
-        """Time since reset, s: steps taken times dt (as :class:`~quadattitude.Trajectory`'s t)."""
-        return (self._steps or 0) * CONTROL_DT
+        """Time of the state the env is in, s: steps taken times dt (as
+        :class:`~quadattitude.Trajectory`'s t); after a step MuJoCo rejected (the episode's
+        last), the time of the last accepted state, where ``simulate``'s trajectory ends too."""
+        steps = self._steps or 0
+        end = int(self.plant.end[0])
+        return min(steps, end) * CONTROL_DT
 
     # -- the Gymnasium API ----------------------------------------------------------------
 
