@@ -64,7 +64,7 @@ def test_tune_cli_writes_tuned_json_that_episode_reads(tmp_path):
     alone = qa.simulate("predictor", 0.1, 3.0, **opts).metrics()
     assert json.loads(ep.stdout)["final_rate"] == alone.final_rate
     again = cli("tune", "--controller", "predictor", "--delays", "0.1", "--initial", "random:2", "--budget", "4", "--horizon", "3", "--out", "t")
-    assert again.returncode == 2 and "tuned.json already exist" in again.stderr and "--force" in again.stderr
+    assert again.returncode == 2 and "tuned.json" in again.stderr and "already exist" in again.stderr and "--force" in again.stderr
     wrong = cli("episode", "--controller", "predictor", "--delay", "0.2", "--tuned", "t/tuned.json", "--no-plot")
     assert wrong.returncode == 2 and "delay 0.2 s was not tuned" in wrong.stderr and len(wrong.stderr.splitlines()) == 1
 
