@@ -134,11 +134,14 @@ def episode_metrics(
     **band: Any,
 ) -> EpisodeMetrics:
     """Metrics of a trajectory: t (n,), R (n,3,3), omega_body (n,3), torque_applied (n,3)."""
+    with np.errstate(over="ignore"):  # a torque near the float limit (a diverged episode) has norm inf
+        rate = np.linalg.norm(np.asarray(omega_body, dtype=float), axis=-1)
+        torque = np.linalg.norm(np.asarray(torque_applied, dtype=float), axis=-1)
     return metrics_from_series(
         t,
         attitude_error_angle(R),
-        np.linalg.norm(np.asarray(omega_body, dtype=float), axis=-1),
-        np.linalg.norm(np.asarray(torque_applied, dtype=float), axis=-1),
+        rate,
+        torque,
         control_dt,
         diverged,
         reason,

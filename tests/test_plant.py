@@ -96,7 +96,8 @@ def test_absurd_plants_are_diverged_identically_in_simulate_sweep_and_env(tmp_pa
         obs, _, terminated, _, info = env.step(policy(obs))
         steps += 1
     assert terminated and info["diverged"] and reason in info["diverged_reason"]
-    assert math.isclose(info["t_s"], m.end_time + 0.001)  # the step that MuJoCo refused
+    # the step MuJoCo refused ends the episode at the last state it accepted, in both
+    assert steps == round(m.end_time / 0.001) + 1 and math.isclose(info["t_s"], m.end_time)
     np.testing.assert_array_equal(obs[:9].reshape(3, 3), traj.R[-1])  # the last state it accepted
 
 
