@@ -101,3 +101,26 @@ def test_analysis_passes_controller_options_to_the_factory():
     assert sorted(mc.cells[0].settling_times_s) == sorted(expected)
     with pytest.raises(ValueError, match="lee has no option|has no option 'gain'"):
         monte_carlo(["lee"], [0.05], 1, controller_options={"lee": {"gain": 1.0}})
+
+
+def test_tables_from_a_streamed_csv_in_any_order_equal_those_from_sorted_rows(tmp_path):
+    import random
+
+    from quadattitude.harness.report import scenario_summary, settling_tables
+    from quadattitude.harness.store import iter_results
+
+    config = SweepConfig(controllers=("lee", "predictor"), delays=(0.05, 0.1), inertia_scales=((0.9,) * 3, (1.1,) * 3),
+                         delay_mismatch=(0.8, 1.0), scenarios=("paper", "saturated"), horizon=1.0)
+    rows = run_sweep(config, tmp_path / "s")
+    shuffled = rows[:]
+    random.Random(0).shuffle(shuffled)
+    a, b = settling_tables(rows, config), settling_tables(shuffled, config)
+    assert [t.title for t in a] == [t.title for t in b] == [
+        f"{c} in {w}{m}" for w in ("paper", "saturated") for c, ms in (("lee", [""]), ("predictor", [", D_hat/D = 0.8", ", D_hat/D = 1"])) for m in ms
+    ]
+    for ta, tb in zip(a, b):
+        np.testing.assert_array_equal(ta.median, tb.median)
+        np.testing.assert_array_equal(ta.total, tb.total)
+    streamed = list(iter_results(tmp_path / "s" / "results.csv"))
+    assert sorted(streamed, key=lambda r: int(r["episode"])) == rows
+    assert scenario_summary(iter(shuffled), config) == scenario_summary(rows, config)

@@ -59,7 +59,8 @@ def run(a: argparse.Namespace) -> int:
     from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R
     from ..harness.grid import parse_inertia_scales, parse_initial, parse_numbers, parse_set
     from ..harness.report import scenario_summary, settling_tables, tables_markdown
-    from ..harness.sweep import SweepConfig, run_sweep
+    from ..harness.store import iter_results
+    from ..harness.sweep import SweepConfig, sweep_into
 
     if a.resume and a.out is None:
         raise ValueError("--resume needs --out DIR, the directory of the sweep to finish")
@@ -89,15 +90,17 @@ def run(a: argparse.Namespace) -> int:
     bar = c.Progress("sweep", a.quiet)
     t0 = time.perf_counter()
     try:
-        rows = run_sweep(config, out, jobs=jobs, resume=a.resume, progress=bar, while_waiting=_load_plotting, start_method=a.start_method,
-                         force=a.force, notify=c.notice)
+        csv_path = sweep_into(config, out, jobs=jobs, resume=a.resume, progress=bar, while_waiting=_load_plotting,
+                              start_method=a.start_method, force=a.force, notify=c.notice)
     finally:
         bar.close()
     wall = time.perf_counter() - t0
-    tables = settling_tables(rows, config)
+    # the tables stream the CSV: memory does not grow with the number of episodes
+    tables = settling_tables(iter_results(csv_path), config)
+    n_rows = int(sum(t.total.sum() for t in tables))
     text = tables_markdown(tables, config)
     if len(config.scenarios) > 1:
-        text += "\n\n## Per scenario\n\n" + scenario_summary(rows, config)
+        text += "\n\n## Per scenario\n\n" + scenario_summary(iter_results(csv_path), config)
     (out / "summary.md").write_text(text + "\n")
     from ..plots import plot_settling_heatmaps  # matplotlib: loaded while workers ran
 
@@ -105,5 +108,5 @@ def run(a: argparse.Namespace) -> int:
     plot_settling_heatmaps(heat, list(config.delays), tables[0].scales, out / "heatmap_settling.png")
     if not a.quiet:
         print(text)
-        print(f"{len(rows)} episodes in {wall:.2f} s with {jobs} job(s); wrote {out}/results.csv, config.json, summary.md, heatmap_settling.png")
+        print(f"{n_rows} episodes in {wall:.2f} s with {jobs} job(s); wrote {out}/results.csv, config.json, summary.md, heatmap_settling.png")
     return 0

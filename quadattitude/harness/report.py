@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -51,38 +51,48 @@ class SettlingTable:
         return "\n".join([f"**{self.title}**", "", head, rule, *body])
 
 
-def settling_tables(rows: list[dict[str, str]], config: SweepConfig) -> list[SettlingTable]:
-    """One table per controller (and per delay mismatch when there are several)."""
-    delays = [float(d) for d in config.delays]
+def settling_tables(rows: Iterable[Mapping[str, str]], config: SweepConfig) -> list[SettlingTable]:
+    """One table per controller (and per delay mismatch when there are several, and per
+    scenario when there are several), ordered by scenario, controller, then D_hat / D.
+
+    ``rows`` may be any iterable (e.g. :func:`~quadattitude.harness.store.iter_results`
+    streaming a results.csv in completion order): only the settling times are kept, so
+    memory grows with the converged episodes' floats, not with the rows.
+    """
+    delays = np.array([float(d) for d in config.delays])
     labels = [scale_label(s) for s in config.inertia_scales]
-    keys: dict[tuple[str, str], list[dict[str, str]]] = {}
+    index = {label: j for j, label in enumerate(labels)}
+    shape = (len(delays), len(labels))
+    worlds = list(config.worlds())
+    cells: dict[tuple[int, int, float, str], tuple[np.ndarray, np.ndarray, dict[tuple[int, int], list[float]]]] = {}
+    many_mismatch = len(config.delay_mismatch) > 1
     for r in rows:
-        mism = ""
-        if r["delay_model"] and len(config.delay_mismatch) > 1:
-            ratio = float(r["delay_model"]) / float(r["delay"]) if float(r["delay"]) else 1.0
-            mism = f", D_hat/D = {ratio:.3g}"
-        if len(config.scenarios) > 1:
-            mism = f" in {r['scenario']}" + mism
-        keys.setdefault((r["controller"], mism), []).append(r)
-    # rows come sorted by episode id: scenario, then controller, then D_hat order
+        ratio = -1.0
+        if r["delay_model"] and many_mismatch:
+            ratio = round(float(r["delay_model"]) / float(r["delay"]), 3) if float(r["delay"]) else 1.0
+        key = (worlds.index(r["scenario"]) if r["scenario"] in worlds else len(worlds), config.controllers.index(r["controller"]), ratio, r["scenario"])
+        if key not in cells:
+            cells[key] = (np.zeros(shape, dtype=np.int64), np.zeros(shape, dtype=np.int64), {})
+        conv, total, times = cells[key]
+        i = int(np.argmin(np.abs(delays - float(r["delay"]))))
+        j = index[scale_label((float(r["inertia_scale_x"]), float(r["inertia_scale_y"]), float(r["inertia_scale_z"])))]
+        total[i, j] += 1
+        if r["converged"] == "true":
+            conv[i, j] += 1
+            times.setdefault((i, j), []).append(float(r["settling_time"]))
     tables = []
-    for (name, mism), rs in keys.items():
-        shape = (len(delays), len(labels))
-        times: dict[tuple[int, int], list[float]] = {}
-        conv = np.zeros(shape, dtype=np.int64)
-        total = np.zeros(shape, dtype=np.int64)
-        for r in rs:
-            i = int(np.argmin(np.abs(np.array(delays) - float(r["delay"]))))
-            s = (float(r["inertia_scale_x"]), float(r["inertia_scale_y"]), float(r["inertia_scale_z"]))
-            j = labels.index(scale_label(s))
-            total[i, j] += 1
-            if r["converged"] == "true":
-                conv[i, j] += 1
-                times.setdefault((i, j), []).append(float(r["settling_time"]))
+    for key in sorted(cells):
+        _, c_i, ratio, scenario = key
+        conv, total, times = cells[key]
         med = np.full(shape, np.nan)
         for (i, j), ts in times.items():
             med[i, j] = float(np.median(ts))
-        tables.append(SettlingTable(f"{name}{mism}", delays, labels, med, conv, total))
+        title = config.controllers[c_i]
+        if len(config.scenarios) > 1:
+            title += f" in {scenario}"
+        if ratio >= 0:
+            title += f", D_hat/D = {ratio:.3g}"
+        tables.append(SettlingTable(title, list(delays), labels, med, conv, total))
     return tables
 
 
@@ -110,15 +120,22 @@ def tables_markdown(tables: list[SettlingTable], config: SweepConfig) -> str:
     return "\n".join(lines)
 
 
-def scenario_summary(rows: list[dict[str, str]], config: SweepConfig) -> str:
+def scenario_summary(rows: Iterable[Mapping[str, str]], config: SweepConfig) -> str:
     """Per scenario x controller x delay: converged / total, diverged, median settling time (s).
 
     Settling is judged against each scenario's own success band (recorded in the rows).
+    ``rows`` may be any iterable; only counts and settling times are kept.
     """
-    cells: dict[tuple[str, str, float], list[dict[str, str]]] = {}
+    counts: dict[tuple[str, str, float], list[int]] = {}
+    times: dict[tuple[str, str, float], list[float]] = {}
     for r in rows:
-        cells.setdefault((r["scenario"], r["controller"], float(r["delay"])), []).append(r)
-    delays = sorted({k[2] for k in cells})
+        key = (r["scenario"], r["controller"], round(float(r["delay"]), 9))
+        c = counts.setdefault(key, [0, 0])
+        c[0] += 1
+        c[1] += r["diverged"] == "true"
+        if r["converged"] == "true":
+            times.setdefault(key, []).append(float(r["settling_time"]))
+    delays = sorted({k[2] for k in counts})
     head = "| scenario | band (deg, rad/s) | controller | " + " | ".join(f"D = {d:g} s: converged, median settling (s)" for d in delays) + " |"
     lines = [head, "|---|---|---|" + "---|" * len(delays)]
     worlds = config.worlds()
@@ -126,10 +143,9 @@ def scenario_summary(rows: list[dict[str, str]], config: SweepConfig) -> str:
         for name in config.controllers:
             out = []
             for d in delays:
-                rs = cells.get((world.name, name, d), [])
-                conv = [float(r["settling_time"]) for r in rs if r["converged"] == "true"]
-                div = sum(r["diverged"] == "true" for r in rs)
+                n, div = counts.get((world.name, name, d), [0, 0])
+                conv = times.get((world.name, name, d), [])
                 med = f"{float(np.median(conv)):.2f}" if conv else "-"
-                out.append(f"{len(conv)}/{len(rs)}{f' ({div} diverged)' if div else ''}, {med}")
+                out.append(f"{len(conv)}/{n}{f' ({div} diverged)' if div else ''}, {med}")
             lines.append(f"| {world.name} | {world.success_angle_deg:g}, {world.success_rate_rad_s:g} | {name} | " + " | ".join(out) + " |")
     return "\n".join(lines)

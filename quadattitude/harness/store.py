@@ -16,7 +16,7 @@ import fcntl
 import json
 import os
 import warnings
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -26,7 +26,7 @@ import numpy as np
 from .. import _validate
 
 __all__ = [
-    "CSV_COLUMNS", "SweepRefused", "ResultsCsv", "read_results", "scan_results", "set_aside_damage",
+    "CSV_COLUMNS", "SweepRefused", "ResultsCsv", "read_results", "iter_results", "scan_results", "set_aside_damage",
     "prepare_output", "config_record", "OutputLock", "SWEEP_FILES", "DAMAGED_NAME",
 ]
 
@@ -72,6 +72,14 @@ def read_results(path: str | os.PathLike[str]) -> list[dict[str, str]]:
     return rows
 
 
+def iter_results(path: str | os.PathLike[str]) -> Iterator[dict[str, str]]:
+    """The rows of a results.csv one at a time, read line by line (memory stays flat
+    however many there are); skips what :func:`read_results` skips."""
+    for kind, item in _scan(Path(path), None):
+        if kind == "row":
+            yield item  # type: ignore[misc]
+
+
 #: Where ``--resume`` sets aside the damaged lines of ``results.csv``.
 DAMAGED_NAME = "results.damaged.txt"
 #: Files a sweep writes into ``--out``; a fresh sweep refuses a directory holding any of
@@ -92,45 +100,48 @@ def scan_results(
     ``check(row)`` returns a reason (the row does not belong to this sweep). A last line
     without its newline (a write cut short by a kill) is dropped and not reported.
     """
-    data = path.read_bytes()
-    if data and not data.endswith(b"\n"):
-        data = data[: data.rfind(b"\n") + 1]
-    lines = data.split(b"\n")[:-1] if data else []
-    if not lines:
-        return [], []
-    try:
-        header = next(csv.reader([lines[0].decode("utf-8")]))
-    except (UnicodeDecodeError, csv.Error, StopIteration):
-        header = []
-    damaged: list[tuple[int, str, str]] = []
-    if tuple(header) != CSV_COLUMNS:
-        # a damaged header is set aside too; the lines after it are read with the known columns
-        damaged.append((1, "not the results.csv header", lines[0].decode("utf-8", "replace")))
-    start = 1
     rows: list[dict[str, str]] = []
+    damaged: list[tuple[int, str, str]] = []
+    for kind, item in _scan(path, check):
+        (rows if kind == "row" else damaged).append(item)  # type: ignore[arg-type]
+    return rows, damaged
+
+
+def _scan(path: Path, check: Callable[[dict[str, str]], str | None] | None) -> Iterator[tuple[str, Any]]:
     seen: set[int] = set()
-    for number, raw in enumerate(lines[start:], start + 1):
-        try:
-            text = raw.decode("utf-8")
-        except UnicodeDecodeError as exc:
-            damaged.append((number, f"not UTF-8 ({exc.reason} at byte {exc.start})", raw.decode("utf-8", "replace")))
-            continue
-        why = None
-        try:
-            fields = next(csv.reader([text]))
-        except (csv.Error, StopIteration):
-            fields = []
-        if len(fields) != len(CSV_COLUMNS):
-            why = f"{len(fields)} fields, not {len(CSV_COLUMNS)}"
-        else:
+    with open(path, "rb") as fh:
+        for number, raw in enumerate(fh, 1):
+            if not raw.endswith(b"\n"):
+                return  # a write cut short by a kill: only ever the last line
+            raw = raw[:-1]
+            if number == 1:
+                try:
+                    header = next(csv.reader([raw.decode("utf-8")]))
+                except (UnicodeDecodeError, csv.Error, StopIteration):
+                    header = []
+                if tuple(header) != CSV_COLUMNS:
+                    # a damaged header is set aside; the lines after it are read with the known columns
+                    yield "damaged", (1, "not the results.csv header", raw.decode("utf-8", "replace"))
+                continue
+            try:
+                text = raw.decode("utf-8")
+            except UnicodeDecodeError as exc:
+                yield "damaged", (number, f"not UTF-8 ({exc.reason} at byte {exc.start})", raw.decode("utf-8", "replace"))
+                continue
+            try:
+                fields = next(csv.reader([text]))
+            except (csv.Error, StopIteration):
+                fields = []
+            if len(fields) != len(CSV_COLUMNS):
+                yield "damaged", (number, f"{len(fields)} fields, not {len(CSV_COLUMNS)}", text)
+                continue
             row = dict(zip(CSV_COLUMNS, fields))
             why = _row_problem(row, seen) or (check(row) if check else None)
-        if why:
-            damaged.append((number, why, text))
-            continue
-        seen.add(int(row["episode"]))
-        rows.append(row)
-    return rows, damaged
+            if why:
+                yield "damaged", (number, why, text)
+                continue
+            seen.add(int(row["episode"]))
+            yield "row", row
 
 
 def _row_problem(row: dict[str, str], seen: set[int]) -> str | None:
@@ -153,9 +164,12 @@ def _row_problem(row: dict[str, str], seen: set[int]) -> str | None:
     return None
 
 
-def set_aside_damage(csv_path: Path, rows: list[dict[str, str]], damaged: list[tuple[int, str, str]]) -> Path:
-    """Append the damaged lines to ``results.damaged.txt`` (line number and reason first),
-    then rewrite ``results.csv`` with the good rows only (atomically); return the side file."""
+def set_aside_damage(
+    csv_path: Path, damaged: list[tuple[int, str, str]], check: Callable[[dict[str, str]], str | None] | None = None,
+) -> Path:
+    """Append the damaged lines to ``results.damaged.txt`` (file, line number and reason
+    first), then rewrite ``results.csv`` with its good rows only (streamed, atomically);
+    return the side file."""
     side = csv_path.with_name(DAMAGED_NAME)
     with open(side, "a") as fh:
         for number, why, text in damaged:
@@ -166,11 +180,35 @@ def set_aside_damage(csv_path: Path, rows: list[dict[str, str]], damaged: list[t
     with open(tmp, "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=CSV_COLUMNS, lineterminator="\n")
         writer.writeheader()
-        writer.writerows(rows)
+        for kind, item in _scan(csv_path, check):
+            if kind == "row":
+                writer.writerow(item)
         fh.flush()
         os.fsync(fh.fileno())
     os.replace(tmp, csv_path)
     return side
+
+
+def _drop_partial_last_line(csv_path: Path) -> None:
+    """Cut a last line left without its newline by a kill, so appends start on a fresh line."""
+    with open(csv_path, "r+b") as fh:
+        size = fh.seek(0, os.SEEK_END)
+        if size == 0:
+            return
+        fh.seek(size - 1)
+        if fh.read(1) == b"\n":
+            return
+        pos = size
+        while pos > 0:
+            step = min(4096, pos)
+            fh.seek(pos - step)
+            chunk = fh.read(step)
+            nl = chunk.rfind(b"\n")
+            if nl >= 0:
+                fh.truncate(pos - step + nl + 1)
+                return
+            pos -= step
+        fh.truncate(0)
 
 
 class OutputLock:
@@ -270,18 +308,18 @@ def prepare_output(
         else:
             tell(f"--resume: {cfg_path} is missing; rebuilt from this run's options, rows checked against them")
         if csv_path.is_file():
-            rows, damaged = scan_results(csv_path, check)
+            damaged = []
+            for kind, item in _scan(csv_path, check):  # streamed: only the ids are kept
+                if kind == "row":
+                    done.add(int(item["episode"]))
+                else:
+                    damaged.append(item)
             if damaged:
-                side = set_aside_damage(csv_path, rows, damaged)
+                side = set_aside_damage(csv_path, damaged, check)
                 lines = ", ".join(str(n) for n, _, _ in damaged[:5]) + (", ..." if len(damaged) > 5 else "")
                 tell(f"--resume: {csv_path} had {len(damaged)} damaged line(s) ({lines}: {damaged[0][1]}); set aside in {side.name}, their episodes run again")
             else:
-                # drop a partial last line left by a kill, so appends start on a fresh line
-                with open(csv_path, "r+b") as fh:
-                    data = fh.read()
-                    if data and not data.endswith(b"\n"):
-                        fh.truncate(data.rfind(b"\n") + 1)
-            done = {int(r["episode"]) for r in rows}
+                _drop_partial_last_line(csv_path)
         if old is None:
             _write_config(cfg_path, record)
         return done

@@ -48,6 +48,7 @@ __all__ = [
     "episodes",
     "run_episodes",
     "run_sweep",
+    "sweep_into",
     "read_results",
     "SweepRefused",
 ]
@@ -426,7 +427,14 @@ def _chunks(todo: list[Episode], jobs: int) -> list[list[Episode]]:
     return [sorted(c, key=lambda e: e.index) for c in out if c]
 
 
-def run_sweep(
+def run_sweep(config: SweepConfig, out_dir: str | os.PathLike[str], **options: Any) -> list[dict[str, str]]:
+    """:func:`sweep_into` ``out_dir``, then all rows of its results.csv sorted by episode id
+    (for a large grid, stream them instead: :func:`~quadattitude.harness.store.iter_results`)."""
+    csv_path = sweep_into(config, out_dir, **options)
+    return sorted(read_results(csv_path), key=lambda r: int(r["episode"]))
+
+
+def sweep_into(
     config: SweepConfig,
     out_dir: str | os.PathLike[str],
     *,
@@ -438,8 +446,8 @@ def run_sweep(
     start_method: str = "fork",
     force: bool = False,
     notify: Callable[[str], None] | None = None,
-) -> list[dict[str, str]]:
-    """Run the grid into ``out_dir`` (config.json, results.csv); return all rows by episode.
+) -> Path:
+    """Run the grid into ``out_dir`` (config.json, results.csv); return the CSV's path.
 
     ``progress(done_steps, total_steps)`` is called as episodes advance. Rows are appended
     to results.csv, flushed and fsync'd as each batch finishes; ``resume=True`` runs only
@@ -487,7 +495,7 @@ def _run_locked(
     config: SweepConfig, out: Path, jobs: int, resume: bool, progress: Callable[[int, int], None] | None,
     while_waiting: Callable[[], None] | None, executor: Executor | None, start_method: str, force: bool,
     notify: Callable[[str], None] | None,
-) -> list[dict[str, str]]:
+) -> Path:
     all_eps = episodes(config)
     if executor is None:
         executor = make_executor(jobs, len(all_eps), start_method)
@@ -520,5 +528,4 @@ def _run_locked(
             progress(total, total)
     finally:
         executor.close()
-    rows = read_results(csv_path)
-    return sorted(rows, key=lambda r: int(r["episode"]))
+    return csv_path
