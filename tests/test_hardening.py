@@ -72,6 +72,9 @@ CLI_CASES = [
     (["bench", "--quick", "--initial", "random:30000"], ["720000 episodes", "200000"]),
     (["bench", "--quick", "--delays", "-0.1"], ["--delays", "-0.1"]),
     (["tune", "--controller", "lee", "--budget", "0"], ["--budget", "0"]),
+    (["tune", "--controller", "lee", "--seed", "-1"], ["--seed", "-1"]),
+    (["margin", "--initial", "random:3", "--seed", "-1"], ["--seed", "-1"]),
+    (["episode", "--controller", "lee", "--delay", "0.1", "--scenario", "noisy-imu", "--seed", "-1", "--no-plot"], ["--seed", "-1"]),
     (["tune", "--controller", "lee", "--horizon", "500"], ["--horizon", "500"]),
     (["episode", "--controller", "lee", "--delay", "1e5", "--no-plot"], ["delay = 100000 s", "longest delay"]),
     (["episode", "--controller", "lee", "--delay", "0.1", "--horizon", "1e12", "--no-plot"], ["horizon", "1e+12"]),
@@ -327,3 +330,10 @@ def test_env_and_simulate_end_a_diverging_episode_at_the_same_state(torque_x_Nm)
     assert info["t_s"] == pytest.approx(tr.t[-1], abs=1e-12)
     np.testing.assert_array_equal(info["omega_body_true"], tr.omega[-1])
     env.close()
+
+
+def test_a_refused_tune_leaves_no_new_directory(tmp_path, capsys):
+    out = tmp_path / "new"
+    rc, err = run_cli(["tune", "--controller", "lee", "--delays", "0.0005", "--out", str(out), "--quiet"], capsys)
+    assert rc == 2 and len(err) == 1 and "--delays" in err[0] and "0.0005" in err[0]
+    assert not out.exists()

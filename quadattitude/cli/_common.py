@@ -106,6 +106,16 @@ def positive_int(text: str) -> int:
     return n
 
 
+def nonnegative_int(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{one_line(repr(text))} is not an integer") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 0, got {n}")
+    return n
+
+
 def finite(text: str) -> float:
     try:
         x = float(text)
@@ -144,7 +154,7 @@ def add_delays(p: argparse.ArgumentParser, default: str = "0.05:0.3:0.05") -> No
 
 def add_initial(p: argparse.ArgumentParser, help_text: str = "'paper' or 'random:N' (uniform on SO(3), |Omega| <= 1 rad/s)") -> None:
     p.add_argument("--initial", default="paper", help=help_text)
-    p.add_argument("--seed", type=int, default=0, help="seed of the random initial conditions (default 0)")
+    p.add_argument("--seed", type=nonnegative_int, default=0, help="seed of the random initial conditions and of the scenario's noise (integer >= 0, default 0)")
 
 
 def add_horizon(p: argparse.ArgumentParser) -> None:

@@ -27,7 +27,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     b.add_argument("--scenarios", default=None, help="comma list of scenarios or TOML files instead of the suite's (id becomes +custom)")
     b.add_argument("--delays", default=None, help="delays D in s instead of the suite's: comma list and start:stop:step ranges (id becomes +custom)")
     b.add_argument("--initial", default=None, help="'random:N' starts per cell instead of the suite's 32 (8 with --quick) (id becomes +custom)")
-    b.add_argument("--seed", type=int, default=None, help="seed of the starts and the scenarios' noise (default 0; id becomes +custom)")
+    b.add_argument("--seed", type=c.nonnegative_int, default=None, help="seed of the starts and the scenarios' noise (default 0; id becomes +custom)")
     b.add_argument("--tuned", action="append", default=[], metavar="FILE",
                    help="tuned.json of quadattitude tune: its controller runs with the tuned options, per delay, in the scenario it was tuned for (repeatable)")
     c.add_plugins(b)
@@ -50,8 +50,6 @@ def suite_from_args(a: argparse.Namespace) -> Any:
         kind, n = parse_initial(a.initial)
         if kind != "random":
             raise ValueError(f"--initial {a.initial}: the benchmark runs from random:N initial conditions")
-    if a.seed is not None and a.seed < 0:
-        raise ValueError(f"--seed must be >= 0, got {a.seed}")
     return suite.with_changes(
         controllers=c.split_names(a.controllers) if a.controllers is not None else None,
         scenarios=c.split_names(a.scenarios) if a.scenarios is not None else None,

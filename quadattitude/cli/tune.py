@@ -46,10 +46,10 @@ def run(a: argparse.Namespace) -> int:
     out = Path(a.out) if a.out else c.timestamped("tune")
     target = out / "tuned.json"
     c.refuse_existing([target, out / "tuned.md"], a.force)
-    _validate.writable_dir(out, "--out")
     bar = c.Progress("tune", a.quiet)
-    with OutputLock(out):  # one tune writes into --out at a time
+    with OutputLock(out):  # one tune writes into --out at a time; a refused run leaves no new directory
         c.refuse_existing([target, out / "tuned.md"], a.force)
+        _validate.writable_dir(out, "--out")
         try:
             result = tune(spec.name, delays, scenario=a.scenario, n_initial=n, seed=a.seed, budget=a.budget,
                           horizon_s=a.horizon, fixed_options=fixed, progress=bar)
