@@ -199,7 +199,11 @@ def test_bench_tuned_gives_the_controller_its_options_in_its_scenario(tmp_path, 
 def test_bench_refuses_bad_input_in_one_line(tmp_path, capsys, args, needle):
     out = tmp_path / "x"
     argv = ["bench", *args] if "--resume" in args else ["bench", "--out", str(out), *args]
-    assert main(argv) == 2
+    try:
+        rc = main(argv)
+    except SystemExit as exc:  # argparse's own refusals
+        rc = exc.code
+    assert rc == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and needle in err[0], err
     assert not out.exists()

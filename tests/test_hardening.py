@@ -66,6 +66,8 @@ CLI_CASES = [
     (["sweep", "--controllers", LONG], ["characters"]),
     (["sweep", "--delays", LONG], ["--delays", "characters"]),
     (["sweep", "--resume", "--force"], ["--resume and --force"]),
+    (["sweep", "--delays", "0:1:1e-320"], ["--delays", "more than 100000 values"]),
+    (["sweep", "--inertia-scales", "1:1e308:1e-308"], ["--inertia-scales", "more than 100000 values"]),
     (["margin", "--mismatch-range", "-1,5", "--robustness", "mismatch"], ["--mismatch-range", "-1"]),
     (["margin", "--gain-pairs", "-2,1"], ["-2"]),
     (["bench", "--quick", "--initial", "random:200000"], ["--initial", "random:100000"]),
@@ -337,3 +339,51 @@ def test_a_refused_tune_leaves_no_new_directory(tmp_path, capsys):
     rc, err = run_cli(["tune", "--controller", "lee", "--delays", "0.0005", "--out", str(out), "--quiet"], capsys)
     assert rc == 2 and len(err) == 1 and "--delays" in err[0] and "0.0005" in err[0]
     assert not out.exists()
+
+
+def test_resume_refuses_a_missing_directory_and_a_users_files(tmp_path, capsys):
+    rc, err = run_cli(["sweep", *SMALL, "--out", str(tmp_path / "typo"), "--resume"], capsys)
+    assert rc == 2 and "does not exist" in err[0] and not (tmp_path / "typo").exists()
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "summary.md").write_text("mine\n")
+    rc, err = run_cli(["sweep", *SMALL, "--out", str(mine), "--resume"], capsys)
+    assert rc == 2 and "summary.md" in err[0] and (mine / "summary.md").read_text() == "mine\n"
+
+
+@pytest.mark.parametrize(
+    ("data", "needle"),
+    [
+        ({"format": "quadattitude-tuned/1"}, "no 'controller' name"),
+        ({"format": "quadattitude-tuned/1", "controller": "lee", "scenario": {"name": "paper"}, "delays": [{"delay_s": 0.1}]}, "delays[0] has no 'options'"),
+        ({"format": "quadattitude-tuned/1", "controller": "lee", "scenario": {"name": "paper"}, "delays": []}, "no 'delays' list"),
+    ],
+)
+def test_a_damaged_tuned_json_is_one_line_for_every_command(tmp_path, capsys, data, needle):
+    import json
+
+    path = tmp_path / "t.json"
+    path.write_text(json.dumps(data))
+    for argv in (["sweep", *SMALL, "--controllers", "lee", "--out", str(tmp_path / "s")],
+                 ["bench", "--quick", "--out", str(tmp_path / "b")],
+                 ["episode", "--controller", "lee", "--delay", "0.1", "--no-plot"]):
+        rc, err = run_cli([*argv, "--tuned", str(path)], capsys)
+        assert rc == 2 and len(err) == 1 and "is damaged" in err[0] and needle in err[0], (argv, err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.json"]
+
+
+def test_bench_refuses_two_scenarios_of_one_name(tmp_path, capsys):
+    for d in ("a", "b"):
+        (tmp_path / d).mkdir()
+        (tmp_path / d / "x.toml").write_text('base = "paper"\n')
+    rc, err = run_cli(["bench", "--quick", "--scenarios", f"{tmp_path}/a/x.toml,{tmp_path}/b/x.toml", "--out", str(tmp_path / "o")], capsys)
+    assert rc == 2 and "both named 'x'" in err[0] and not (tmp_path / "o").exists()
+
+
+def test_in_flight_actions_are_observed_inside_the_space():
+    env = gym.make("quadattitude/Attitude-v0", delay=0.01, observe_in_flight=True)
+    env.reset(seed=0)
+    obs, *_ = env.step(np.array([2.0, -3.0, 0.5]))
+    assert env.observation_space.contains(obs)
+    assert obs[-3:].tolist() == [1.0, -1.0, 0.5]  # the newest action in flight, clipped to the action space
+    env.close()

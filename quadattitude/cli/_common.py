@@ -172,7 +172,7 @@ def notice(message: str) -> None:
 
 
 def add_force(p: argparse.ArgumentParser, what: str = "files in --out") -> None:
-    p.add_argument("--force", action="store_true", help=f"overwrite {what} that already exist (default: refuse and change nothing)")
+    p.add_argument("--force", action="store_true", help=f"replace {what} (default: refuse and change nothing)")
 
 
 def refuse_existing(paths: Sequence[Path], force: bool, option: str = "--out") -> None:

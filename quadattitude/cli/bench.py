@@ -27,7 +27,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     b.add_argument("--scenarios", default=None, help="comma list of scenarios or TOML files instead of the suite's (id becomes +custom)")
     b.add_argument("--delays", default=None, help="delays D in s instead of the suite's: comma list and start:stop:step ranges (id becomes +custom)")
     b.add_argument("--initial", default=None, help="'random:N' starts per cell instead of the suite's 32 (8 with --quick) (id becomes +custom)")
-    b.add_argument("--seed", type=c.nonnegative_int, default=None, help="seed of the starts and the scenarios' noise (default 0; id becomes +custom)")
+    b.add_argument("--seed", type=c.nonnegative_int, default=None, help="seed of the starts and the scenarios' noise (default 0; another seed makes the id +custom)")
     b.add_argument("--tuned", action="append", default=[], metavar="FILE",
                    help="tuned.json of quadattitude tune: its controller runs with the tuned options, per delay, in the scenario it was tuned for (repeatable)")
     c.add_plugins(b)
@@ -60,13 +60,15 @@ def suite_from_args(a: argparse.Namespace) -> Any:
 
 
 def run(a: argparse.Namespace) -> int:
-    from ..harness.bench import run_bench
+    from ..harness.store import OutputLock
 
     if a.resume and a.out is None:
         raise ValueError("--resume needs --out DIR, the directory of the bench run to finish")
     plugins = c.load_plugins(a)
     suite = suite_from_args(a)
     out = Path(a.out) if a.out else c.timestamped("bench")
+    if a.resume and not out.is_dir():
+        raise ValueError(f"--resume: {out} does not exist; nothing to resume")
     jobs = a.jobs or c.default_jobs()
     bars: dict[str, c.Progress] = {}
 
@@ -78,6 +80,13 @@ def run(a: argparse.Namespace) -> int:
         bars[scenario](done, total)
 
     t0 = time.perf_counter()
+    with OutputLock(out):  # held until the card's files are written
+        return _bench_and_report(a, suite, out, plugins, jobs, bars, progress, t0)
+
+
+def _bench_and_report(a: argparse.Namespace, suite: Any, out: Path, plugins: Any, jobs: int, bars: dict, progress: Any, t0: float) -> int:
+    from ..harness.bench import run_bench
+
     try:
         card = run_bench(suite, out, tuned_paths=a.tuned, plugins=plugins, jobs=jobs, resume=a.resume, progress=progress,
                          force=a.force, notify=c.notice)

@@ -30,7 +30,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     c.add_initial(e, "'paper' or 'random:1' with --seed")
     e.add_argument("--json", action="store_true", help="print the metrics as JSON")
     e.add_argument("--plot", default=None, help="figure path (default results/episode-<controller>-<D>-<timestamp>.png); an existing file needs --force")
-    c.add_force(e, "the --plot file")
+    c.add_force(e, "an existing --plot file")
     e.add_argument("--no-plot", action="store_true", help="write no figure")
     c.add_quiet(e, "print nothing")
     return e

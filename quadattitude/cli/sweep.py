@@ -58,9 +58,8 @@ def _tuned(paths: list[str]) -> tuple[Any, ...]:
 def run(a: argparse.Namespace) -> int:
     from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R
     from ..harness.grid import parse_inertia_scales, parse_initial, parse_numbers, parse_set
-    from ..harness.report import scenario_summary, settling_tables, tables_markdown
-    from ..harness.store import iter_results
-    from ..harness.sweep import SweepConfig, sweep_into
+    from ..harness.store import OutputLock
+    from ..harness.sweep import SweepConfig
 
     if a.resume and a.out is None:
         raise ValueError("--resume needs --out DIR, the directory of the sweep to finish")
@@ -88,7 +87,18 @@ def run(a: argparse.Namespace) -> int:
     out = Path(a.out) if a.out else c.timestamped("sweep")
     jobs = a.jobs or c.default_jobs()
     bar = c.Progress("sweep", a.quiet)
+    if a.resume and not out.is_dir():
+        raise ValueError(f"--resume: {out} does not exist; nothing to resume")
     t0 = time.perf_counter()
+    with OutputLock(out):  # held until the reports are written, not only while episodes run
+        return _sweep_and_report(a, config, out, jobs, bar, t0)
+
+
+def _sweep_and_report(a: argparse.Namespace, config: Any, out: Path, jobs: int, bar: c.Progress, t0: float) -> int:
+    from ..harness.report import scenario_summary, settling_tables, tables_markdown
+    from ..harness.store import iter_results
+    from ..harness.sweep import sweep_into
+
     try:
         csv_path = sweep_into(config, out, jobs=jobs, resume=a.resume, progress=bar, while_waiting=_load_plotting,
                               start_method=a.start_method, force=a.force, notify=c.notice)

@@ -137,7 +137,11 @@ class InputDelay(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
     def _augment(self, observation: Any) -> Any:
         if not self.observe_in_flight:
             return observation
+        # an action outside the action space is applied as given but observed clipped to
+        # it, so the observation stays inside its declared box (ClipAction makes them agree)
         pending = self._line.in_flight().ravel().astype(self.observation_space.dtype)
+        if pending.size:
+            pending = np.clip(pending, self.observation_space.low[-pending.size:], self.observation_space.high[-pending.size:])
         return np.concatenate([np.asarray(observation), pending])
 
     def reset(

@@ -16,6 +16,7 @@ version of it for CI and for trying it out. Changing an axis makes the id
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import os
@@ -75,6 +76,12 @@ class BenchSuite:
             raise ValueError(f"the suite holds {self.n_episodes} episodes, more than {MAX_BENCH_EPISODES}; use fewer --delays or initial conditions")
         for name in self.controllers:
             controller_spec(name)
+        names: dict[str, str] = {}
+        for spec in self.scenarios:
+            world = as_scenario(spec).name
+            if world in names:
+                raise ValueError(f"--scenarios: {names[world]} and {spec} are both named {world!r}; a bench run scores each world once")
+            names[world] = spec
 
     def as_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -170,14 +177,16 @@ def run_bench(
     configs = bench_configs(suite, tuned_paths, plugins)
     for config, _ in configs.values():
         config.validate()
-    with OutputLock(out):
-        return _run_locked(suite, out, configs, tuned_paths, plugins, jobs, resume, progress, start_method, force, notify)
+    with contextlib.ExitStack() as locks:
+        # the run's directory and every scenario's sweep stay ours until the card is scored
+        locks.enter_context(OutputLock(out))
+        return _run_locked(suite, out, configs, tuned_paths, plugins, jobs, resume, progress, start_method, force, notify, locks)
 
 
 def _run_locked(
     suite: BenchSuite, out: Path, configs: dict[str, tuple[SweepConfig, dict[str, str]]], tuned_paths: Sequence[str],
     plugins: Sequence[str], jobs: int, resume: bool, progress: Callable[[str, int, int], None] | None, start_method: str,
-    force: bool, notify: Callable[[str], None] | None,
+    force: bool, notify: Callable[[str], None] | None, locks: contextlib.ExitStack,
 ) -> ScoreCard:
     record = json.loads(json.dumps({"suite": suite.as_dict(), "tuned": list(tuned_paths), "plugins": list(plugins)}))
     marker = out / "bench.json"
@@ -197,6 +206,8 @@ def _run_locked(
         if held and not force:
             raise SweepRefused(f"--out {out} already holds a bench run ({', '.join(held)}); use --resume to finish it, --force to replace it, or another --out")
         _validate.writable_dir(out, "--out")
+        for stale in ("scorecard.md", "scorecard.json", "scorecard.png"):  # --force: no old card beside the new run
+            (out / stale).unlink(missing_ok=True)
         tmp = marker.with_suffix(".json.tmp")
         tmp.write_text(json.dumps(record, indent=2) + "\n")
         os.replace(tmp, marker)
@@ -204,6 +215,7 @@ def _run_locked(
     options: dict[tuple[str, str, float], tuple[Mapping[str, Any], str]] = {}
     for name, (config, sources) in configs.items():
         sub = out / name
+        locks.enter_context(OutputLock(sub))
         tick = None if progress is None else (lambda d, t, _n=name: progress(_n, d, t))
         part = run_sweep(config, sub, jobs=jobs, resume=resume and sub.exists(), progress=tick, start_method=start_method,
                          force=force, notify=notify)

@@ -33,7 +33,10 @@ def _range(text: str, name: str) -> list[float]:
         raise ValueError(f"{name}: range {_validate.show(text)} needs a positive step")
     if stop < start:
         raise ValueError(f"{name}: range {_validate.show(text)} has stop < start")
-    count = int(math.floor((stop - start) / step + 1e-9)) + 1
+    span = (stop - start) / step
+    if not math.isfinite(span) or span > 100_000:
+        raise ValueError(f"{name}: range {_validate.show(text)} has more than 100000 values")
+    count = int(math.floor(span + 1e-9)) + 1
     if count > 100_000:
         raise ValueError(f"{name}: range {_validate.show(text)} has {count} values; at most 100000")
     # round to 12 significant digits so 0.7:1.3:0.1 gives 0.8, not 0.7999999999999999

@@ -171,7 +171,7 @@ class ScoreCard:
     def ranked(self, scenario: str) -> list[ScoreSummary]:
         """The summary rows of ``scenario``, best first (mean success, then reliable delay)."""
         rows = [s for s in self.summary if s.scenario == scenario]
-        return sorted(rows, key=lambda s: (-round(s.mean_success, 12), -(s.reliable_up_to_s or 0.0)))
+        return sorted(rows, key=lambda s: (-round(s.mean_success, 12), -(-1.0 if s.reliable_up_to_s is None else s.reliable_up_to_s)))
 
     def as_dict(self) -> dict[str, Any]:
         """JSON data: infinities (not settled) and NaNs (no value) are ``null``."""

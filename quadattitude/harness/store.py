@@ -217,16 +217,23 @@ class OutputLock:
 
     Entering creates the directory if needed; a second run on the same directory is refused
     (``SweepRefused``) at once. A directory this lock created is removed again when the run
-    is refused before writing anything into it.
+    is refused before writing anything into it. Re-entrant within a process: the CLI holds
+    it around a sweep and its reports, and the sweep's own entry does not lock again.
     """
 
     def __init__(self, path: Path, option: str = "--out") -> None:
         self.path = Path(path)
         self.option = option
         self._fd: int | None = None
+        self._key = ""
         self.created = False
 
     def __enter__(self) -> OutputLock:
+        key = os.path.realpath(self.path)
+        if key in _HELD_PATHS:  # this process already owns it (the CLI around a sweep): re-enter
+            _HELD_PATHS[key][1] += 1
+            self._key = key
+            return self
         if self.path.exists() and not self.path.is_dir():
             raise SweepRefused(f"{self.option} {self.path} exists and is not a directory")
         self.created = not self.path.exists()
@@ -241,10 +248,18 @@ class OutputLock:
             os.close(fd)
             raise SweepRefused(f"{self.option} {self.path} is in use by another quadattitude run; wait for it or choose another {self.option}") from None
         self._fd = fd
+        self._key = os.path.realpath(self.path)
         _HELD_LOCKS.add(fd)
+        _HELD_PATHS[self._key] = [fd, 1]
         return self
 
     def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
+        held = _HELD_PATHS.get(self._key)
+        if held is not None:
+            held[1] -= 1
+            if held[1] > 0:
+                return
+            del _HELD_PATHS[self._key]
         if self._fd is not None:
             _HELD_LOCKS.discard(self._fd)
             os.close(self._fd)  # releases the lock
@@ -259,6 +274,8 @@ class OutputLock:
 #: Lock descriptors this process holds; forked workers close their copies (which does not
 #: release the parent's lock).
 _HELD_LOCKS: set[int] = set()
+#: realpath -> [descriptor, depth] of the directories this process owns (re-entrant).
+_HELD_PATHS: dict[str, list[int]] = {}
 
 
 def close_inherited_locks() -> None:
@@ -269,6 +286,7 @@ def close_inherited_locks() -> None:
         except OSError:
             pass
     _HELD_LOCKS.clear()
+    _HELD_PATHS.clear()
 
 
 def prepare_output(
@@ -304,6 +322,9 @@ def prepare_output(
             if diff:
                 raise SweepRefused(f"--resume: {out_dir} was made with a different configuration: " + "; ".join(diff))
         elif not csv_path.exists():
+            held = [name for name in SWEEP_FILES if (out_dir / name).exists()]
+            if held and not force:
+                raise SweepRefused(f"--resume: {out_dir} holds no sweep but {', '.join(held)}; use --force (without --resume) to overwrite, or choose another --out")
             tell(f"--resume: {out_dir} holds no sweep yet; starting it")
         else:
             tell(f"--resume: {cfg_path} is missing; rebuilt from this run's options, rows checked against them")

@@ -464,12 +464,18 @@ def sweep_into(
     out = Path(out_dir)
     if resume and force:
         raise ValueError("--resume and --force contradict each other: finish the sweep in --out, or replace it")
+    if resume and not out.is_dir():
+        raise SweepRefused(f"--resume: {out} does not exist; nothing to resume")
     with OutputLock(out):
         return _run_locked(config, out, jobs, resume, progress, while_waiting, executor, start_method, force, notify)
 
 
-def _belongs(all_eps: Sequence[Episode], dt: float) -> Callable[[dict[str, str]], str | None]:
-    """A check that a results.csv row is the episode of its id in this grid."""
+def _belongs(all_eps: Sequence[Episode], config: SweepConfig) -> Callable[[dict[str, str]], str | None]:
+    """A check that a results.csv row is the episode of its id in this grid: same cell
+    (controller, scenario, start, delay, D_hat, inertia scale), success band and horizon.
+    What rows do not record (the seed of the starts, the gains) cannot be checked."""
+    worlds = config.worlds()
+    horizon_s = _validate.horizon_steps(config.horizon, config.control_dt) * config.control_dt
 
     def check(row: dict[str, str]) -> str | None:
         i = int(row["episode"])
@@ -486,7 +492,19 @@ def _belongs(all_eps: Sequence[Episode], dt: float) -> Callable[[dict[str, str]]
             )
         except ValueError:
             same = False
-        return None if same else f"episode {i} is not this sweep's episode {i} ({e.controller}, D = {e.delay:g} s, {e.initial}, {e.scenario})"
+        if not same:
+            return f"episode {i} is not this sweep's episode {i} ({e.controller}, D = {e.delay:g} s, {e.initial}, {e.scenario})"
+        world = worlds[e.scenario]
+        try:
+            band = (float(row["success_angle_deg"]), float(row["success_rate"]))
+            ran = float(row["end_time"])
+        except ValueError:
+            return f"episode {i}: its success band or end time is not a number"
+        if band != (world.success_angle_deg, world.success_rate_rad_s):
+            return f"episode {i} was judged with another success band ({band[0]:g} deg, {band[1]:g} rad/s)"
+        if row["diverged"] != "true" and abs(ran - horizon_s) > 1e-9:
+            return f"episode {i} ran {ran:g} s, not this sweep's horizon {horizon_s:g} s"
+        return None
 
     return check
 
@@ -497,12 +515,18 @@ def _run_locked(
     notify: Callable[[str], None] | None,
 ) -> Path:
     all_eps = episodes(config)
+    job = SweepJob(config, tuple(controller_spec(n) for n in config.controllers), tuple(config.worlds().items()))
+    done: set[int] | None = None
+    if resume:  # size the pool by the episodes left, never more workers than batches
+        done = prepare_output(config, out, resume, force=force, check=_belongs(all_eps, config), notify=notify)
+    todo_n = len(all_eps) - (len(done) if done else 0)
     if executor is None:
-        executor = make_executor(jobs, len(all_eps), start_method)
-    # workers start (and load their kernels) while the output is prepared
-    executor.start(SweepJob(config, tuple(controller_spec(n) for n in config.controllers), tuple(config.worlds().items())))
+        executor = make_executor(jobs, max(1, todo_n), start_method)
+    # a fresh sweep's workers start (and load their kernels) while the output is prepared
+    executor.start(job)
     try:
-        done = prepare_output(config, out, resume, force=force, check=_belongs(all_eps, config.control_dt), notify=notify)
+        if done is None:
+            done = prepare_output(config, out, resume, force=force, check=_belongs(all_eps, config), notify=notify)
         todo = [e for e in all_eps if e.index not in done]
         csv_path = out / "results.csv"
         n_steps = horizon_steps(config.horizon, config.control_dt)

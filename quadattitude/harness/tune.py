@@ -146,8 +146,9 @@ def tune(
     """Tune ``controller``'s tunable options for ``scenario``, separately at each delay.
 
     ``budget`` caps the candidate evaluations per delay (each is ``n_initial`` episodes);
-    ``fixed_options`` are set and not searched. CMA-ES starts at the options' defaults with a
-    step of a quarter of the (log) search range; ``seed`` seeds it, the initial conditions
+    ``fixed_options`` are set and not searched. CMA-ES starts, at the smallest delay, at the
+    options' defaults, and at each further delay at the previous delay's best, with a step
+    of a quarter of the (log) search range; ``seed`` seeds it, the initial conditions
     and the episodes' noise. ``progress(done, total)`` counts evaluations.
     """
     cma = _require_cma()
@@ -208,29 +209,33 @@ def _evaluate(
     controller: str, cands: list[dict[str, float]], fixed: Mapping[str, Any], delay: float, world: Scenario, plant: Any,
     R0: np.ndarray, w0: np.ndarray, horizon_s: float, penalty_s: float, seed: int,
 ) -> tuple[list[float], list[int]]:
-    """Objective and number settled for each candidate: one lockstep batch per <= 256 episodes."""
+    """Objective and number settled for each candidate: lockstep batches of at most 256
+    episodes (candidate x initial condition, split anywhere), so memory stays bounded."""
     n = len(R0)
-    per_batch = max(1, _MAX_BATCH // n)
-    J: list[float] = []
-    conv: list[int] = []
-    for start in range(0, len(cands), per_batch):
-        part = cands[start : start + per_batch]
+    pairs = [(c_i, i) for c_i in range(len(cands)) for i in range(n)]
+    metrics: dict[tuple[int, int], Any] = {}
+    for start in range(0, len(pairs), _MAX_BATCH):
+        part = pairs[start : start + _MAX_BATCH]
         groups = []
-        for c_i, cand in enumerate(part):
+        for c_i in dict.fromkeys(c for c, _ in part):
+            rows = [k for k, (c, _) in enumerate(part) if c == c_i]
             # one controller per candidate: the same name, its own options
-            _, g = controller_groups([(controller, delay, None)] * n, {controller: {**fixed, **cand}})
-            groups.append((g[0][0], range(c_i * n, (c_i + 1) * n)))
-        B = len(part) * n
+            _, g = controller_groups([(controller, delay, None)] * len(rows), {controller: {**fixed, **cands[c_i]}})
+            groups.append((g[0][0], range(rows[0], rows[-1] + 1)))
         res = run_batch(
-            groups, delay, horizon_s, np.tile(R0, (len(part), 1, 1)), np.tile(w0, (len(part), 1)), [plant] * B,
-            seeds=[episode_seed(seed, i % n) for i in range(B)],
+            groups, delay, horizon_s, R0[[i for _, i in part]], w0[[i for _, i in part]], [plant] * len(part),
+            seeds=[episode_seed(seed, i) for _, i in part],
             success_band=(world.success_angle_deg, world.success_rate_rad_s), delay_process=world.delay_process,
         )
-        for c_i in range(len(part)):
-            ms = [res.metrics(c_i * n + i) for i in range(n)]
-            rms = [charged_rms_deg(m.rms_angle_deg, m.diverged, m.end_time, horizon_s) for m in ms]
-            J.append(objective([m.settling_time for m in ms], horizon_s, penalty_s, rms))
-            conv.append(sum(m.converged for m in ms))
+        for k, key in enumerate(part):
+            metrics[key] = res.metrics(k)
+    J: list[float] = []
+    conv: list[int] = []
+    for c_i in range(len(cands)):
+        ms = [metrics[(c_i, i)] for i in range(n)]
+        rms = [charged_rms_deg(m.rms_angle_deg, m.diverged, m.end_time, horizon_s) for m in ms]
+        J.append(objective([m.settling_time for m in ms], horizon_s, penalty_s, rms))
+        conv.append(sum(m.converged for m in ms))
     return J, conv
 
 
@@ -245,7 +250,30 @@ def load_tuned(path: str) -> dict[str, Any]:
         raise ValueError(f"--tuned {path} is not JSON: {exc}") from None
     if not isinstance(data, dict) or data.get("format") != TUNED_FORMAT:
         raise ValueError(f"--tuned {path} is not a tuned.json written by quadattitude tune (format {TUNED_FORMAT})")
+    problem = _layout_problem(data)
+    if problem:
+        raise ValueError(f"--tuned {path} is damaged: {problem}")
     return data
+
+
+def _layout_problem(data: Mapping[str, Any]) -> str | None:
+    """What is missing or malformed in a tuned.json's data, or None."""
+    if not isinstance(data.get("controller"), str):
+        return "no 'controller' name"
+    if not isinstance(data.get("scenario"), dict) or not isinstance(data["scenario"].get("name"), str):
+        return "no 'scenario' record with a 'name'"
+    delays = data.get("delays")
+    if not isinstance(delays, list) or not delays:
+        return "no 'delays' list"
+    for i, entry in enumerate(delays):
+        if not isinstance(entry, dict):
+            return f"delays[{i}] is not a record"
+        d = entry.get("delay_s")
+        if isinstance(d, bool) or not isinstance(d, (int, float)) or not math.isfinite(d):
+            return f"delays[{i}] has no numeric 'delay_s'"
+        if not isinstance(entry.get("options"), dict):
+            return f"delays[{i}] has no 'options' record"
+    return None
 
 
 def tuned_options(data: Mapping[str, Any], delay_s: float) -> dict[str, Any]:
