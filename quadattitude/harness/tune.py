@@ -176,8 +176,9 @@ def tune(
     total = budget * len(delays)
     done = 0
     per_delay: dict[float, dict[str, Any]] = {}
+    prev: float | None = None
     for d in delays:
-        if per_delay:  # continuation: start from the best options of the previous delay
+        if prev is not None:  # continuation: start from the best options of the previous delay
             x0 = [min(max(v, a), b) for v, a, b in zip(_encode(opts, per_delay[prev]["options"]), lo, hi)]
         prev = d
         es = cma.CMAEvolutionStrategy(
