@@ -207,3 +207,25 @@ def test_bench_refuses_bad_input_in_one_line(tmp_path, capsys, args, needle):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and needle in err[0], err
     assert not out.exists()
+
+
+SHIPPED = Path(__file__).resolve().parent.parent / "benchmarks" / "tuned"
+
+
+@pytest.mark.parametrize("name", ["lee-paper", "pd-paper"])
+def test_shipped_tuned_baselines_are_linearly_stable_at_their_delays(name):
+    """The tuned gains README's score card uses: each delay's gains have an analytic Lee
+    margin (the same linearisation holds for pd: the gyroscopic term is second order) above D."""
+    from quadattitude import lee_delay_margin
+    from quadattitude.harness.tune import load_tuned
+
+    data = load_tuned(str(SHIPPED / f"{name}.json"))
+    assert [e["delay_s"] for e in data["delays"]] == pytest.approx([0.05, 0.1, 0.15, 0.2, 0.25, 0.3])
+    for e in data["delays"]:
+        margin = lee_delay_margin(e["options"]["k_R"], e["options"]["k_Omega"])
+        assert margin.min() > e["delay_s"], (e["delay_s"], margin)
+    # and the standard suite accepts them
+    from quadattitude.harness.bench import SUITES, bench_configs
+
+    configs = bench_configs(SUITES["standard"], [str(SHIPPED / f"{name}.json")])
+    assert configs["paper"][1][data["controller"]].startswith("tuned: ")
