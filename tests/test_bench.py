@@ -102,6 +102,7 @@ def test_summary_row_reliable_delay_and_ranking():
         {"suite_id": "t", "n_initial": 32, "seed": 0, "horizon_s": 10.0},
     )
     assert [s.controller for s in card.ranked("paper")] == ["b", "a"]  # 97.9 % mean success beats 86.5 %
+    assert summary["a"].rms_cvar50_mean_deg == pytest.approx(1.0)  # every row's RMS error is 1 deg
     json.dumps(card.as_dict(), allow_nan=False)  # inf and nan become null
     assert "| paper | 1 | b |" in card.markdown()
 

@@ -19,7 +19,8 @@ From the rows of a sweep over random initial conditions (one inertia scale, D_ha
 
 Per controller x scenario the summary row gives the mean success rate over the delays and
 the largest delay up to which the success rate stays >= 95 % at every delay of the suite.
-In the markdown each scenario's controllers are ranked by mean success, then by that delay.
+In the markdown each scenario's controllers are ranked by mean success, then by that delay,
+then by the mean over delays of the RMS error's CVaR0.5 (smaller first).
 """
 
 from __future__ import annotations
@@ -62,6 +63,7 @@ ESTIMATORS: dict[str, str] = {
     "saturation_mean": "mean fraction of control periods with an actuator at its limit",
     "mean_success": "mean of the success rates over the suite's delays",
     "reliable_up_to_s": "the largest suite delay up to which the success rate is >= 95 % at every delay; null when the smallest fails",
+    "rms_cvar50_mean_deg": "mean over the delays of rms_cvar50_deg; ranks controllers tied on the two above",
 }
 #: Identifies the layout of scorecard.json.
 SCORECARD_FORMAT: str = "quadattitude-scorecard/1"
@@ -150,6 +152,8 @@ class ScoreSummary:
     #: the largest suite delay up to which success >= 95 % at every delay; None if the first fails
     reliable_up_to_s: float | None
     options_source: str = "defaults"
+    #: mean over the delays of the cells' RMS-error CVaR0.5, deg (the tie-breaker of the ranking)
+    rms_cvar50_mean_deg: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -169,9 +173,12 @@ class ScoreCard:
         raise KeyError((controller, scenario, delay_s))
 
     def ranked(self, scenario: str) -> list[ScoreSummary]:
-        """The summary rows of ``scenario``, best first (mean success, then reliable delay)."""
+        """The summary rows of ``scenario``, best first: mean success, then the reliable delay,
+        then the smaller mean RMS-error CVaR0.5."""
         rows = [s for s in self.summary if s.scenario == scenario]
-        return sorted(rows, key=lambda s: (-round(s.mean_success, 12), -(-1.0 if s.reliable_up_to_s is None else s.reliable_up_to_s)))
+        return sorted(rows, key=lambda s: (
+            -round(s.mean_success, 12), -(-1.0 if s.reliable_up_to_s is None else s.reliable_up_to_s), round(s.rms_cvar50_mean_deg, 9),
+        ))
 
     def as_dict(self) -> dict[str, Any]:
         """JSON data: infinities (not settled) and NaNs (no value) are ``null``."""
@@ -202,14 +209,14 @@ class ScoreCard:
             "",
             "## Summary",
             "",
-            "| scenario | rank | controller | options | mean success | success >= 95 % up to D (s) |",
-            "|---|---|---|---|---|---|",
+            "| scenario | rank | controller | options | mean success | success >= 95 % up to D (s) | RMS error CVaR0.5, mean over D (deg) |",
+            "|---|---|---|---|---|---|---|",
         ]
         scenarios = list(dict.fromkeys(c.scenario for c in self.cells))
         for sc in scenarios:
             for rank, row in enumerate(self.ranked(sc), 1):
                 up = "-" if row.reliable_up_to_s is None else f"{row.reliable_up_to_s:g}"
-                lines.append(f"| {sc} | {rank} | {row.controller} | {row.options_source} | {100 * row.mean_success:.1f} % | {up} |")
+                lines.append(f"| {sc} | {rank} | {row.controller} | {row.options_source} | {100 * row.mean_success:.1f} % | {up} | {row.rms_cvar50_mean_deg:.2f} |")
         for sc in scenarios:
             lines += [
                 "",
@@ -303,7 +310,8 @@ def summarise(cells: Sequence[ScoreCell]) -> list[ScoreSummary]:
                 break
             reliable = c.delay_s
         sources = sorted({c.options_source for c in cs})
-        out.append(ScoreSummary(name, sc, float(np.mean([c.success_rate for c in cs])), reliable, "; ".join(sources)))
+        out.append(ScoreSummary(name, sc, float(np.mean([c.success_rate for c in cs])), reliable, "; ".join(sources),
+                                float(np.mean([c.rms_cvar50_deg for c in cs]))))
     return out
 
 
