@@ -123,7 +123,7 @@ def test_resume_refuses_a_different_configuration(tmp_path):
         (["--gains", "2,-1"], "k_Omega of --gains 2,-1 must be a positive finite number"),
         (["--initial", "random:0"], "needs a positive integer count"),
         (["--horizon", "0"], "horizon must be a positive finite"),
-        (["--jobs", "0"], "must be >= 1"),
+        (["--jobs", "0"], "must be an integer >= 1"),
         (["--bogus"], "unrecognized arguments"),
     ],
 )

@@ -218,4 +218,4 @@ def test_a_broken_entry_point_or_plugin_is_one_line_and_hides_nothing(tmp_path):
     assert raising.returncode == 2 and "RuntimeError: plugin exploded" in raising.stderr and len(raising.stderr.strip().splitlines()) == 1
     assert not (tmp_path / "x").exists()
     seed = _cli(["sweep", "--seed", "-1", "--out", str(tmp_path / "y")], tmp_path, env)
-    assert seed.returncode == 2 and "--seed must be an integer in [0, inf], got -1" in seed.stderr and not (tmp_path / "y").exists()
+    assert seed.returncode == 2 and "argument --seed: must be an integer >= 0, got -1" in seed.stderr and not (tmp_path / "y").exists()
