@@ -193,7 +193,9 @@ def test_one_run_owns_an_output_directory(tmp_path):
     assert sorted(int(r["episode"]) for r in rs) == list(range(8))
     # a --resume while a sweep runs is refused, and the sweep's rows stay exactly once
     out2 = tmp_path / "t"
-    long_args = ["sweep", "--delays", "0.05,0.1", "--inertia-scales", "0.8,0.9,1,1.1", "--horizon", "8", "--out", str(out2), "--quiet", "--jobs", "1"]
+    # long enough (128 episodes of 20 s, 10 s or more) that the resume surely starts while it runs
+    long_args = ["sweep", "--delays", "0.05,0.1", "--inertia-scales", "0.8,0.9,1,1.1", "--initial", "random:8", "--horizon", "20",
+                 "--out", str(out2), "--quiet", "--jobs", "1"]
     first = _cli(*long_args)
     for _ in range(200):
         if (out2 / "config.json").exists():
@@ -202,7 +204,7 @@ def test_one_run_owns_an_output_directory(tmp_path):
     second = _cli(*long_args, "--resume")
     assert second.wait(timeout=300) == 2 and "in use by another quadattitude run" in second.stderr.read()
     assert first.wait(timeout=300) == 0
-    assert sorted(int(r["episode"]) for r in rows(out2 / "results.csv")) == list(range(16))
+    assert sorted(int(r["episode"]) for r in rows(out2 / "results.csv")) == list(range(128))
 
 
 def test_resume_repairs_damaged_and_partial_directories(tmp_path, capsys):
