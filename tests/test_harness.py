@@ -54,8 +54,13 @@ def test_a_custom_executor_gives_the_rows_of_the_built_in_ones(tmp_path):
 def test_never_more_workers_than_episodes():
     assert isinstance(make_executor(1, 100), InProcess)
     assert isinstance(make_executor(64, 1), InProcess)
+    from quadattitude.harness.executors import available_cores
+
+    cores = available_cores()
     pool = make_executor(64, 3)
-    assert isinstance(pool, ProcessPool) and pool.workers == 3
+    assert (pool.workers if isinstance(pool, ProcessPool) else 1) == min(3, cores)  # episodes, then cores, bound it
+    many = make_executor(64, 100)
+    assert (many.workers if isinstance(many, ProcessPool) else 1) == min(64, cores)
     with pytest.raises(ValueError, match="--start-method must be one of fork, spawn, forkserver"):
         ProcessPool(2, "threads")
 

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import re
 import sys
 import time
@@ -231,10 +230,10 @@ def controller_options(args: argparse.Namespace, controllers: Sequence[str]) -> 
 
 
 def default_jobs() -> int:
-    try:
-        return max(1, len(os.sched_getaffinity(0)))
-    except AttributeError:  # pragma: no cover - not Linux
-        return max(1, os.cpu_count() or 1)
+    """All the cores this process may use."""
+    from ..harness.executors import available_cores
+
+    return available_cores()
 
 
 def timestamped(prefix: str) -> Path:

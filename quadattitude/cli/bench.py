@@ -31,7 +31,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     b.add_argument("--tuned", action="append", default=[], metavar="FILE",
                    help="tuned.json of quadattitude tune: its controller runs with the tuned options, per delay, in the scenario it was tuned for (repeatable)")
     c.add_plugins(b)
-    b.add_argument("--jobs", type=c.positive_int, default=None, help="worker processes (default: all cores)")
+    b.add_argument("--jobs", type=c.positive_int, default=None, help="worker processes (default and at most: all cores; never more than episodes)")
     c.add_out(b, "bench")
     b.add_argument("--resume", action="store_true", help="finish an interrupted bench run in --out")
     c.add_force(b, "a bench run already in --out")

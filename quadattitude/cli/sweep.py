@@ -26,7 +26,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     s.add_argument("--tuned", action="append", default=[], metavar="FILE",
                    help="tuned.json of quadattitude tune: that controller runs with its tuned options at each delay (repeatable, one per controller)")
     c.add_horizon(s)
-    s.add_argument("--jobs", type=c.positive_int, default=None, help="worker processes (default: all cores)")
+    s.add_argument("--jobs", type=c.positive_int, default=None, help="worker processes (default and at most: all cores; never more than episodes)")
     s.add_argument("--start-method", default="fork", choices=("fork", "spawn", "forkserver"),
                    help="how worker processes start (default fork; spawn re-imports the package and the plugins)")
     c.add_out(s, "sweep")

@@ -26,7 +26,7 @@ from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any, Protocol
 
-__all__ = ["BatchJob", "Executor", "InProcess", "ProcessPool", "make_executor", "START_METHODS"]
+__all__ = ["BatchJob", "Executor", "InProcess", "ProcessPool", "make_executor", "available_cores", "START_METHODS"]
 
 Rows = list[dict[str, str]]
 #: Start methods a :class:`ProcessPool` accepts.
@@ -205,10 +205,20 @@ class ProcessPool:
             self._pool = None
 
 
+def available_cores() -> int:
+    """Cores this process may run on (its CPU affinity), at least 1."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # pragma: no cover - not Linux
+        return max(1, os.cpu_count() or 1)
+
+
 def make_executor(jobs: int, n_batches_max: int, start_method: str = "fork") -> Executor:
     """:class:`InProcess` for one job (or one batch), else a :class:`ProcessPool` of at most
-    ``n_batches_max`` workers: never more processes than there is work for."""
-    workers = min(int(jobs), int(n_batches_max))
+    ``n_batches_max`` workers and at most :func:`available_cores`: never more processes than
+    there is work, or cores, for (the episodes are CPU-bound; more processes only add
+    start-up and switching, and the rows do not depend on the count)."""
+    workers = min(int(jobs), int(n_batches_max), available_cores())
     if workers <= 1:
         return InProcess()
     return ProcessPool(workers, start_method)
