@@ -230,3 +230,14 @@ def test_shipped_tuned_baselines_are_linearly_stable_at_their_delays(name):
 
     configs = bench_configs(SUITES["standard"], [str(SHIPPED / f"{name}.json")])
     assert configs["paper"][1][data["controller"]].startswith("tuned: ")
+
+
+def test_the_shipped_tuned_files_together_configure_the_standard_suite():
+    from quadattitude.harness.bench import SUITES, bench_configs
+
+    files = sorted(str(p) for p in SHIPPED.glob("*.json"))
+    assert len(files) == 6
+    configs = bench_configs(SUITES["standard"], files)
+    sources = {w: cfg[1] for w, cfg in configs.items()}
+    assert all(v.startswith("tuned: ") for v in sources["paper"].values())
+    assert sources["realistic"]["predictor"] == "defaults" and sources["realistic"]["lee"].startswith("tuned: ")
