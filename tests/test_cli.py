@@ -170,3 +170,25 @@ def test_episode_json_and_figure(tmp_path):
     assert r.returncode == 0 and "diverged: True" in r.stdout.replace("  ", "")
     r = cli("episode", "--controller", "lee", "--delay", "0.1001", "--no-plot")
     assert r.returncode == 2 and "nearest valid delays" in r.stderr and r.stderr.count("\n") == 1
+
+
+def test_version_and_a_bare_command_print_what_they_say(capsys):
+    import mujoco
+
+    import quadattitude as qa
+    from quadattitude.cli import main
+
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--version"])
+    assert exit_info.value.code == 0
+    assert capsys.readouterr().out.strip() == f"quadattitude {qa.__version__} (mujoco {mujoco.__version__})"
+    assert main([]) == 0
+    out = capsys.readouterr().out
+    for command in ("sweep", "bench", "reproduce", "episode", "margin", "scenarios", "tune"):
+        assert f"    {command}" in out
+
+
+def test_quiet_hides_the_table_and_the_bar_but_writes_the_files(tmp_path):
+    r = cli("sweep", *SMALL, "--out", str(tmp_path / "q"), "--jobs", "1", "--quiet")
+    assert r.returncode == 0 and r.stdout == "" and r.stderr == ""
+    assert (tmp_path / "q" / "summary.md").read_text().startswith("# Sweep summary")

@@ -17,9 +17,22 @@ __all__ = ["main", "build_parser", "Progress"]
 _COMMANDS = {"sweep": sweep, "bench": bench, "reproduce": reproduce, "episode": episode, "margin": margin, "scenarios": scenarios, "tune": tune}
 
 
+def _version() -> str:
+    from .. import __version__
+
+    return __version__
+
+
+def _mujoco_version() -> str:
+    import mujoco
+
+    return mujoco.__version__
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = Parser(prog="quadattitude", description="Quadrotor attitude control under input delay: MuJoCo benchmark.")
-    sub = p.add_subparsers(dest="command", required=True, parser_class=Parser)
+    p.add_argument("--version", action="version", version=f"quadattitude {_version()} (mujoco {_mujoco_version()})")
+    sub = p.add_subparsers(dest="command", parser_class=Parser, metavar="COMMAND")
     for module in _COMMANDS.values():
         module.add_parser(sub)
     return p
@@ -27,7 +40,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``quadattitude`` console script."""
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:  # a bare `quadattitude`: what it can do, not an error
+        parser.print_help()
+        return 0
     try:
         return _COMMANDS[args.command].run(args)
     except (ValueError, OSError) as exc:
