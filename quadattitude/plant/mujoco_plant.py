@@ -48,21 +48,17 @@ _CODE_TEXT = {
 }
 
 
-def _record_warning(message: str) -> None:
+def _silent_warning(message: str) -> None:
     """MuJoCo's warning handler while quadattitude runs: nothing on the terminal and no
     ``MUJOCO_LOG.TXT`` in the working directory. The warning still counts in
     ``mjData.warning``, which :meth:`BatchPlant.sense` reads into the episode's reason."""
-    _LAST_WARNING[0] = message
-
-
-_LAST_WARNING: list[str] = [""]
 
 
 def _install_warning_handler() -> None:
     # only over MuJoCo's default (print and append to MUJOCO_LOG.TXT): a user's own
     # handler stays in place
     if mujoco.get_mju_user_warning() is None:
-        mujoco.set_mju_user_warning(_record_warning)
+        mujoco.set_mju_user_warning(_silent_warning)
 
 
 _install_warning_handler()
