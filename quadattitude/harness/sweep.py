@@ -11,6 +11,7 @@ sweep. Each batch runs through :func:`quadattitude.simulator.run_batch`, the loo
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
 import math
 import os
@@ -516,9 +517,9 @@ def _run_locked(
 ) -> Path:
     all_eps = episodes(config)
     job = SweepJob(config, tuple(controller_spec(n) for n in config.controllers), tuple(config.worlds().items()))
-    done: set[int] | None = None
-    if resume:  # size the pool by the episodes left, never more workers than batches
-        done = prepare_output(config, out, resume, force=force, check=_belongs(all_eps, config), notify=notify)
+    prepare = functools.partial(prepare_output, config, out, resume, force=force, check=_belongs(all_eps, config), notify=notify)
+    # a resume knows the episodes left first, to size the pool: never more workers than batches
+    done: set[int] | None = prepare() if resume else None
     todo_n = len(all_eps) - (len(done) if done else 0)
     if executor is None:
         executor = make_executor(jobs, max(1, todo_n), start_method)
@@ -526,7 +527,7 @@ def _run_locked(
     executor.start(job)
     try:
         if done is None:
-            done = prepare_output(config, out, resume, force=force, check=_belongs(all_eps, config), notify=notify)
+            done = prepare()
         todo = [e for e in all_eps if e.index not in done]
         csv_path = out / "results.csv"
         n_steps = horizon_steps(config.horizon, config.control_dt)
