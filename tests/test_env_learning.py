@@ -214,24 +214,6 @@ def test_an_sb3_policy_acts_in_simulate_exactly_as_in_its_training_env(tmp_path)
     assert np.abs(traj.torque_cmd).max() > 0  # the policy does act
 
 
-def test_the_cli_knows_when_the_kernels_are_not_compiled_yet(tmp_path):
-    import os
-    import subprocess
-    import sys
-
-    from quadattitude._compiled import kernels_cached
-    from quadattitude.controllers import _kernels
-    from quadattitude.plant import _kernels as plant_kernels
-
-    _kernels.warm_up()
-    plant_kernels.warm_up()
-    assert kernels_cached() is True
-    code = "from quadattitude._compiled import kernels_cached; print(kernels_cached())"
-    empty = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
-                           env=dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path)))
-    assert empty.stdout.strip() == "False", empty.stderr
-
-
 def test_the_training_spec_rebuilds_the_same_env():
     env = gymnasium.make(TRAIN_ENV_ID)
     again = gymnasium.make(env.spec)

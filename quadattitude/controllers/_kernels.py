@@ -18,6 +18,10 @@ import math
 import numpy as np
 from numba import njit
 
+from .._compiled import use_packaged_cache
+
+use_packaged_cache()  # before the first @njit(cache=True): find the wheel's compiled kernels
+
 _MODE_FULL = 0  # predict R and Omega (the "predictor")
 _MODE_OMEGA = 1  # kappa on (measured R, predicted Omega) ("predictor-omega")
 

@@ -15,6 +15,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .._compiled import use_packaged_cache
+
+use_packaged_cache()  # before the first @njit(cache=True): find the wheel's compiled kernels
+
 from ._kernels import _lee_law, _quat_from_matrix, _quat_step, _rate_dot, _rkmk_theta, _write_prediction
 
 __all__ = ["predictor_lag_step", "warm_up"]

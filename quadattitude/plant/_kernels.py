@@ -13,6 +13,10 @@ import math
 import numpy as np
 from numba import njit
 
+from .._compiled import use_packaged_cache
+
+use_packaged_cache()  # before the first @njit(cache=True): find the wheel's compiled kernels
+
 #: Reason codes written by the kernels and the plant (``BatchPlant.reason`` turns them into text).
 OK = 0
 NONFINITE_STATE = 1
@@ -173,9 +177,15 @@ def warm_up() -> None:
     code = np.zeros(1, dtype=np.int8)
     quat_to_matrix(q, R)
     counts = np.zeros((1, 2, 2), dtype=np.int32)
-    sense(q, w, R, w.copy(), alive, 1.0, code, q.copy(), w.copy(), counts, np.zeros((1, 2), dtype=np.int32), np.zeros((1, 2), dtype=np.bool_))
+    # MuJoCo's bound qpos/qvel/ctrl are contiguous for some models and strided views for
+    # others: compile both layouts, so that a run never compiles what the wheel lacks
+    q_view, w_view = np.zeros((1, 8))[:, ::2], np.zeros((1, 6))[:, ::2]
+    q_view[:, 0] = 1.0
+    for qpos, qvel in ((q, w), (q_view, w_view)):
+        sense(qpos, qvel, R, w.copy(), alive, 1.0, code, q.copy(), w.copy(), counts, np.zeros((1, 2), dtype=np.int32), np.zeros((1, 2), dtype=np.bool_))
     inf = np.full(3, np.inf)
-    actuate(w, w.copy(), w.copy(), -inf, inf, alive, code, np.zeros(1, dtype=np.int64))
+    for ctrl in (w.copy(), w_view):
+        actuate(w, ctrl, w.copy(), -inf, inf, alive, code, np.zeros(1, dtype=np.int64))
     end = np.zeros(1, dtype=np.int64)
     s = np.empty((1, 1))
     record(0, R, w, w, w, end, s, s.copy(), s.copy(), np.empty((1, 1, 3, 3)), np.empty((1, 1, 3)), np.empty((1, 1, 3)), np.empty((1, 1, 3)))

@@ -1,0 +1,160 @@
+"""The compiled kernels ship with the wheel and are found from any install (quadattitude._compiled).
+
+Each check runs a fresh interpreter and asserts that warming every kernel up *compiles
+nothing*: no numba cache file is written or rewritten (numba writes one only when it compiles).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+
+import quadattitude
+from quadattitude._compiled import KERNEL_MODULES, compile_kernels
+
+PACKAGE = Path(quadattitude.__file__).parent
+ROOT = PACKAGE.parent
+
+# Prints where quadattitude came from, kernels_cached() before any kernel runs, and the numba
+# cache files (path -> mtime) under the given roots before and after warming every kernel up.
+PROBE = r"""
+import json, os, sys
+roots = sys.argv[1:]
+def files():
+    out = {}
+    for r in roots:
+        for d, _, names in os.walk(r):  # os.walk, not glob: glob's ** skips hidden .cache
+            for n in names:
+                if n.endswith((".nbi", ".nbc")):
+                    out[os.path.join(d, n)] = os.stat(os.path.join(d, n)).st_mtime_ns
+    return out
+import quadattitude
+from quadattitude._compiled import KERNEL_MODULES, kernels_cached
+import importlib
+cached = kernels_cached(lag=True)
+before = files()
+for name in KERNEL_MODULES:
+    importlib.import_module(name).warm_up()
+after = files()
+print(json.dumps({"file": quadattitude.__file__, "cached": cached, "before": before, "after": after}))
+"""
+
+
+def _probe(roots: list[Path], cwd: Path, **env: str) -> dict:
+    environ = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "PYTHONPATH")}
+    environ.update(env)
+    proc = subprocess.run([sys.executable, "-c", PROBE, *map(str, roots)], capture_output=True, text=True,
+                          timeout=600, cwd=cwd, env=environ)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def _compiled_nothing(result: dict) -> None:
+    assert result["cached"] is True
+    assert result["before"], "no cache files found at all"
+    assert result["after"] == result["before"], sorted(set(result["after"]) ^ set(result["before"]))
+
+
+def _copy_package(dest: Path, with_cache: bool) -> Path:
+    ignore = shutil.ignore_patterns("*.pyc") if with_cache else shutil.ignore_patterns("__pycache__")
+    shutil.copytree(PACKAGE, dest / "quadattitude", ignore=ignore)
+    return dest
+
+
+@pytest.fixture(scope="module")
+def shipped_files() -> list[str]:
+    """The package's own __pycache__ holds every kernel (compiled now if it did not)."""
+    files = compile_kernels()
+    assert {Path(f).parent for f in files} == {PACKAGE / "plant" / "__pycache__", PACKAGE / "controllers" / "__pycache__"}
+    return files
+
+
+def test_compile_kernels_lists_an_index_and_data_for_every_kernel(shipped_files):
+    index = [Path(f).name for f in shipped_files if f.endswith(".nbi")]
+    for name in ("sense", "actuate", "record", "quat_to_matrix", "lee_torque", "predictor_step", "predictor_lag_step"):
+        assert any(f".{name}-" in i for i in index), name
+    # every index names data files that exist (two layouts of sense and actuate)
+    assert sum(f.endswith(".nbc") for f in shipped_files) >= len(index) + 2
+    assert all(Path(f).is_file() for f in shipped_files)
+
+
+def test_kernels_compiled_nowhere_are_reported(tmp_path):
+    site = _copy_package(tmp_path / "site", with_cache=False)
+    code = "from quadattitude._compiled import kernels_cached; import quadattitude; print(quadattitude.__file__, kernels_cached())"
+    environ = dict(os.environ, PYTHONPATH=str(site), NUMBA_CACHE_DIR=str(tmp_path / "empty"))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=tmp_path, env=environ)
+    path, cached = out.stdout.split()
+    assert path.startswith(str(site)) and cached == "False", out.stderr
+
+
+def test_an_empty_numba_cache_dir_is_seeded_from_the_package(shipped_files, tmp_path):
+    cache = tmp_path / "numba-cache"
+    result = _probe([cache], cwd=tmp_path, NUMBA_CACHE_DIR=str(cache))
+    _compiled_nothing(result)
+    # the seeded files are the package's, byte for byte
+    shipped = {Path(f).name: Path(f).read_bytes() for f in shipped_files}
+    seeded = {Path(p).name: Path(p).read_bytes() for p in result["after"]}
+    assert seeded == shipped
+
+
+def _can_mount_read_only() -> bool:
+    if not hasattr(os, "geteuid") or os.geteuid() != 0 or shutil.which("unshare") is None:
+        return False
+    probe = subprocess.run(["unshare", "-m", "sh", "-c", "mount --bind /tmp /tmp && mount -o remount,bind,ro /tmp"],
+                           capture_output=True, timeout=30)
+    return probe.returncode == 0
+
+
+@pytest.mark.skipif(not _can_mount_read_only(), reason="needs root and mount namespaces (unshare -m) for a read-only mount")
+def test_a_read_only_install_finds_the_shipped_kernels(shipped_files, tmp_path):
+    site = _copy_package(tmp_path / "site", with_cache=True)
+    home = tmp_path / "home"
+    home.mkdir()
+    script = tmp_path / "probe.py"
+    script.write_text(PROBE)
+    # the package directory is read-only (EROFS even for root) inside a private mount namespace
+    cmd = f'mount --bind "{site}" "{site}" && mount -o remount,bind,ro "{site}" && ! touch "{site}/w" 2>/dev/null && exec "{sys.executable}" "{script}" "{site}" "{home}"'
+    environ = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "XDG_CACHE_HOME")}
+    environ.update(PYTHONPATH=str(site), HOME=str(home), MPLCONFIGDIR=str(home / "mpl"))
+    proc = subprocess.run(["unshare", "-m", "sh", "-c", cmd], capture_output=True, text=True, timeout=600, cwd=tmp_path, env=environ)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    result = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert result["file"].startswith(str(site))
+    _compiled_nothing(result)
+    # numba's user cache directory was seeded; nothing was written into the package
+    assert all(p.startswith((str(home / ".cache" / "numba"), str(site))) for p in result["after"])
+    seeded = [p for p in result["after"] if p.startswith(str(home))]
+    assert len(seeded) == len(shipped_files)
+
+
+@pytest.mark.skipif(os.environ.get("QUADATTITUDE_NO_PRECOMPILE") == "1", reason="precompiling disabled")
+def test_the_wheel_ships_the_compiled_kernels(tmp_path):
+    """Build the wheel as pip does (isolated build environment), install it by unpacking, and
+    warm every kernel up: nothing compiles. About 30 s: the build compiles the kernels."""
+    if not (ROOT / "hatch_build.py").is_file():
+        pytest.skip("not a source checkout")
+    dist = tmp_path / "dist"
+    build = subprocess.run([sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "-q", "-w", str(dist)],
+                           capture_output=True, text=True, timeout=900)
+    assert build.returncode == 0, build.stderr[-2000:]
+    (wheel,) = dist.glob("quadattitude-*.whl")
+    site = tmp_path / "site"
+    with zipfile.ZipFile(wheel) as zf:
+        names = zf.namelist()
+        zf.extractall(site)
+    for module in KERNEL_MODULES:
+        package, stem = module.rsplit(".", 1)
+        prefix = package.replace(".", "/") + f"/__pycache__/{stem}."
+        assert any(n.startswith(prefix) and n.endswith(".nbi") for n in names), module
+    home = tmp_path / "home"
+    home.mkdir()
+    result = _probe([site, home], cwd=tmp_path, PYTHONPATH=str(site), HOME=str(home), MPLCONFIGDIR=str(home / "mpl"))
+    assert result["file"].startswith(str(site))
+    _compiled_nothing(result)
