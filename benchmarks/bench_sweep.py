@@ -1,18 +1,29 @@
 """Speed of the harness against the physics engine's own speed, measured in one run.
 
-    python benchmarks/bench_sweep.py [--repeat 3]
+    python benchmarks/bench_sweep.py [--repeat 5] [--only standard,large,realistic]
 
-Prints:
-1. engine floor: ``mujoco.rollout`` stepping the same model (RK4, 1 ms) with zero control for
-   as many physics steps as the standard sweep takes, on all cores;
-2. the standard sweep end to end: ``quadattitude sweep`` with defaults, as a subprocess
-   (and, for insight, ``run_sweep`` in a warm process: the computing part alone);
-3. their ratio (target <= 2.0, goal 1.5), the predictor's cost per horizon step in ns
-   (target <= 100), and the real-time factor of one 10 s predictor episode at D = 0.3 s.
+For each workload, ``--repeat`` times, alternating so that both see the same load:
 
-Each figure is the best of ``--repeat`` runs: the machine is shared, and the minimum is the
-least disturbed measurement; the sweep / floor ratio is also given per run (median and range).
-The floor and the sweep alternate so that both see the same load.
+* the sweep end to end: ``quadattitude sweep ...`` as a subprocess (interpreter start,
+  imports, kernels loaded from numba's cache, the workers, CSV, summary and heatmap);
+* the **engine floor**: ``mujoco.rollout`` stepping the workload's own MuJoCo model (the
+  scenario's actuators: torque limits, motor lag) with RK4 at 1 ms, zero control, on all
+  cores, for exactly the physics steps the sweep took (diverged episodes stop early; the
+  steps are counted from the sweep's CSV);
+
+and prints the ratio sweep / floor of each run as median [min, max] against the target:
+
+=========  ======================================================  ========  ======
+workload   command                                                 episodes  target
+=========  ======================================================  ========  ======
+standard   ``quadattitude sweep``                                  84        1.5
+large      ``quadattitude sweep --initial random:25 --horizon 2``  2,100     1.25
+realistic  ``quadattitude sweep --scenarios realistic``            84        1.5
+=========  ======================================================  ========  ======
+
+Then, also median [min, max] over ``--repeat`` runs: ``run_sweep`` of the standard grid in a
+warm process (the computing part alone); the predictor's cost per horizon step for one
+vehicle and per vehicle in a batch of 8 (targets 30 ns and 8 ns); one 10 s predictor episode.
 """
 
 from __future__ import annotations
@@ -25,6 +36,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
@@ -32,16 +44,38 @@ import numpy as np
 from mujoco import rollout
 
 import quadattitude as qa
+from quadattitude.plant import scenario
+from quadattitude.plant.mujoco_plant import actuator_model
 
 
-def sweep_end_to_end(out: Path) -> tuple[float, int]:
-    """Wall time of ``quadattitude sweep`` (defaults) and the physics steps it took."""
+@dataclass(frozen=True)
+class Workload:
+    name: str
+    args: tuple[str, ...]
+    episodes: int
+    scenario: str
+    target: float
+
+
+WORKLOADS = (
+    Workload("standard", (), 84, "paper", 1.5),
+    Workload("large", ("--initial", "random:25", "--horizon", "2"), 2100, "paper", 1.25),
+    Workload("realistic", ("--scenarios", "realistic"), 84, "realistic", 1.5),
+)
+
+
+def spread(xs: list[float], fmt: str = ".2f") -> str:
+    return f"{statistics.median(xs):{fmt}} [{min(xs):{fmt}}, {max(xs):{fmt}}]"
+
+
+def sweep_end_to_end(w: Workload, out: Path) -> tuple[float, int]:
+    """Wall time of the workload's ``quadattitude sweep`` and the physics steps it took."""
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "quadattitude.cli", "sweep", "--out", str(out), "--quiet"], check=True)
+    subprocess.run([sys.executable, "-m", "quadattitude.cli", "sweep", *w.args, "--out", str(out), "--quiet"], check=True)
     wall = time.perf_counter() - t0
     with open(out / "results.csv") as fh:
         rows = list(csv.DictReader(fh))
-    assert len(rows) == 84, len(rows)
+    assert len(rows) == w.episodes, (w.name, len(rows))
     steps = sum(round(float(r["end_time"]) / qa.CONTROL_DT) for r in rows)
     return wall, steps
 
@@ -55,15 +89,18 @@ def sweep_in_process(out: Path) -> float:
     return time.perf_counter() - t0
 
 
-def engine_floor(total_steps: int, nthread: int) -> float:
+def floor_model(w: Workload) -> mujoco.MjModel:
+    """The MuJoCo model the workload's episodes step (its scenario's actuators)."""
+    return actuator_model(*scenario(w.scenario).plant_params().actuator_key)
+
+
+def engine_floor(model: mujoco.MjModel, total_steps: int, nthread: int, nbatch: int = 84) -> float:
     """Wall time of mujoco.rollout for total_steps physics steps, zero control, nthread threads."""
-    model = qa.load_model()
-    nbatch = 84
-    nstep = total_steps // nbatch
+    nstep = max(1, round(total_steps / nbatch))
     data = [mujoco.MjData(model) for _ in range(nthread)]
     d = mujoco.MjData(model)
-    d.qpos[:] = qa.so3.matrix_to_quat_wxyz(qa.PAPER_R0)
-    d.qvel[:] = qa.PAPER_OMEGA0
+    d.qpos[:4] = qa.so3.matrix_to_quat_wxyz(qa.PAPER_R0)
+    d.qvel[:3] = qa.PAPER_OMEGA0
     spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
     state0 = np.empty(mujoco.mj_stateSize(model, spec))
     mujoco.mj_getState(model, d, state0, spec)
@@ -94,46 +131,65 @@ def predictor_ns_per_step(batch: int, n_calls: int = 2000) -> float:
     return (per_call(0.3) - per_call(0.0)) / (300 * batch) * 1e9
 
 
-def episode_rtf() -> float:
-    qa.simulate("predictor", delay=0.3, horizon=0.1)  # compile / load caches
-    best = np.inf
-    for _ in range(3):
-        t0 = time.perf_counter()
-        qa.simulate("predictor", delay=0.3, horizon=10.0)
-        best = min(best, time.perf_counter() - t0)
-    return 10.0 / best, best
+def episode_wall() -> float:
+    t0 = time.perf_counter()
+    qa.simulate("predictor", delay=0.3, horizon=10.0)
+    return time.perf_counter() - t0
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--only", default=",".join(w.name for w in WORKLOADS), help="comma list of workloads")
     args = ap.parse_args()
+    names = [n for n in args.only.split(",") if n]
+    unknown = set(names) - {w.name for w in WORKLOADS}
+    if unknown:
+        ap.error(f"--only: unknown workload(s) {', '.join(sorted(unknown))}")
+    workloads = [w for w in WORKLOADS if w.name in names]
     ncpu = len(os.sched_getaffinity(0))
-    sweeps, floors, warm = [], [], []
     from quadattitude.controllers import _kernels as controller_kernels
     from quadattitude.plant import _kernels as plant_kernels
 
     controller_kernels.warm_up()
     plant_kernels.warm_up()
+    qa.simulate("predictor", delay=0.3, horizon=0.1)
+    models = {w.name: floor_model(w) for w in workloads}
+    runs: dict[str, dict[str, list[float]]] = {w.name: {"sweep": [], "floor": [], "steps": []} for w in workloads}
+    warm: list[float] = []
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(args.repeat):
-            wall, steps = sweep_end_to_end(Path(tmp) / f"s{i}")
-            sweeps.append(wall)
-            floors.append(engine_floor(steps, ncpu))
+            for w in workloads:
+                wall, steps = sweep_end_to_end(w, Path(tmp) / f"{w.name}{i}")
+                runs[w.name]["sweep"].append(wall)
+                runs[w.name]["floor"].append(engine_floor(models[w.name], steps, ncpu))
+                runs[w.name]["steps"].append(steps)
             warm.append(sweep_in_process(Path(tmp) / f"w{i}"))
-    sweep, floor, compute = min(sweeps), min(floors), min(warm)
-    ratios = [a / b for a, b in zip(sweeps, floors)]
-    ns_single = predictor_ns_per_step(1)
-    ns_batch = predictor_ns_per_step(8)
-    rtf, ep_wall = episode_rtf()
-    print(f"cores: {ncpu}; MuJoCo {mujoco.__version__}; physics steps in the standard sweep: {steps}")
-    print(f"engine floor (mujoco.rollout, zero control, {ncpu} threads): {floor:.3f} s   (runs: {', '.join(f'{x:.3f}' for x in floors)})")
-    print(f"standard sweep end to end (quadattitude sweep): {sweep:.3f} s   (runs: {', '.join(f'{x:.3f}' for x in sweeps)})")
-    print(f"sweep / floor: best {sweep / floor:.2f}; per run (each sweep over the floor beside it): median {statistics.median(ratios):.2f}, "
-          f"range {min(ratios):.2f}-{max(ratios):.2f}   (target <= 2.0, goal 1.5)")
-    print(f"run_sweep in a warm process (no interpreter start, imports, numba start-up or figures): {compute:.3f} s, {compute / floor:.2f} x the floor")
-    print(f"predictor cost per horizon step: {ns_single:.1f} ns for one vehicle, {ns_batch:.1f} ns per vehicle in a batch of 8   (target <= 100)")
-    print(f"one 10 s predictor episode at D = 0.3 s: {ep_wall:.3f} s wall, real-time factor {rtf:.1f}")
+            print(f"run {i + 1}/{args.repeat} done", file=sys.stderr, flush=True)
+    ns_single = [predictor_ns_per_step(1) for _ in range(args.repeat)]
+    ns_batch = [predictor_ns_per_step(8) for _ in range(args.repeat)]
+    ep = [episode_wall() for _ in range(args.repeat)]
+    print(f"cores: {ncpu}; MuJoCo {mujoco.__version__}; numba {__import__('numba').__version__}; "
+          f"median [min, max] of {args.repeat} runs, sweep and floor alternating\n")
+    print("| workload | episodes | physics steps | engine floor (s) | sweep end to end (s) | sweep / floor, per run | target | met |")
+    print("|---|---|---|---|---|---|---|---|")
+    floors_standard = None
+    for w in workloads:
+        r = runs[w.name]
+        ratios = [a / b for a, b in zip(r["sweep"], r["floor"])]
+        if w.name == "standard":
+            floors_standard = r["floor"]
+        met = "yes" if statistics.median(ratios) <= w.target else "no"
+        cmd = " ".join(("quadattitude sweep", *w.args))
+        print(f"| {w.name} (`{cmd}`) | {w.episodes:,} | {int(statistics.median(r['steps'])):,} | {spread(r['floor'], '.3f')} | "
+              f"{spread(r['sweep'], '.3f')} | **{spread(ratios)}** | <= {w.target:g} | {met} |")
+    print()
+    if floors_standard is not None:
+        wr = [a / b for a, b in zip(warm, floors_standard)]
+        print(f"run_sweep (standard grid) in a warm process, no start-up or figures: {spread(warm, '.3f')} s, {spread(wr)} x the floor")
+    print(f"predictor per horizon step, one vehicle: {spread(ns_single, '.1f')} ns (target <= 30)")
+    print(f"predictor per horizon step and vehicle, batch of 8: {spread(ns_batch, '.1f')} ns (target <= 8)")
+    print(f"one 10 s predictor episode at D = 0.3 s (simulate): {spread(ep, '.3f')} s, real-time factor {10 / statistics.median(ep):.1f}")
 
 
 if __name__ == "__main__":
