@@ -73,6 +73,12 @@ class DelayLine:
         self._L = int(self._steps.max()) + 1
         self._buf = np.zeros((B, self._L, self.n_inputs))
         self._rows = np.arange(B)
+        # push's gather: one slot for all rows when they share N (a view), else a take from
+        # the flattened ring (row b's slots start at b * L)
+        self._uniform = int(self._steps[0]) if np.all(self._steps == self._steps[0]) else None
+        self._flat = self._buf.reshape(B * self._L, self.n_inputs)
+        self._flat_base = self._rows * self._L
+        self._shape = (self.n_inputs,) if self._single else (B, self.n_inputs)
         self._k = 0
         self.reset()
 
@@ -133,13 +139,17 @@ class DelayLine:
         return value is a new array of the same shape: the command issued N steps ago.
         """
         u = np.asarray(command, dtype=float)
-        expected = (self.n_inputs,) if self._single else (self.batch_size, self.n_inputs)
-        if u.shape != expected:
-            raise ValueError(f"command must have shape {expected}, got {u.shape}")
-        L = self._L
-        self._buf[:, self._k % L] = u
-        out = self._buf[self._rows, (self._k - self._steps) % L]
-        self._k += 1
+        if u.shape != self._shape:
+            raise ValueError(f"command must have shape {self._shape}, got {u.shape}")
+        L, k = self._L, self._k
+        self._buf[:, k % L] = u
+        if self._uniform is not None:
+            out = self._buf[:, (k - self._uniform) % L].copy()
+        else:
+            idx = (k - self._steps) % L
+            idx += self._flat_base
+            out = self._flat.take(idx, axis=0)
+        self._k = k + 1
         return out[0] if self._single else out
 
     def in_flight(self) -> NDArray[np.float64]:
