@@ -11,7 +11,9 @@ Prints, each the median [min, max] of ``--repeat`` runs, in one process, alterna
    (issue 13's target: >= 0.5);
 3. the training id (10 ms decisions: 10 physics steps per env step), in physics steps/s;
 4. ``gymnasium.make_vec`` with 2 and 4 sub-envs, ``vectorization_mode="sync"`` and
-   ``"async"``: sub-env steps per second, so the README's advice is measured here.
+   ``"async"``: sub-env steps per second, so the README's advice is measured here;
+5. where one step's time goes: microseconds per call of each layer (bare ``mj_step``,
+   MuJoCo's batch of one, the plant's kernels, the unwrapped env, the wrapped stack).
 
 ``--against DIR`` instead times the benchmark id's single env in fresh interpreters,
 alternating this checkout with the one in DIR (``PYTHONPATH=DIR``, e.g. a ``git worktree``
@@ -72,6 +74,35 @@ def vec_rate(num_envs: int, mode: str, n: int) -> float:
     rate = (n // num_envs) * num_envs / (time.perf_counter() - t0)
     envs.close()
     return rate
+
+
+def step_costs(n: int) -> dict[str, float]:
+    """Microseconds per call of each layer of one env step, in this process: the bare
+    ``mj_step``, MuJoCo's batch of one (``Batch.step``, what the plant steps), the plant's
+    ``actuate`` + ``sense`` kernels, the unwrapped env's ``step`` and the full
+    ``gymnasium.make`` stack (delay, TimeLimit, order and passive checkers)."""
+    def per_call(f) -> float:
+        t0 = time.perf_counter()
+        for _ in range(n):
+            f()
+        return (time.perf_counter() - t0) / n * 1e6
+
+    model = qa.load_model()
+    data = mujoco.MjData(model)
+    env = gymnasium.make(ENV_ID)
+    env.reset(seed=0)
+    a = np.zeros(3)
+    inner = env.unwrapped
+    plant = inner.plant
+    out = {"bare mj_step": per_call(lambda: mujoco.mj_step(model, data))}
+    out["MuJoCo Batch.step, one sim"] = per_call(lambda: plant._sim.step(None))
+    out["plant actuate + sense"] = per_call(lambda: (plant.actuate(a[None]), plant.sense()))
+    inner.reset(seed=0)
+    out["env.unwrapped.step"] = per_call(lambda: inner.step(a))
+    env.reset(seed=0)
+    out["gymnasium.make stack"] = per_call(lambda: env.step(a))
+    env.close()
+    return out
 
 
 ONE_ENV = """
@@ -138,6 +169,11 @@ def main() -> int:
             v = runs[f"vec {k} {mode}"]
             r = [x / b for x, b in zip(v, runs["bare"])]
             print(f"| make_vec {k} envs, {mode} (sub-env steps) | {fmt(v)} | {statistics.median(r):.3f} |")
+    costs = [step_costs(n // 4) for _ in range(a.repeat)]
+    print(f"\nwhere one env step's time goes: us per call, median [min, max] of {a.repeat} runs of {n // 4:,}")
+    for key in costs[0]:
+        v = [c[key] for c in costs]
+        print(f"  {key}: {statistics.median(v):.1f} [{min(v):.1f}, {max(v):.1f}]")
     return 0
 
 

@@ -22,7 +22,8 @@ realistic  ``quadattitude sweep --scenarios realistic``            84        1.5
 =========  ======================================================  ========  ======
 
 Then, also median [min, max] over ``--repeat`` runs: ``run_sweep`` of the standard grid in a
-warm process (the computing part alone); the predictor's cost per horizon step for one
+warm process (the computing part alone) and, in one job, where its time goes (physics,
+controllers, delay line, plant bookkeeping, the rest); the predictor's cost per horizon step for one
 vehicle and per vehicle in a batch of 8 (targets 30 ns and 8 ns); one 10 s predictor episode.
 """
 
@@ -131,6 +132,53 @@ def predictor_ns_per_step(batch: int, n_calls: int = 2000) -> float:
     return (per_call(0.3) - per_call(0.0)) / (300 * batch) * 1e9
 
 
+def breakdown() -> dict[str, float]:
+    """Where the standard grid's time goes, in one warm process (``run_sweep``, one job):
+    seconds inside ``BatchPlant.step`` (MuJoCo's physics and its batch call), the
+    controllers' calls, ``DelayLine.push``, ``BatchPlant.sense``/``actuate``, and the rest
+    (the step loop, recording, setup). Timers wrap the methods; they add ~0.1 us per call."""
+    from quadattitude.controllers.lee import Lee
+    from quadattitude.controllers.predictor import Predictor
+    from quadattitude.delay import DelayLine
+    from quadattitude.plant.mujoco_plant import BatchPlant
+    from quadattitude.sweep import SweepConfig, run_sweep
+
+    acc: dict[str, float] = {}
+    saved = []
+
+    def wrap(cls: type, name: str, key: str) -> None:
+        f = cls.__dict__[name]
+        saved.append((cls, name, f))
+
+        def timed(*a, **k):
+            t0 = time.perf_counter()
+            try:
+                return f(*a, **k)
+            finally:
+                acc[key] = acc.get(key, 0.0) + time.perf_counter() - t0
+
+        setattr(cls, name, timed)
+
+    wrap(BatchPlant, "step", "physics (BatchPlant.step)")
+    wrap(Predictor, "__call__", "predictor")
+    wrap(Lee, "__call__", "lee")
+    wrap(DelayLine, "push", "delay line")
+    wrap(BatchPlant, "sense", "sense + actuate")
+    wrap(BatchPlant, "actuate", "actuate")
+    try:
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            run_sweep(SweepConfig(), Path(tmp) / "b", jobs=1)
+            total = time.perf_counter() - t0
+    finally:
+        for cls, name, f in saved:
+            setattr(cls, name, f)
+    acc["sense + actuate"] += acc.pop("actuate")
+    acc["rest"] = total - sum(acc.values())
+    acc["total"] = total
+    return acc
+
+
 def episode_wall() -> float:
     t0 = time.perf_counter()
     qa.simulate("predictor", delay=0.3, horizon=10.0)
@@ -166,6 +214,7 @@ def main() -> None:
                 runs[w.name]["steps"].append(steps)
             warm.append(sweep_in_process(Path(tmp) / f"w{i}"))
             print(f"run {i + 1}/{args.repeat} done", file=sys.stderr, flush=True)
+    parts = [breakdown() for _ in range(args.repeat)] if "standard" in names else []
     ns_single = [predictor_ns_per_step(1) for _ in range(args.repeat)]
     ns_batch = [predictor_ns_per_step(8) for _ in range(args.repeat)]
     ep = [episode_wall() for _ in range(args.repeat)]
@@ -187,6 +236,11 @@ def main() -> None:
     if floors_standard is not None:
         wr = [a / b for a, b in zip(warm, floors_standard)]
         print(f"run_sweep (standard grid) in a warm process, no start-up or figures: {spread(warm, '.3f')} s, {spread(wr)} x the floor")
+    if parts:
+        phys = [p["physics (BatchPlant.step)"] for p in parts]
+        print("where the standard grid's time goes, one warm process (run_sweep, 1 job), per run as a fraction of its physics:")
+        for key in parts[0]:
+            print(f"  {key}: {spread([p[key] for p in parts], '.2f')} s, {spread([p[key] / f for p, f in zip(parts, phys)])} x physics")
     print(f"predictor per horizon step, one vehicle: {spread(ns_single, '.1f')} ns (target <= 30)")
     print(f"predictor per horizon step and vehicle, batch of 8: {spread(ns_batch, '.1f')} ns (target <= 8)")
     print(f"one 10 s predictor episode at D = 0.3 s (simulate): {spread(ep, '.3f')} s, real-time factor {10 / statistics.median(ep):.1f}")
