@@ -108,7 +108,8 @@ def step_costs(n: int) -> dict[str, float]:
 ONE_ENV = """
 import sys
 sys.path.insert(0, {bench!r})
-import bench_env
+import bench_env, quadattitude
+assert quadattitude.__file__.startswith(sys.argv[1]), (quadattitude.__file__, sys.argv[1])
 bench_env.env_rate(bench_env.ENV_ID, 500)  # kernels loaded (or compiled) outside the timing
 print(bench_env.env_rate(bench_env.ENV_ID, {n}))
 """
@@ -122,7 +123,8 @@ def against(other: str, repeat: int, n: int) -> int:
     for _ in range(repeat):
         for name, path in (("this checkout", here), (other, other)):
             env = dict(os.environ, PYTHONPATH=os.pathsep.join([path, os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep))
-            out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+            # cwd = the checkout: ``python -c`` puts the working directory first on sys.path
+            out = subprocess.run([sys.executable, "-c", code, path], env=env, capture_output=True, text=True, cwd=path)
             if out.returncode != 0:
                 raise SystemExit(f"bench_env: {name}: {out.stderr.strip().splitlines()[-1:]}")
             runs[name].append(float(out.stdout.strip().splitlines()[-1]))

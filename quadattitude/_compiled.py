@@ -153,14 +153,20 @@ def _dispatchers(module: ModuleType) -> list[object]:
 
 
 def kernels_cached(lag: bool = False) -> bool | None:
-    """True if every kernel has an index in numba's cache that matches its source,
-    False if one has none (it will be compiled), None if numba's cache cannot be read."""
+    """True if every kernel has an entry in numba's cache that matches its source and this
+    machine's CPU, False if one has none (it will be compiled: a wheel built with another
+    numba or on another CPU), None if numba's cache cannot be read."""
     modules = [importlib.import_module(m) for m in KERNEL_MODULES if lag or not m.endswith("_lag_kernels")]
     try:
+        from numba.core.registry import cpu_target
+
+        magic = cpu_target.target_context.codegen().magic_tuple()
         for m in modules:
             for f in _dispatchers(m):
-                # numba's index: empty when missing or stale (the source changed since)
-                if not f._cache._cache_file._load_index():  # type: ignore[attr-defined]
+                # numba's index: empty when missing, stale (the source changed since) or
+                # written by another numba; its keys are (signature, CPU, bytecode hashes)
+                overloads = f._cache._cache_file._load_index()  # type: ignore[attr-defined]
+                if not any(key[1] == magic for key in overloads):
                     return False
     except Exception:  # noqa: BLE001 - numba's cache internals moved: do not guess
         return None

@@ -158,3 +158,26 @@ def test_the_wheel_ships_the_compiled_kernels(tmp_path):
     result = _probe([site, home], cwd=tmp_path, PYTHONPATH=str(site), HOME=str(home), MPLCONFIGDIR=str(home / "mpl"))
     assert result["file"].startswith(str(site))
     _compiled_nothing(result)
+
+
+def test_kernels_compiled_for_another_cpu_are_reported(shipped_files, tmp_path):
+    """An index whose entries were compiled for another CPU (a wheel built elsewhere) is a
+    cache miss for numba, so kernels_cached() says the run will compile."""
+    import pickle
+
+    cache = tmp_path / "numba-cache"
+    seeded = _probe([cache], cwd=tmp_path, NUMBA_CACHE_DIR=str(cache))  # seeds the directory
+    _compiled_nothing(seeded)
+    for index in cache.rglob("*.nbi"):
+        with open(index, "rb") as fh:
+            version = pickle.load(fh)
+            stamp, overloads = pickle.loads(fh.read())
+        foreign = {(k[0], ("x86_64-unknown-linux-gnu", "another-cpu", "+avx"), k[2]): v for k, v in overloads.items()}
+        with open(index, "wb") as fh:
+            pickle.dump(version, fh, protocol=-1)
+            fh.write(pickle.dumps((stamp, foreign), protocol=-1))
+    code = "from quadattitude._compiled import kernels_cached; print(kernels_cached())"
+    environ = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    environ["NUMBA_CACHE_DIR"] = str(cache)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=tmp_path, env=environ)
+    assert out.stdout.strip() == "False", out.stderr

@@ -26,6 +26,8 @@ from ..initial import RANDOM_RATE_MAX, sample_initial_state
 from ..metrics import DIVERGED_RATE
 from ..model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0, load_model
 from ..plant import BatchPlant, PlantParams
+from ..plant import _kernels as _plant_kernels
+from ..plant.mujoco_plant import NOT_ENDED
 from ..plant.params import episode_seed
 from ..plant.scenario import Scenario
 from ..plant.scenario import scenario as as_scenario
@@ -298,6 +300,8 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         # |u| that takes |Omega| from 0 to the observation bound in one step about the
         # lightest axis: no finite controller needs more, so the torque cost is capped there
         self._torque_cost_cap = float(_OMEGA_OBS_BOUND * np.min(moments) / CONTROL_DT)
+        self._scalars = np.empty(3)  # env_readout's tr R, |Omega|, capped |u|
+        self._zero_torque = np.zeros(3)
         self.action_space = spaces.Box(low=-1.0, high=1.0, shape=(3,), dtype=self.dtype)
 
         self._steps: int | None = None  # None until the first reset
@@ -358,8 +362,8 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         self.plant.sense()
         self._steps = 0
         self._terminated = False
-        obs = self._observation()
-        return obs, self._state_info(obs)
+        obs, info, _ = self._readout(self._zero_torque)
+        return obs, info
 
     def step(self, action: ArrayLike) -> tuple[NDArray[np.float64], SupportsFloat, bool, bool, dict[str, Any]]:
         """Hold the torque ``action * torque_scale_Nm`` for one control period (one ``mj_step``)."""
@@ -374,23 +378,19 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         self.plant.step()
         self.plant.sense()
         self._steps += 1
-        diverged = bool(self.plant.diverged[0])
-        reason = self.plant.reason(0)
+        diverged = bool(self.plant.end[0] != NOT_ENDED)
 
-        obs = self._observation()
-        info = self._state_info(obs)
+        obs, info, torque_norm = self._readout(torque_applied)
         # the costs of a diverged step are capped at the observation bound (rate) and at
         # the torque that bound takes one step to reach (torque), so every reward is finite
         rate = min(info["rate_norm_rad_s"], _OMEGA_OBS_BOUND) if math.isfinite(info["rate_norm_rad_s"]) else _OMEGA_OBS_BOUND
-        finite = np.isfinite(torque_applied).all()
-        u_abs = np.minimum(np.abs(torque_applied if finite else np.nan_to_num(torque_applied, nan=np.inf)), self._torque_cost_cap)
         cost_rate = self.rate_weight * rate * rate
-        cost_torque = self.torque_weight * min(float(np.linalg.norm(u_abs)), self._torque_cost_cap) ** 2
+        cost_torque = self.torque_weight * min(torque_norm, self._torque_cost_cap) ** 2
         reward = -(min(info["psi"], 2.0) + cost_rate + cost_torque)
         self._terminated = diverged
         info.update(cost_rate=cost_rate, cost_torque=cost_torque, torque_applied_Nm=torque_applied, diverged=diverged)
         if diverged:
-            info["diverged_reason"] = reason
+            info["diverged_reason"] = reason = self.plant.reason(0)
             if reason.startswith("MuJoCo warning "):
                 info["mujoco_warning"] = reason[len("MuJoCo warning "):]
         return obs, float(reward), diverged, False, info
@@ -423,29 +423,34 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
 
     # -- internals ------------------------------------------------------------------------
 
-    def _observation(self) -> NDArray[np.float64]:
-        # what the controller of quadattitude.simulate sees: the measured state (the true one
-        # with perfect sensors), from the plant's own kernel, so bit for bit the same. Only
-        # the terminal state of a diverged episode can leave the declared box (a huge torque
-        # or a non-finite state); it is clipped into it, info keeps the true state.
-        obs = np.concatenate([self.plant.R_measured[0].ravel(), self.plant.omega_measured[0]])
-        if not (np.abs(obs) <= self._obs_high).all():  # False for a NaN or an infinity too
-            obs = np.clip(np.nan_to_num(obs, nan=0.0, posinf=np.inf, neginf=-np.inf), -self._obs_high, self._obs_high)
-        return obs if self.dtype == np.float64 else obs.astype(self.dtype)
+    def _readout(self, torque_applied: NDArray[np.float64]) -> tuple[NDArray[np.float64], dict[str, Any], float]:
+        """The observation, the state's info and |min(|u|, cap)| of the applied torque, from
+        one kernel call (:func:`quadattitude.plant._kernels.env_readout`).
 
-    def _state_info(self, obs: NDArray[np.float64]) -> dict[str, Any]:
-        # the true state: metrics, reward and termination never use the measured one
-        R, omega_body = self.plant.R[0], self.plant.omega_body[0]
-        tr = np.trace(R)
-        return {
+        The observation is what the controller of ``quadattitude.simulate`` sees: the
+        measured state (the true one with perfect sensors), bit for bit. Only the terminal
+        state of a diverged episode can leave the declared box (a huge torque or a
+        non-finite state); it is clipped into it, and info keeps the true state. Metrics,
+        reward and termination use the true state, never the measured one.
+        """
+        p = self.plant
+        obs = np.empty(12)
+        _plant_kernels.env_readout(p.R_measured, p.omega_measured, p.R, p.omega_body, torque_applied, self._obs_high,
+                                   self._torque_cost_cap, obs, self._scalars)
+        tr, rate_norm, torque_norm = self._scalars.tolist()
+        # psi and theta from one trace, bit for bit as so3.psi and so3.attitude_error_angle
+        # (np.trace adds the diagonal in the kernel's order; this clip lets a NaN through)
+        c = 0.5 * (tr - 1.0)
+        c = -1.0 if c < -1.0 else (1.0 if c > 1.0 else c)
+        info = {
             "t_s": self.time_s,
-            "R_true": R.copy(),
-            "omega_body_true": omega_body.copy(),
-            # psi and theta from one trace (as so3.psi and so3.attitude_error_angle compute them)
-            "psi": float(0.5 * (3.0 - tr)),
-            "attitude_error_rad": float(np.arccos(np.clip(0.5 * (tr - 1.0), -1.0, 1.0))),
-            "rate_norm_rad_s": float(np.sqrt(omega_body @ omega_body)),
+            "R_true": p.R[0].copy(),
+            "omega_body_true": p.omega_body[0].copy(),
+            "psi": 0.5 * (3.0 - tr),
+            "attitude_error_rad": float(np.arccos(c)),
+            "rate_norm_rad_s": rate_norm,
         }
+        return (obs if self.dtype == np.float64 else obs.astype(self.dtype)), info, torque_norm
 
     def _initial_state(self, options: dict[str, Any]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         if not isinstance(options, dict):

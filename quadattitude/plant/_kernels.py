@@ -168,6 +168,35 @@ def record(k, R, omega, u_cmd, u_app, end, angle, rate, tnorm, R_rec, w_rec, cmd
                     R_rec[b, k, i, j] = R[b, i, j]
 
 
+@njit(cache=True)
+def env_readout(R_meas, w_meas, R, w, u_app, high, torque_cap, obs, out):  # pragma: no cover - compiled
+    """The Gymnasium env's per-step readout of row 0 in one call (numpy's calls on 3-vectors
+    cost more than their arithmetic): ``obs`` (12,) the measured R (row-major) and Omega,
+    an entry outside ``[-high, high]`` clipped into it (NaN to 0, as ``np.nan_to_num`` then
+    ``np.clip``); ``out`` (3,) tr R of the true state (the diagonal summed in order, as
+    ``np.trace``), |Omega| and |min(|u|, cap)| for the applied torque ``u_app`` (3,), a
+    non-finite entry counted as the cap."""
+    for i in range(3):
+        for j in range(3):
+            obs[3 * i + j] = R_meas[0, i, j]
+        obs[9 + i] = w_meas[0, i]
+    for i in range(12):
+        x = obs[i]
+        h = high[i]
+        if not abs(x) <= h:  # also a NaN
+            if x != x:
+                x = 0.0
+            obs[i] = min(max(x, -h), h)
+    out[0] = R[0, 0, 0] + R[0, 1, 1] + R[0, 2, 2]
+    out[1] = math.sqrt(w[0, 0] * w[0, 0] + w[0, 1] * w[0, 1] + w[0, 2] * w[0, 2])
+    s = 0.0
+    for i in range(3):
+        u = u_app[i]
+        a = min(abs(u), torque_cap) if math.isfinite(u) else torque_cap
+        s += a * a
+    out[2] = math.sqrt(s)
+
+
 def warm_up() -> None:
     """Compile (or load from cache) every plant kernel once."""
     q = np.array([[1.0, 0.0, 0.0, 0.0]])
@@ -189,3 +218,4 @@ def warm_up() -> None:
     end = np.zeros(1, dtype=np.int64)
     s = np.empty((1, 1))
     record(0, R, w, w, w, end, s, s.copy(), s.copy(), np.empty((1, 1, 3, 3)), np.empty((1, 1, 3)), np.empty((1, 1, 3)), np.empty((1, 1, 3)))
+    env_readout(R, w, R, w, np.zeros(3), np.ones(12), 1.0, np.empty(12), np.empty(3))
