@@ -181,3 +181,19 @@ def test_kernels_compiled_for_another_cpu_are_reported(shipped_files, tmp_path):
     environ["NUMBA_CACHE_DIR"] = str(cache)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=tmp_path, env=environ)
     assert out.stdout.strip() == "False", out.stderr
+
+
+def test_the_cli_says_in_one_line_when_it_will_compile(monkeypatch, capsys):
+    import quadattitude._compiled as compiled
+    from quadattitude.cli import _common
+
+    monkeypatch.setattr(_common, "_COMPILE_CHECKED", False)
+    monkeypatch.setattr(compiled, "kernels_cached", lambda lag=False: False)
+    _common.compile_notice()
+    _common.compile_notice()  # once per process
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "compiling the simulation kernels" in err[0]
+    monkeypatch.setattr(_common, "_COMPILE_CHECKED", False)
+    monkeypatch.setattr(compiled, "kernels_cached", lambda lag=False: True)
+    _common.compile_notice()
+    assert capsys.readouterr().err == ""

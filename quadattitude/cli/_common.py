@@ -77,7 +77,7 @@ def compile_notice() -> None:
     from .._compiled import kernels_cached
 
     if kernels_cached() is False:
-        notice("first run: compiling the simulation kernels (numba, 10-40 s on two cores; cached for the runs after)")
+        notice("compiling the simulation kernels: this install has none for this numba and CPU (numba, 10-40 s on two cores; cached for the runs after)")
 
 
 class Progress:
