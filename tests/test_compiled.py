@@ -19,8 +19,8 @@ import pytest
 import quadattitude
 from quadattitude._compiled import KERNEL_MODULES, compile_kernels
 
-PACKAGE = Path(quadattitude.__file__).parent
-ROOT = PACKAGE.parent
+PACKAGE = Path(quadattitude.__file__).parent  # the package under test (installed, or the tree)
+REPO = Path(__file__).resolve().parents[1]  # the checkout the tests are in: what pip builds
 
 # Prints where quadattitude came from, kernels_cached() before any kernel runs, and the numba
 # cache files (path -> mtime) under the given roots before and after warming every kernel up.
@@ -138,10 +138,10 @@ def test_a_read_only_install_finds_the_shipped_kernels(shipped_files, tmp_path):
 def test_the_wheel_ships_the_compiled_kernels(tmp_path):
     """Build the wheel as pip does (isolated build environment), install it by unpacking, and
     warm every kernel up: nothing compiles. About 30 s: the build compiles the kernels."""
-    if not (ROOT / "hatch_build.py").is_file():
-        pytest.skip("not a source checkout")
+    if not (REPO / "hatch_build.py").is_file():
+        pytest.skip("the tests are not in a source checkout")
     dist = tmp_path / "dist"
-    build = subprocess.run([sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "-q", "-w", str(dist)],
+    build = subprocess.run([sys.executable, "-m", "pip", "wheel", str(REPO), "--no-deps", "-q", "-w", str(dist)],
                            capture_output=True, text=True, timeout=900)
     assert build.returncode == 0, build.stderr[-2000:]
     (wheel,) = dist.glob("quadattitude-*.whl")
