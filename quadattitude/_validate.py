@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+
+import math
 from numbers import Real
 from pathlib import Path
 
@@ -211,7 +213,9 @@ def finite_vector(value: ArrayLike, shape: tuple[int, ...], name: str) -> NDArra
         raise ValueError(f"{name} must be a numeric array of shape {shape}, got {value!r}") from None
     if arr.shape != shape:
         raise ValueError(f"{name} must have shape {shape}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    # a few entries (an action: the env checks one per step) are checked faster in Python
+    finite = all(map(math.isfinite, arr.ravel().tolist())) if arr.size <= 16 else bool(np.isfinite(arr).all())
+    if not finite:
         raise ValueError(f"{name} must be finite, got {arr.tolist()}")
     return arr
 

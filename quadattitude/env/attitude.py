@@ -268,6 +268,7 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         nominal = _validate.inertia(PAPER_INERTIA if inertia is None else inertia, "inertia")
         moments = _validate.inertia(nominal * _inertia_scale(inertia_scale), "inertia * inertia_scale")
         self.torque_scale_Nm = _validate.gain(torque_scale_Nm, "torque_scale_Nm")
+        self._action_overflow = 0.5 * float(np.finfo(np.float64).max) / self.torque_scale_Nm  # |a| below: a * scale cannot overflow
         self.rate_weight = _validate.nonnegative(rate_weight, "rate_weight")
         self.torque_weight = _validate.nonnegative(torque_weight, "torque_weight")
         self.init_max_angle_rad = _angle_bound(init_max_angle_rad, "init_max_angle_rad")
@@ -372,8 +373,11 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         if self._terminated:
             raise RuntimeError("the episode has terminated (the state diverged); call reset() to start a new one")
         a = _validate.finite_vector(action, (3,), "action")
-        with np.errstate(over="ignore"):  # an action near the float limit: an infinite torque, a diverged step
+        if max(map(abs, a.tolist())) <= self._action_overflow:
             torque_Nm = a * self.torque_scale_Nm
+        else:  # an action near the float limit: an infinite torque, a diverged step
+            with np.errstate(over="ignore"):
+                torque_Nm = a * self.torque_scale_Nm
         torque_applied = self.plant.actuate(torque_Nm[None])[0].copy()
         self.plant.step()
         self.plant.sense()
