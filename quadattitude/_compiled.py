@@ -52,6 +52,18 @@ def _packaged(py_file: str) -> bool:
         return False
 
 
+def _copy_atomically(src: str, dest: str) -> None:
+    """Copy under a temporary name, then rename: processes seeding the same directory at
+    once (workers of one run) never read a half-written file."""
+    tmp = f"{dest}.{os.getpid()}.tmp"
+    try:
+        shutil.copyfile(src, tmp)
+        os.replace(tmp, dest)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
 def _make_locator() -> type:
     from numba.core import caching, config
 
@@ -89,8 +101,8 @@ def _make_locator() -> type:
                 base = name[: -len(".nbi")]
                 try:  # data files first, the index last: a reader never sees an index without its data
                     for data in glob.glob(os.path.join(glob.escape(self._shipped), glob.escape(base) + ".*.nbc")):
-                        shutil.copyfile(data, os.path.join(self._cache_path, os.path.basename(data)))
-                    shutil.copyfile(index, os.path.join(self._cache_path, name))
+                        _copy_atomically(data, os.path.join(self._cache_path, os.path.basename(data)))
+                    _copy_atomically(index, os.path.join(self._cache_path, name))
                 except OSError:
                     return  # a cache we cannot fill is numba's ordinary miss
 

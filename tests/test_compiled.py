@@ -197,3 +197,20 @@ def test_the_cli_says_in_one_line_when_it_will_compile(monkeypatch, capsys):
     monkeypatch.setattr(compiled, "kernels_cached", lambda lag=False: True)
     _common.compile_notice()
     assert capsys.readouterr().err == ""
+
+
+def test_processes_seeding_one_cache_dir_at_once_all_load(shipped_files, tmp_path):
+    """Workers of one run seed the same directory at once: every file is renamed into place
+    whole, so each process loads the kernels and the directory ends as the shipped files."""
+    cache = tmp_path / "numba-cache"
+    environ = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+    environ["NUMBA_CACHE_DIR"] = str(cache)
+    procs = [subprocess.Popen([sys.executable, "-c", PROBE, str(cache)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True, cwd=tmp_path, env=environ) for _ in range(4)]
+    for p in procs:
+        out, err = p.communicate(timeout=600)
+        assert p.returncode == 0, err[-2000:]
+        assert json.loads(out.strip().splitlines()[-1])["cached"] is True
+    shipped = {Path(f).name: Path(f).read_bytes() for f in shipped_files}
+    assert {p.name: p.read_bytes() for p in cache.rglob("*.nb[ic]")} == shipped
+    assert not list(cache.rglob("*.tmp"))
