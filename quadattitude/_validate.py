@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import math
-
-import math
 from numbers import Real
 from pathlib import Path
 

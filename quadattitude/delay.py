@@ -75,7 +75,8 @@ class DelayLine:
         self._rows = np.arange(B)
         # push's gather: one slot for all rows when they share N (a view), else a take from
         # the flattened ring (row b's slots start at b * L)
-        self._uniform = int(self._steps[0]) if np.all(self._steps == self._steps[0]) else None
+        n = self.delay_steps
+        self._uniform = n if isinstance(n, int) else None
         self._flat = self._buf.reshape(B * self._L, self.n_inputs)
         self._flat_base = self._rows * self._L
         self._shape = (self.n_inputs,) if self._single else (B, self.n_inputs)

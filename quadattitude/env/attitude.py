@@ -27,7 +27,6 @@ from ..metrics import DIVERGED_RATE
 from ..model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0, load_model
 from ..plant import BatchPlant, PlantParams
 from ..plant import _kernels as _plant_kernels
-from ..plant.mujoco_plant import NOT_ENDED
 from ..plant.params import episode_seed
 from ..plant.scenario import Scenario
 from ..plant.scenario import scenario as as_scenario
@@ -382,7 +381,7 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         self.plant.step()
         self.plant.sense()
         self._steps += 1
-        diverged = bool(self.plant.end[0] != NOT_ENDED)
+        diverged = bool(self.plant.diverged[0])
 
         obs, info, torque_norm = self._readout(torque_applied)
         # the costs of a diverged step are capped at the observation bound (rate) and at
