@@ -346,7 +346,14 @@ def test_paper_world_reproduces_the_previous_release_sweep(tmp_path):
     """tests/data/previous_release_sweep.csv: written by the release before the plant layer
     and scenarios (commit d223c36, `quadattitude sweep --controllers lee,predictor,predictor-omega
     --delays 0.05,0.1,0.3 --inertia-scales 0.8,1.2 --delay-mismatch 0.9,1`); every column it
-    has must come out identical, digit for digit."""
+    has must come out identical, digit for digit, except three float columns of the
+    predictors' rows.
+
+    Those kernels now let LLVM fuse multiply-adds (``_kernels._CONTRACT``): one rounding
+    per fused pair instead of two, ~1e-16 relative per step. The closed loop contracts, so
+    the rows' final rate, peak torque and effort move by at most 6.5e-14 relative (measured);
+    1e-12 bounds that with a 15x margin. Lee's law is not fused: its rows, which diverge and
+    would amplify any rounding, and every other column of every row stay digit for digit."""
     import csv
     from pathlib import Path
 
@@ -358,7 +365,13 @@ def test_paper_world_reproduces_the_previous_release_sweep(tmp_path):
                          inertia_scales=((0.8, 0.8, 0.8), (1.2, 1.2, 1.2)), delay_mismatch=(0.9, 1.0), scenarios=("paper",))
     now = run_sweep(config, tmp_path / "s", jobs=1)
     assert len(now) == len(before) == 30
-    assert [{k: r[k] for k in before[0]} for r in now] == before
+    fused = ("final_rate", "peak_torque", "effort")
+    for r, b in zip(now, before):
+        loose = fused if b["controller"] != "lee" else ()
+        assert {k: r[k] for k in b if k not in loose} == {k: v for k, v in b.items() if k not in loose}
+        for k in loose:
+            assert float(r[k]) == pytest.approx(float(b[k]), rel=1e-12, abs=0), (b["episode"], k)
+    assert sum(r["controller"] == "lee" for r in before) == 6
 
 
 @pytest.mark.parametrize("D", [0.05, 0.2])

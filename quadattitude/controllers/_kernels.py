@@ -22,11 +22,19 @@ from .._compiled import use_packaged_cache
 
 use_packaged_cache()  # before the first @njit(cache=True): find the wheel's compiled kernels
 
+#: Numba's fast-math licence for the predictor's horizon: LLVM may fuse a multiply and an
+#: add into one FMA (one rounding instead of two), nothing else; NaN and infinity keep their
+#: IEEE meaning, so a diverging state stays detectable. A prediction then differs from the
+#: unfused arithmetic by rounding (~1e-16), and a horizon step runs 1.3-1.5x faster
+#: (benchmarks/bench_sweep.py, predictor per horizon step). Lee's law kappa is not fused:
+#: it is cheap, and Lee's episodes stay digit for digit those of earlier releases.
+_CONTRACT = {"contract"}
+
 _MODE_FULL = 0  # predict R and Omega (the "predictor")
 _MODE_OMEGA = 1  # kappa on (measured R, predicted Omega) ("predictor-omega")
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=_CONTRACT)
 def _rate_dot(w0, w1, w2, u0, u1, u2, I0, I1, I2, J0, J1, J2):  # pragma: no cover - compiled
     # Omega' = I^-1 (u - Omega x I Omega), I diagonal (principal axes), J = 1 / I:
     # a multiply instead of a divide keeps the latency-bound stage chain short
@@ -66,13 +74,13 @@ LANES = 8
 _SERIES_MAX = 0.01
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=_CONTRACT)
 def _c_series(n2):  # pragma: no cover - compiled
     # c(n) = (1 - (n/2) cot(n/2)) / n^2 = 1/12 + n^2/720 + n^4/30240 + n^6/1209600 + ...
     return 1.0 / 12.0 + n2 * (1.0 / 720.0 + n2 * (1.0 / 30240.0 + n2 * (1.0 / 1209600.0)))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=_CONTRACT)
 def _c_exact(n2):  # pragma: no cover - compiled
     if n2 < _SERIES_MAX:
         return _c_series(n2)
@@ -80,7 +88,7 @@ def _c_exact(n2):  # pragma: no cover - compiled
     return (1.0 - 0.5 * n / math.tan(0.5 * n)) / n2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=_CONTRACT)
 def _exp_series(hs):  # pragma: no cover - compiled
     # hs = (angle / 2)^2: cos(angle / 2) and sin(angle / 2) / angle by their Taylor series
     c = 1.0 - hs * (0.5 - hs * (1.0 / 24.0 - hs * (1.0 / 720.0 - hs * (1.0 / 40320.0))))
@@ -88,7 +96,7 @@ def _exp_series(hs):  # pragma: no cover - compiled
     return c, s
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=_CONTRACT)
 def _exp_exact(hs):  # pragma: no cover - compiled
     if 4.0 * hs < _SERIES_MAX:
         return _exp_series(hs)
@@ -96,7 +104,7 @@ def _exp_exact(hs):  # pragma: no cover - compiled
     return math.cos(half), 0.5 * math.sin(half) / half
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=_CONTRACT)
 def _dexpinv(t0, t1, t2, w0, w1, w2, c):  # pragma: no cover - compiled
     # dexp^-1_{-theta}(w) = w + theta x w / 2 + c(|theta|) theta x (theta x w)
     x0 = t1 * w2 - t2 * w1
@@ -108,7 +116,7 @@ def _dexpinv(t0, t1, t2, w0, w1, w2, c):  # pragma: no cover - compiled
     return w0 + 0.5 * x0 + c * y0, w1 + 0.5 * x1 + c * y1, w2 + 0.5 * x2 + c * y2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=_CONTRACT)
 def _rk4_rates(w0, w1, w2, u0, u1, u2, I0, I1, I2, J0, J1, J2, h):  # pragma: no cover - compiled
     """Stage rates v, x, y and the new rate of one RK4 step of Euler's equation."""
     hh = 0.5 * h
@@ -132,7 +140,7 @@ def _rk4_rates(w0, w1, w2, u0, u1, u2, I0, I1, I2, J0, J1, J2, h):  # pragma: no
     return v0, v1, v2, x0, x1, x2, y0, y1, y2, n0, n1, n2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=_CONTRACT)
 def _rkmk_theta(w0, w1, w2, v0, v1, v2, x0, x1, x2, y0, y1, y2, h, exact):  # pragma: no cover - compiled
     """RKMK4 increment theta = h sum b_i k_i and the largest |theta_i|^2 it met."""
     hh = 0.5 * h
@@ -161,7 +169,7 @@ def _rkmk_theta(w0, w1, w2, v0, v1, v2, x0, x1, x2, y0, y1, y2, h, exact):  # pr
     return p0, p1, p2, big
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=_CONTRACT)
 def _quat_step(qw, qx, qy, qz, p0, p1, p2, exact):  # pragma: no cover - compiled
     """q * exp(theta) for the rotation vector theta = p; also |theta|^2."""
     hs = 0.25 * (p0 * p0 + p1 * p1 + p2 * p2)  # (angle / 2)^2
@@ -176,7 +184,7 @@ def _quat_step(qw, qx, qy, qz, p0, p1, p2, exact):  # pragma: no cover - compile
     return nw, nx, ny, nz, 4.0 * hs
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_CONTRACT)
 def _quat_from_matrix(R):  # pragma: no cover - compiled
     # Shepperd's method: the largest candidate first, accurate near 180 degrees
     tr = R[0, 0] + R[1, 1] + R[2, 2]
@@ -193,7 +201,7 @@ def _quat_from_matrix(R):  # pragma: no cover - compiled
     return (R[1, 0] - R[0, 1]) / s, (R[0, 2] + R[2, 0]) / s, (R[1, 2] + R[2, 1]) / s, 0.25 * s
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_CONTRACT)
 def _write_prediction(R, b, full, qw, qx, qy, qz, w0, w1, w2, R_pred, omega_pred):  # pragma: no cover - compiled
     Rp = R_pred[b]
     if full:
@@ -220,7 +228,7 @@ def _write_prediction(R, b, full, qw, qx, qy, qz, w0, w1, w2, R_pred, omega_pred
     omega_pred[b, 2] = w2
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_CONTRACT)
 def _predict_row_exact(R, omega, hist, k, N, b, col, inertia, h, R_pred, omega_pred):  # pragma: no cover - compiled
     """Prediction of row b (history column col) over its N commands in flight, with the
     closed forms where the series of :func:`_predict_series` are out of range (|Omega| of
@@ -240,7 +248,7 @@ def _predict_row_exact(R, omega, hist, k, N, b, col, inertia, h, R_pred, omega_p
     _write_prediction(R, b, N > 0, qw, qx, qy, qz, w0, w1, w2, R_pred, omega_pred)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_CONTRACT)
 def _predict_series(R, omega, hist, k, steps, order, blocks, inertia, h, lanes, R_pred, omega_pred, redo):  # pragma: no cover - compiled
     """Prediction of every row, LANES rows at a time, by the series forms; flags ``redo``.
 
@@ -414,7 +422,7 @@ def _predict_series(R, omega, hist, k, steps, order, blocks, inertia, h, lanes, 
                 _write_prediction(R, b, steps[b] > 0, QW[l], QX[l], QY[l], QZ[l], W0[l], W1[l], W2[l], R_pred, omega_pred)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_CONTRACT)
 def predictor_step(R, omega, hist, k, steps, order, blocks, inertia, h, k_R, k_Omega, mode, lanes, out, R_pred, omega_pred, redo):  # pragma: no cover - compiled
     """One control step of the predictor for a batch (eq. 10, Proposition 5).
 

@@ -19,17 +19,17 @@ from .._compiled import use_packaged_cache
 
 use_packaged_cache()  # before the first @njit(cache=True): find the wheel's compiled kernels
 
-from ._kernels import _lee_law, _quat_from_matrix, _quat_step, _rate_dot, _rkmk_theta, _write_prediction
+from ._kernels import _CONTRACT, _lee_law, _quat_from_matrix, _quat_step, _rate_dot, _rkmk_theta, _write_prediction
 
 __all__ = ["predictor_lag_step", "warm_up"]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=_CONTRACT)
 def _lag_dot(a, u, inv_tau):  # pragma: no cover - compiled
     return (u - a) * inv_tau
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=_CONTRACT)
 def _a_rk4(a, u, inv_tau, h):  # pragma: no cover - compiled
     # RK4 of the decoupled linear a' = (u - a) / tau, stage by stage as in the joint step
     hh = 0.5 * h
@@ -40,7 +40,7 @@ def _a_rk4(a, u, inv_tau, h):  # pragma: no cover - compiled
     return a + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_CONTRACT)
 def predictor_lag_step(R, omega, a_hat, hist, k, steps, inertia, h, inv_tau, k_R, k_Omega, out, R_pred, omega_pred):  # pragma: no cover - compiled
     """Torque out (B, 3) = kappa of the state predicted steps[b] periods ahead, then record it.
 
