@@ -12,6 +12,7 @@ This one class is the delay of the simulator, the Gymnasium wrapper and the swee
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -79,9 +80,16 @@ class DelayLine:
         self._uniform = n if isinstance(n, int) else None
         self._flat = self._buf.reshape(B * self._L, self.n_inputs)
         self._flat_base = self._rows * self._L
+        self._ring = self._buf[0]
         self._shape = (self.n_inputs,) if self._single else (B, self.n_inputs)
         self._k = 0
         self.reset()
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        # a copy or an unpickled line: its views must view its own buffer, not a copy of it
+        self.__dict__.update(state)
+        self._flat = self._buf.reshape(self.batch_size * self._L, self.n_inputs)
+        self._ring = self._buf[0]
 
     @property
     def delay_steps(self) -> int | NDArray[np.int64]:
@@ -143,6 +151,10 @@ class DelayLine:
         if u.shape != self._shape:
             raise ValueError(f"command must have shape {self._shape}, got {u.shape}")
         L, k = self._L, self._k
+        if self._single:  # one stream: its ring (L, n_inputs), a view of the buffer
+            self._ring[k % L] = u
+            self._k = k + 1
+            return self._ring[(k - self._uniform) % L].copy()
         self._buf[:, k % L] = u
         if self._uniform is not None:
             out = self._buf[:, (k - self._uniform) % L].copy()
@@ -151,7 +163,7 @@ class DelayLine:
             idx += self._flat_base
             out = self._flat.take(idx, axis=0)
         self._k = k + 1
-        return out[0] if self._single else out
+        return out
 
     def in_flight(self) -> NDArray[np.float64]:
         """Commands issued but not yet applied, oldest first: (N, n_inputs) or (B, N, n_inputs).

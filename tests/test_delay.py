@@ -53,6 +53,28 @@ def test_batch_with_per_stream_delays_is_a_shifted_copy_per_stream():
     np.testing.assert_array_equal(line.delay_steps, [0, 2, 5])
 
 
+@pytest.mark.parametrize("how", ["deepcopy", "pickle"])
+@pytest.mark.parametrize("delays, batch", [(0.004, None), ([0.001, 0.004], 2)])
+def test_a_copied_line_is_a_shifted_copy_of_its_own_commands(how, delays, batch):
+    """push and in_flight read views of the ring; a copy's views must view the copy's ring
+    (numpy copies a view as an array of its own), for one stream and for mixed delays."""
+    import copy
+    import pickle
+
+    rng = np.random.default_rng(2)
+    shape = (3,) if batch is None else (batch, 3)
+    cmds = rng.normal(size=(12, *shape))
+    line = DelayLine(delays, control_dt=DT, batch_size=batch)
+    ref = [line.push(u) for u in cmds[:6]]
+    twin = copy.deepcopy(line) if how == "deepcopy" else pickle.loads(pickle.dumps(line))
+    ref += [line.push(u) for u in cmds[6:]]
+    got = [twin.push(u) for u in cmds[6:]]
+    np.testing.assert_array_equal(got, ref[6:])
+    if batch is None:
+        np.testing.assert_array_equal(twin.in_flight(), line.in_flight())
+        np.testing.assert_array_equal(got[4:], cmds[6:8])  # N = 4: the commands of steps 6, 7
+
+
 def test_reset_restarts_the_line():
     line = DelayLine(0.002, control_dt=DT, n_inputs=1)
     for k in range(4):

@@ -60,6 +60,7 @@ DEFAULT_TORQUE_WEIGHT: float = 0.01
 #: the sweep's ``--initial random:N`` uses the same bound and sampler.
 DEFAULT_INIT_MAX_RATE: float = RANDOM_RATE_MAX
 
+_FLOAT64 = np.dtype(np.float64)
 # |R_ij| <= 1; the margin admits the few-ulp rounding of the quaternion -> matrix map
 # (a 180 degree turn about (1, 1, 0) / sqrt(2) gives R_01 = 1 + 2.2e-16).
 _R_ENTRY_BOUND = 1.0 + 1e-9
@@ -302,6 +303,7 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         self._torque_cost_cap = float(_OMEGA_OBS_BOUND * np.min(moments) / CONTROL_DT)
         self._scalars = np.empty(3)  # env_readout's tr R, |Omega|, capped |u|
         self._zero_torque = np.zeros(3)
+        self._torque_cmd = np.zeros((1, 3))  # the plant's command, N m, (batch of one, 3)
         self.action_space = spaces.Box(low=-1.0, high=1.0, shape=(3,), dtype=self.dtype)
 
         self._steps: int | None = None  # None until the first reset
@@ -362,7 +364,7 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         self.plant.sense()
         self._steps = 0
         self._terminated = False
-        obs, info, _ = self._readout(self._zero_torque)
+        obs, info, _ = self._readout(self._zero_torque, 0.0)
         return obs, info
 
     def step(self, action: ArrayLike) -> tuple[NDArray[np.float64], SupportsFloat, bool, bool, dict[str, Any]]:
@@ -371,19 +373,26 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
             raise RuntimeError("call reset() before step()")
         if self._terminated:
             raise RuntimeError("the episode has terminated (the state diverged); call reset() to start a new one")
-        a = _validate.finite_vector(action, (3,), "action")
-        if max(map(abs, a.tolist())) <= self._action_overflow:
-            torque_Nm = a * self.torque_scale_Nm
-        else:  # an action near the float limit: an infinite torque, a diverged step
+        if type(action) is np.ndarray and action.dtype is _FLOAT64 and action.shape == (3,):
+            x, y, z = action.tolist()  # checked below: three Python floats check fastest
+        else:
+            x, y, z = _validate.finite_vector(action, (3,), "action").tolist()
+        s, big = self.torque_scale_Nm, self._action_overflow
+        torque_cmd = self._torque_cmd
+        if abs(x) <= big and abs(y) <= big and abs(z) <= big:  # finite, and so is the torque
+            torque_cmd[0, 0], torque_cmd[0, 1], torque_cmd[0, 2] = x * s, y * s, z * s
+        else:  # a NaN or an infinity (ValueError), or near the float limit: an infinite torque
+            a = _validate.finite_vector(np.array((x, y, z)), (3,), "action")
             with np.errstate(over="ignore"):
-                torque_Nm = a * self.torque_scale_Nm
-        torque_applied = self.plant.actuate(torque_Nm[None])[0].copy()
+                np.multiply(a, s, out=torque_cmd[0])
+        torque_applied = self.plant.actuate(torque_cmd)[0].copy()
         self.plant.step()
         self.plant.sense()
         self._steps += 1
-        diverged = bool(self.plant.diverged[0])
+        diverged = self.plant.done  # the batch of one has stopped: its row diverged
 
-        obs, info, torque_norm = self._readout(torque_applied)
+        # the time of the new state (time_s's rule, which only a diverged step needs)
+        obs, info, torque_norm = self._readout(torque_applied, self.time_s if diverged else self._steps * CONTROL_DT)
         # the costs of a diverged step are capped at the observation bound (rate) and at
         # the torque that bound takes one step to reach (torque), so every reward is finite
         rate = min(info["rate_norm_rad_s"], _OMEGA_OBS_BOUND) if math.isfinite(info["rate_norm_rad_s"]) else _OMEGA_OBS_BOUND
@@ -426,7 +435,7 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
 
     # -- internals ------------------------------------------------------------------------
 
-    def _readout(self, torque_applied: NDArray[np.float64]) -> tuple[NDArray[np.float64], dict[str, Any], float]:
+    def _readout(self, torque_applied: NDArray[np.float64], t_s: float) -> tuple[NDArray[np.float64], dict[str, Any], float]:
         """The observation, the state's info and |min(|u|, cap)| of the applied torque, from
         one kernel call (:func:`quadattitude.plant._kernels.env_readout`).
 
@@ -446,7 +455,7 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         c = 0.5 * (tr - 1.0)
         c = -1.0 if c < -1.0 else (1.0 if c > 1.0 else c)
         info = {
-            "t_s": self.time_s,
+            "t_s": t_s,
             "R_true": p.R[0].copy(),
             "omega_body_true": p.omega_body[0].copy(),
             "psi": 0.5 * (3.0 - tr),

@@ -108,6 +108,7 @@ class InputDelay(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
             raise ValueError(f"observe_in_flight must be True or False, got {observe_in_flight!r}")
         self.control_dt = _validate.control_period(control_dt)
         self._action_shape: tuple[int, ...] = tuple(env.action_space.shape)
+        self._action_dtype = env.action_space.dtype
         n_inputs = int(np.prod(self._action_shape))
         # DelayLine validates the delay with the core's message (name "delay")
         self._line = DelayLine(delay_s, control_dt=self.control_dt, n_inputs=n_inputs)
@@ -177,7 +178,9 @@ class InputDelay(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         issued = _validate.finite_vector(action, self._action_shape, "action")
         # in the action space's dtype, as the inner env would receive it undelayed
         line_out = self._jitter.push(issued.reshape(1, -1))[0] if self._jitter is not None else self._line.push(issued.ravel())
-        applied = line_out.reshape(self._action_shape).astype(self.action_space.dtype)
+        applied = line_out.reshape(self._action_shape)  # a new array: push returns one
+        if applied.dtype != self._action_dtype:
+            applied = applied.astype(self._action_dtype)
         obs, reward, terminated, truncated, info = self.env.step(applied)
         info = dict(info)
         info["action_issued"] = issued.copy()
