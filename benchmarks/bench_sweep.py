@@ -23,8 +23,10 @@ realistic  ``quadattitude sweep --scenarios realistic``            84        1.5
 
 Then, also median [min, max] over ``--repeat`` runs: ``run_sweep`` of the standard grid in a
 warm process (the computing part alone) and, in one job, where its time goes (physics,
-controllers, delay line, plant bookkeeping, the rest); the predictor's cost per horizon step for one
-vehicle and per vehicle in a batch of 8 (targets 30 ns and 8 ns); one 10 s predictor episode.
+controllers, delay line, plant bookkeeping, the rest); the fixed cost (end to end minus the
+warm run) and its parts, each timed in a fresh interpreter (start, imports, a worker's numba
+set-up, matplotlib, the heatmap); the predictor's cost per horizon step for one vehicle and
+per vehicle in a batch of 8 (targets 30 ns and 8 ns); one 10 s predictor episode.
 """
 
 from __future__ import annotations
@@ -179,6 +181,37 @@ def breakdown() -> dict[str, float]:
     return acc
 
 
+STARTUP_PHASES = {
+    # what a fresh interpreter spends on each fixed cost of `quadattitude sweep`, timed inside it
+    "interpreter start and exit (the command's exit: quadattitude._startup.freeze_for_exit)": "import time; t0 = time.perf_counter()",
+    "imports before the workers fork (quadattitude.cli.sweep)": "import quadattitude.cli.sweep",
+    "a worker's set-up before its first episode (numba's target context, the cached kernels)":
+        "from quadattitude.harness.jobs import prepare_worker; prepare_worker((), ())",
+    "matplotlib and its fonts (imported while the workers run)": "from quadattitude.plots import warm_up; warm_up()",
+    "the heatmap, drawn and written after the last episode":
+        "from quadattitude.plots import plot_settling_heatmaps; import numpy as np; "
+        "plot_settling_heatmaps({'lee': np.full((6, 7), 0.5), 'predictor': np.full((6, 7), 1.5)}, "
+        "[0.05, 0.1, 0.15, 0.2, 0.25, 0.3], ['0.7', '0.8', '0.9', '1', '1.1', '1.2', '1.3'], OUT)",
+}
+
+
+def startup_phases(out: Path) -> dict[str, float]:
+    """Seconds of each :data:`STARTUP_PHASES` entry, run in that order in one fresh
+    interpreter (each timed after the ones before it), which then exits as the command
+    does; its start and exit are the process's wall time minus everything timed inside it."""
+    first, *names = STARTUP_PHASES
+    lines = [STARTUP_PHASES[first], f"OUT = {str(out)!r}", "ts = [time.perf_counter()]"]
+    for name in names:
+        lines += [STARTUP_PHASES[name], "ts.append(time.perf_counter())"]
+    lines.append("print(' '.join(str(b - a) for a, b in zip(ts, ts[1:])), ts[-1] - t0)")
+    lines.append("from quadattitude._startup import freeze_for_exit; freeze_for_exit()")
+    t0 = time.perf_counter()
+    done = subprocess.run([sys.executable, "-c", "\n".join(lines)], check=True, capture_output=True, text=True)
+    wall = time.perf_counter() - t0
+    *parts, inside = (float(x) for x in done.stdout.split())
+    return {first: wall - inside, **dict(zip(names, parts))}
+
+
 def episode_wall() -> float:
     t0 = time.perf_counter()
     qa.simulate("predictor", delay=0.3, horizon=10.0)
@@ -218,6 +251,8 @@ def main() -> None:
     ns_single = [predictor_ns_per_step(1) for _ in range(args.repeat)]
     ns_batch = [predictor_ns_per_step(8) for _ in range(args.repeat)]
     ep = [episode_wall() for _ in range(args.repeat)]
+    with tempfile.TemporaryDirectory() as tmp:
+        starts = [startup_phases(Path(tmp) / f"h{i}.png") for i in range(args.repeat)]
     print(f"cores: {ncpu}; MuJoCo {mujoco.__version__}; numba {__import__('numba').__version__}; "
           f"median [min, max] of {args.repeat} runs, sweep and floor alternating\n")
     print("| workload | episodes | physics steps | engine floor (s) | sweep end to end (s) | sweep / floor, per run | target | met |")
@@ -241,6 +276,14 @@ def main() -> None:
         print("where the standard grid's time goes, one warm process (run_sweep, 1 job), per run as a fraction of its physics:")
         for key in parts[0]:
             print(f"  {key}: {spread([p[key] for p in parts], '.2f')} s, {spread([p[key] / f for p, f in zip(parts, phys)])} x physics")
+    if floors_standard is not None:
+        fixed = [a - b for a, b in zip(runs["standard"]["sweep"], warm)]
+        print(f"fixed cost of the standard sweep (end to end minus the warm run_sweep): {spread(fixed, '.3f')} s, "
+              f"{spread([f / b for f, b in zip(fixed, floors_standard)])} x the floor; its parts, each in a fresh interpreter:")
+    else:
+        print("the fixed costs of a sweep, each in a fresh interpreter:")
+    for key in starts[0]:
+        print(f"  {key}: {spread([s_[key] for s_ in starts], '.3f')} s")
     print(f"predictor per horizon step, one vehicle: {spread(ns_single, '.1f')} ns (target <= 30)")
     print(f"predictor per horizon step and vehicle, batch of 8: {spread(ns_batch, '.1f')} ns (target <= 8)")
     print(f"one 10 s predictor episode at D = 0.3 s (simulate): {spread(ep, '.3f')} s, real-time factor {10 / statistics.median(ep):.1f}")

@@ -17,31 +17,34 @@ from importlib.metadata import PackageNotFoundError, version
 if _sys.platform.startswith("linux") and not _os.environ.get("MUJOCO_GL") and not _os.environ.get("DISPLAY") and "mujoco" not in _sys.modules:
     _os.environ["MUJOCO_GL"] = "egl"
 
-from .controllers import (
-    DEFAULT_K_OMEGA,
-    DEFAULT_K_R,
-    Controller,
-    ControllerSpec,
-    Lee,
-    Option,
-    PD,
-    Predictor,
-    PredictorLag,
-    PredictorOmega,
-    available_controllers,
-    controller_spec,
-    load_plugin,
-    make_controller,
-    register,
-)
-from .delay import DelayLine
-from .margins import lee_delay_margin
-from .metrics import EpisodeMetrics
-from .model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0, load_model, model_path
-from .plant import SCENARIOS, BatchPlant, PlantParams, Scenario
-from .simulator import Trajectory, controller_groups, run_batch, simulate
-from .env import AttitudeEnv, ControllerPolicy, register_envs
-from .wrappers import InputDelay
+from ._startup import gc_paused as _gc_paused
+
+with _gc_paused():  # the imports build ~1e5 long-lived objects: no collection walks them meanwhile
+    from .controllers import (
+        DEFAULT_K_OMEGA,
+        DEFAULT_K_R,
+        Controller,
+        ControllerSpec,
+        Lee,
+        Option,
+        PD,
+        Predictor,
+        PredictorLag,
+        PredictorOmega,
+        available_controllers,
+        controller_spec,
+        load_plugin,
+        make_controller,
+        register,
+    )
+    from .delay import DelayLine
+    from .margins import lee_delay_margin
+    from .metrics import EpisodeMetrics
+    from .model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0, load_model, model_path
+    from .plant import SCENARIOS, BatchPlant, PlantParams, Scenario
+    from .simulator import Trajectory, controller_groups, run_batch, simulate
+    from .env import AttitudeEnv, ControllerPolicy, register_envs
+    from .wrappers import InputDelay
 
 register_envs()
 

@@ -192,3 +192,44 @@ def test_quiet_hides_the_table_and_the_bar_but_writes_the_files(tmp_path):
     r = cli("sweep", *SMALL, "--out", str(tmp_path / "q"), "--jobs", "1", "--quiet")
     assert r.returncode == 0 and r.stdout == "" and r.stderr == ""
     assert (tmp_path / "q" / "summary.md").read_text().startswith("# Sweep summary")
+
+
+def test_gc_paused_restores_the_collector_and_a_library_import_never_freezes():
+    """quadattitude._startup: the collector is paused only inside the block (and stays off
+    if the caller had turned it off); importing the package leaves it on with nothing frozen."""
+    import gc
+
+    from quadattitude._startup import gc_paused
+
+    assert gc.isenabled()
+    with pytest.raises(KeyError), gc_paused():
+        assert not gc.isenabled()
+        raise KeyError("restored on the way out")
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        with gc_paused():
+            pass
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
+    probe = "import gc, quadattitude.cli; print(gc.isenabled(), gc.get_freeze_count())"
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    assert out.stdout.split() == ["True", "0"]
+
+
+def test_only_the_program_freezes_the_collector_before_it_exits():
+    """run_command_line (the console script) freezes every live object once the command is
+    done; main() called in-process does not. The command's output and exit code are intact."""
+    probe = (
+        "import gc, sys\n"
+        "from quadattitude.cli import main, run_command_line\n"
+        "assert main(['scenarios']) == 0 and gc.get_freeze_count() == 0\n"
+        "sys.argv = ['quadattitude', 'scenarios', '--nope']\n"
+        "try:\n    run_command_line()\nexcept SystemExit as e:\n    code = e.code\n"
+        "print('frozen', gc.get_freeze_count() > 0, 'code', code)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    assert out.stdout.split()[-4:] == ["frozen", "True", "code", "2"]
+    assert "paper" in out.stdout  # main(['scenarios']) printed the scenario list
+    assert out.stderr.count("\n") == 1 and "--nope" in out.stderr  # argparse's one line

@@ -9,10 +9,13 @@ import argparse
 import sys
 from collections.abc import Sequence
 
-from . import bench, episode, margin, reproduce, scenarios, sweep, tune
-from ._common import Parser, Progress, one_line
+from .._startup import gc_paused
 
-__all__ = ["main", "build_parser", "Progress"]
+with gc_paused():  # the commands import the harness and the analysis (quadattitude._startup)
+    from . import bench, episode, margin, reproduce, scenarios, sweep, tune
+    from ._common import Parser, Progress, one_line
+
+__all__ = ["main", "run_command_line", "build_parser", "Progress"]
 
 _COMMANDS = {"sweep": sweep, "bench": bench, "reproduce": reproduce, "episode": episode, "margin": margin, "scenarios": scenarios, "tune": tune}
 
@@ -36,6 +39,19 @@ def build_parser() -> argparse.ArgumentParser:
     for module in _COMMANDS.values():
         module.add_parser(sub)
     return p
+
+
+def run_command_line() -> int:
+    """The ``quadattitude`` program (console script, ``python -m quadattitude.cli``):
+    :func:`main` on ``sys.argv``, then :func:`quadattitude._startup.freeze_for_exit`, which
+    saves the 0.3-0.4 s the interpreter's final garbage collections would take. In-process
+    callers (tests, notebooks) call :func:`main`, which leaves the collector alone."""
+    from .._startup import freeze_for_exit
+
+    try:
+        return main()
+    finally:
+        freeze_for_exit()
 
 
 def main(argv: Sequence[str] | None = None) -> int:

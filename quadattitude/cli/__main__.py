@@ -1,5 +1,5 @@
 """``python -m quadattitude.cli``."""
 
-from . import main
+from . import run_command_line
 
-raise SystemExit(main())
+raise SystemExit(run_command_line())

@@ -83,6 +83,7 @@ def run_batch_items(batch: EpisodeBatch, tick: Callable[[int], None] | None = No
 def prepare_worker(plugins: Sequence[str], specs: Sequence[ControllerSpec]) -> None:
     """In a worker before its first batch: import the plugins, register the controllers
     registered at run time in the parent, and load the compiled kernels."""
+    from .._startup import gc_paused
     from ..controllers import _kernels, _lag_kernels, load_plugin
     from ..controllers.base import _REGISTRY, register_spec
     from ..plant import _kernels as plant_kernels
@@ -93,10 +94,11 @@ def prepare_worker(plugins: Sequence[str], specs: Sequence[ControllerSpec]) -> N
         known = _REGISTRY.get(spec.name)
         if known is None or known.factory is not spec.factory:
             register_spec(spec)
-    _kernels.warm_up()
-    plant_kernels.warm_up()
-    if any(s.name == "predictor-lag" for s in specs):
-        _lag_kernels.warm_up()
+    with gc_paused():  # numba's target context: ~1e5 long-lived objects (quadattitude._startup)
+        _kernels.warm_up()
+        plant_kernels.warm_up()
+        if any(s.name == "predictor-lag" for s in specs):
+            _lag_kernels.warm_up()
 
 
 @dataclass(frozen=True)

@@ -5,11 +5,14 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-import matplotlib
+from .._startup import gc_paused
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
+with gc_paused():  # matplotlib's import builds ~1e5 long-lived objects (quadattitude._startup)
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure
 
 __all__ = ["plt", "Figure", "save_figure", "warm_up"]
 
@@ -36,7 +39,8 @@ def warm_up() -> None:
     """Draw a throwaway figure with text, so fonts and the Agg canvas are loaded."""
     import io
 
-    fig, ax = plt.subplots(figsize=(1, 1))
-    ax.text(0.5, 0.5, "0.0")
-    fig.savefig(io.BytesIO(), format="png", dpi=20)
-    plt.close(fig)
+    with gc_paused():  # the font cache and the Agg canvas: long-lived too
+        fig, ax = plt.subplots(figsize=(1, 1))
+        ax.text(0.5, 0.5, "0.0")
+        fig.savefig(io.BytesIO(), format="png", dpi=20)
+        plt.close(fig)
