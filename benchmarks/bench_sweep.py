@@ -1,6 +1,7 @@
 """Speed of the harness against the physics engine's own speed, measured in one run.
 
     python benchmarks/bench_sweep.py [--repeat 5] [--only standard,large,realistic]
+    python benchmarks/bench_sweep.py --against DIR [--repeat 5]   # before/after, end to end
 
 For each workload, ``--repeat`` times, alternating so that both see the same load:
 
@@ -218,11 +219,39 @@ def episode_wall() -> float:
     return time.perf_counter() - t0
 
 
+def against(other: str, repeat: int) -> None:
+    """The standard ``quadattitude sweep`` end to end, this checkout against ``other``
+    (``PYTHONPATH``, each run from its own directory, as ``bench_env.py --against``),
+    alternating, ``repeat`` pairs after one unmeasured run of each (kernels compiled)."""
+    here = str(Path(__file__).resolve().parents[1])
+    sides = {"this checkout": here, other: str(Path(other).resolve())}
+    walls: dict[str, list[float]] = {name: [] for name in sides}
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(repeat + 1):
+            for j, (name, path) in enumerate(sides.items()):
+                env = dict(os.environ, PYTHONPATH=os.pathsep.join([path, os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep))
+                probe = subprocess.run([sys.executable, "-c", "import quadattitude; print(quadattitude.__file__)"],
+                                       env=env, cwd=path, capture_output=True, text=True, check=True)
+                assert probe.stdout.startswith(path), (probe.stdout, path)
+                t0 = time.perf_counter()
+                subprocess.run([sys.executable, "-m", "quadattitude.cli", "sweep", "--quiet", "--out", str(Path(tmp) / f"run{i}-side{j}")],
+                               env=env, cwd=path, check=True)
+                if i:
+                    walls[name].append(time.perf_counter() - t0)
+    for name, v in walls.items():
+        print(f"{name}: standard sweep end to end {spread(v, '.3f')} s")
+    print(f"this / other, per pair: {spread([a / b for a, b in zip(walls['this checkout'], walls[other])], '.3f')}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--only", default=",".join(w.name for w in WORKLOADS), help="comma list of workloads")
+    ap.add_argument("--against", default=None, metavar="DIR",
+                    help="instead: the standard sweep end to end, this checkout against the one in DIR (a git worktree), alternating")
     args = ap.parse_args()
+    if args.against:
+        return against(args.against, args.repeat)
     names = [n for n in args.only.split(",") if n]
     unknown = set(names) - {w.name for w in WORKLOADS}
     if unknown:
