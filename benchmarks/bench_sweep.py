@@ -238,9 +238,23 @@ def against(other: str, repeat: int) -> None:
                                env=env, cwd=path, check=True)
                 if i:
                     walls[name].append(time.perf_counter() - t0)
+    # the predictor's ns per horizon step, in a fresh interpreter of each checkout, alternating
+    code = (f"import sys; sys.path.insert(0, {str(Path(__file__).resolve().parent)!r}); import bench_sweep; "
+            "print(bench_sweep.predictor_ns_per_step(1), bench_sweep.predictor_ns_per_step(8))")
+    ns: dict[str, list[tuple[float, float]]] = {name: [] for name in sides}
+    for _ in range(repeat):
+        for name, path in sides.items():
+            env = dict(os.environ, PYTHONPATH=os.pathsep.join([path, os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep))
+            out = subprocess.run([sys.executable, "-c", code], env=env, cwd=path, capture_output=True, text=True, check=True)
+            one, eight = (float(x) for x in out.stdout.split()[-2:])
+            ns[name].append((one, eight))
     for name, v in walls.items():
-        print(f"{name}: standard sweep end to end {spread(v, '.3f')} s")
-    print(f"this / other, per pair: {spread([a / b for a, b in zip(walls['this checkout'], walls[other])], '.3f')}")
+        print(f"{name}: standard sweep end to end {spread(v, '.3f')} s; predictor per horizon step "
+              f"{spread([x[0] for x in ns[name]], '.1f')} ns (one vehicle), {spread([x[1] for x in ns[name]], '.1f')} ns (batch of 8)")
+    a, b = "this checkout", other
+    print(f"this / other, per pair: sweep {spread([x / y for x, y in zip(walls[a], walls[b])], '.3f')}; "
+          f"predictor one vehicle {spread([x[0] / y[0] for x, y in zip(ns[a], ns[b])], '.3f')}, "
+          f"batch of 8 {spread([x[1] / y[1] for x, y in zip(ns[a], ns[b])], '.3f')}")
 
 
 def main() -> None:
