@@ -129,3 +129,39 @@ def test_tables_from_a_streamed_csv_in_any_order_equal_those_from_sorted_rows(tm
     streamed = list(iter_results(tmp_path / "s" / "results.csv"))
     assert sorted(streamed, key=lambda r: int(r["episode"])) == rows
     assert scenario_summary(iter(shuffled), config) == scenario_summary(rows, config)
+
+
+class _MarkPrepared:
+    """A BatchJob whose prepare() leaves a file named after its worker's pid."""
+
+    def __init__(self, where: str) -> None:
+        self.where = where
+
+    def prepare(self) -> None:
+        import os
+        from pathlib import Path
+
+        Path(self.where, str(os.getpid())).write_text("")
+
+    def __call__(self, batch: Sequence[Any], tick: Callable[[int], None] | None) -> list[int]:
+        return list(batch)
+
+
+def test_a_process_pool_starts_its_workers_at_start_and_unfreezes_the_parent(tmp_path):
+    """start() launches every worker (fork) and runs their prepare() before any batch is
+    submitted, so they load their kernels while the harness builds its episodes; the gc
+    freeze around the fork is undone in the parent. run() then works as before."""
+    import gc
+    import time
+
+    pool = ProcessPool(2)
+    pool.start(_MarkPrepared(str(tmp_path)))
+    try:
+        assert gc.get_freeze_count() == 0
+        deadline = time.monotonic() + 60
+        while len(list(tmp_path.iterdir())) < 2 and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert len(list(tmp_path.iterdir())) == 2  # two workers, each prepared, no batch yet
+        assert sorted(x for rows in pool.run([[1, 2], [3]]) for x in rows) == [1, 2, 3]
+    finally:
+        pool.close()

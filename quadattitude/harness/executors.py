@@ -23,6 +23,7 @@ generation). A job's result is whatever it returns for a batch (a sweep's: its C
 from __future__ import annotations
 
 import ctypes
+import gc
 import multiprocessing as mp
 import os
 import signal
@@ -142,6 +143,10 @@ def _run_in_worker(batch: Sequence[Any]) -> Any:
     return _worker_job(batch, _tick)
 
 
+def _started() -> None:
+    """The no-op :meth:`ProcessPool.start` submits so that the pool starts its workers."""
+
+
 class ProcessPool:
     """Batches on a pool of ``workers`` processes; at most ``2 * workers`` batches in flight.
 
@@ -164,14 +169,26 @@ class ProcessPool:
         self._counter: Any = None
 
     def start(self, job: BatchJob) -> None:
+        """Start the workers now; each loads the compiled kernels in its initializer, all in
+        parallel, while the harness builds its episodes and prepares its output.
+
+        ``concurrent.futures`` starts a pool's processes at its first submit, so this submits
+        a no-op. Around that fork the parent's objects are frozen out of the cyclic collector
+        (``gc.freeze``, then ``gc.unfreeze`` in the parent: CPython's recipe for fork): the
+        workers' collections then never write to the pages they share with the parent, which
+        would copy those pages into every worker (``benchmarks/bench_memory.py``).
+        """
         ctx = mp.get_context(self.start_method)
         self._counter = ctx.Value("q", 0)
-        # each worker loads the compiled kernels in its initializer, all in parallel,
-        # while the harness prepares its output
         self._pool = ProcessPoolExecutor(
             max_workers=self.workers, mp_context=ctx, initializer=_init_worker,
             initargs=(job, self._counter, os.getpid() if self.start_method != "forkserver" else None),
         )
+        gc.freeze()
+        try:
+            self._pool.submit(_started)  # with fork, every worker starts here
+        finally:
+            gc.unfreeze()
 
     def run(
         self,

@@ -11,7 +11,6 @@ sweep. Each batch runs through :func:`quadattitude.simulator.run_batch`, the loo
 from __future__ import annotations
 
 import dataclasses
-import functools
 import json
 import math
 import os
@@ -517,19 +516,25 @@ def _run_locked(
     while_waiting: Callable[[], None] | None, executor: Executor | str | None, start_method: str, force: bool,
     notify: Callable[[str], None] | None, ray_address: str | None = None,
 ) -> Path:
-    all_eps = episodes(config)
     job = SweepJob(config, tuple(controller_spec(n) for n in config.controllers), tuple(config.worlds().items()))
-    prepare = functools.partial(prepare_output, config, out, resume, force=force, check=_belongs(all_eps, config), notify=notify)
-    # a resume knows the episodes left first, to size the pool: never more workers than batches
-    done: set[int] | None = prepare() if resume else None
-    todo_n = len(all_eps) - (len(done) if done else 0)
+
+    # a resume reads the episodes done first, to size the pool (never more workers than
+    # batches); a fresh sweep checks its output, then its workers start and load their
+    # kernels while this process builds the episodes (which they then do not inherit)
+    all_eps: list[Episode] | None = None
+    if resume:
+        all_eps = episodes(config)
+        done = prepare_output(config, out, True, force=force, check=_belongs(all_eps, config), notify=notify)
+        todo_n = len(all_eps) - len(done)
+    else:
+        done = prepare_output(config, out, False, force=force, notify=notify)
+        todo_n = config.n_episodes
     if executor is None or isinstance(executor, str):
         executor = make_executor(jobs, max(1, todo_n), start_method, executor or "local", ray_address)
-    # a fresh sweep's workers start (and load their kernels) while the output is prepared
     executor.start(job)
     try:
-        if done is None:
-            done = prepare()
+        if all_eps is None:
+            all_eps = episodes(config)
         todo = [e for e in all_eps if e.index not in done]
         csv_path = out / "results.csv"
         n_steps = horizon_steps(config.horizon, config.control_dt)
