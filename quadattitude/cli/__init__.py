@@ -55,7 +55,9 @@ def run_command_line() -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``quadattitude`` console script."""
+    """The ``quadattitude`` command on ``argv`` (default ``sys.argv[1:]``); its exit code.
+
+    In-process callers use this; the program itself is :func:`run_command_line`."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:  # a bare `quadattitude`: what it can do, not an error
