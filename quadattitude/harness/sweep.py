@@ -519,20 +519,24 @@ def _run_locked(
     job = SweepJob(config, tuple(controller_spec(n) for n in config.controllers), tuple(config.worlds().items()))
 
     # a resume reads the episodes done first, to size the pool (never more workers than
-    # batches); a fresh sweep checks its output, then its workers start and load their
-    # kernels while this process builds the episodes (which they then do not inherit)
+    # batches); a fresh sweep starts its workers (or connects to Ray) before it writes
+    # anything, so an executor that fails leaves --out as it was, and the workers load
+    # their kernels while this process prepares --out and builds the episodes (which
+    # forked workers then do not inherit)
     all_eps: list[Episode] | None = None
+    done: set[int] | None = None
     if resume:
         all_eps = episodes(config)
         done = prepare_output(config, out, True, force=force, check=_belongs(all_eps, config), notify=notify)
         todo_n = len(all_eps) - len(done)
     else:
-        done = prepare_output(config, out, False, force=force, notify=notify)
         todo_n = config.n_episodes
     if executor is None or isinstance(executor, str):
         executor = make_executor(jobs, max(1, todo_n), start_method, executor or "local", ray_address)
     executor.start(job)
     try:
+        if done is None:
+            done = prepare_output(config, out, False, force=force, notify=notify)
         if all_eps is None:
             all_eps = episodes(config)
         todo = [e for e in all_eps if e.index not in done]
