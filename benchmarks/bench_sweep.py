@@ -225,17 +225,19 @@ def against(other: str, repeat: int) -> None:
     alternating, ``repeat`` pairs after one unmeasured run of each (kernels compiled)."""
     here = str(Path(__file__).resolve().parents[1])
     sides = {"this checkout": here, other: str(Path(other).resolve())}
+    envs = {}
+    for name, path in sides.items():  # each side imports its own checkout: checked once
+        envs[name] = dict(os.environ, PYTHONPATH=os.pathsep.join([path, os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep))
+        probe = subprocess.run([sys.executable, "-c", "import quadattitude; print(quadattitude.__file__)"],
+                               env=envs[name], cwd=path, capture_output=True, text=True, check=True)
+        assert probe.stdout.startswith(path), (probe.stdout, path)
     walls: dict[str, list[float]] = {name: [] for name in sides}
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(repeat + 1):
             for j, (name, path) in enumerate(sides.items()):
-                env = dict(os.environ, PYTHONPATH=os.pathsep.join([path, os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep))
-                probe = subprocess.run([sys.executable, "-c", "import quadattitude; print(quadattitude.__file__)"],
-                                       env=env, cwd=path, capture_output=True, text=True, check=True)
-                assert probe.stdout.startswith(path), (probe.stdout, path)
                 t0 = time.perf_counter()
                 subprocess.run([sys.executable, "-m", "quadattitude.cli", "sweep", "--quiet", "--out", str(Path(tmp) / f"run{i}-side{j}")],
-                               env=env, cwd=path, check=True)
+                               env=envs[name], cwd=path, check=True)
                 if i:
                     walls[name].append(time.perf_counter() - t0)
     # the predictor's ns per horizon step, in a fresh interpreter of each checkout, alternating
@@ -244,8 +246,7 @@ def against(other: str, repeat: int) -> None:
     ns: dict[str, list[tuple[float, float]]] = {name: [] for name in sides}
     for _ in range(repeat):
         for name, path in sides.items():
-            env = dict(os.environ, PYTHONPATH=os.pathsep.join([path, os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep))
-            out = subprocess.run([sys.executable, "-c", code], env=env, cwd=path, capture_output=True, text=True, check=True)
+            out = subprocess.run([sys.executable, "-c", code], env=envs[name], cwd=path, capture_output=True, text=True, check=True)
             one, eight = (float(x) for x in out.stdout.split()[-2:])
             ns[name].append((one, eight))
     for name, v in walls.items():

@@ -5,8 +5,10 @@ about 2e5 long-lived container objects. CPython's cyclic collector is triggered 
 allocations, and each full collection walks every tracked object, so while those objects
 are being created it runs over an ever larger heap for nothing: none of them is garbage.
 At interpreter exit its final collections walk them all once more. Measured with
-``python benchmarks/bench_sweep.py`` (its fixed-cost breakdown): imports and a worker's
-set-up 1.2 s with the collector running, 0.96 s paused; exit 0.40 s, 0.04 s frozen.
+``python benchmarks/bench_sweep.py`` (its fixed-cost breakdown): the command's interpreter
+start and exit took 0.35-0.37 s before :func:`freeze_for_exit`, 0.07 s with it. The saving
+of the pauses is smaller and was not measured apart (the sweep end to end against the
+commit before both: ``bench_sweep.py --against``).
 
 * :func:`gc_paused` pauses the collector while a block builds long-lived objects (the
   package's imports, a worker's kernel set-up, matplotlib), and restores it after; a

@@ -25,8 +25,8 @@ use_packaged_cache()  # before the first @njit(cache=True): find the wheel's com
 #: Numba's fast-math licence for the predictor's horizon: LLVM may fuse a multiply and an
 #: add into one FMA (one rounding instead of two), nothing else; NaN and infinity keep their
 #: IEEE meaning, so a diverging state stays detectable. A prediction then differs from the
-#: unfused arithmetic by rounding (~1e-16), and a horizon step runs 1.3-1.5x faster
-#: (benchmarks/bench_sweep.py, predictor per horizon step). Lee's law kappa is not fused:
+#: unfused arithmetic by rounding (~1e-16), and a horizon step runs about 1.4x faster for
+#: one vehicle and 1.2x per vehicle in a batch of 8 (``benchmarks/bench_sweep.py --against``). Lee's law kappa is not fused:
 #: it is cheap, and Lee's episodes stay digit for digit those of earlier releases.
 _CONTRACT = {"contract"}
 
