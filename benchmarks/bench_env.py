@@ -120,8 +120,9 @@ def against(other: str, repeat: int, n: int) -> int:
     here = str(Path(__file__).resolve().parents[1])
     code = ONE_ENV.format(bench=str(Path(__file__).resolve().parent), n=n)
     runs: dict[str, list[float]] = {"this checkout": [], other: []}
-    for _ in range(repeat):
-        for name, path in (("this checkout", here), (other, other)):
+    for i in range(repeat):
+        # which side runs first alternates from pair to pair (the first of a pair can run faster)
+        for name, path in (("this checkout", here), (other, other))[:: -1 if i % 2 else 1]:
             env = dict(os.environ, PYTHONPATH=os.pathsep.join([path, os.environ.get("PYTHONPATH", "")]).rstrip(os.pathsep))
             # cwd = the checkout: ``python -c`` puts the working directory first on sys.path
             out = subprocess.run([sys.executable, "-c", code, path], env=env, capture_output=True, text=True, cwd=path)

@@ -222,7 +222,8 @@ def episode_wall() -> float:
 def against(other: str, repeat: int) -> None:
     """The standard ``quadattitude sweep`` end to end, this checkout against ``other``
     (``PYTHONPATH``, each run from its own directory, as ``bench_env.py --against``),
-    alternating, ``repeat`` pairs after one unmeasured run of each (kernels compiled)."""
+    alternating, ``repeat`` pairs after one unmeasured run of each (kernels compiled), the
+    side that runs first alternating from pair to pair; then the predictor's ns likewise."""
     here = str(Path(__file__).resolve().parents[1])
     sides = {"this checkout": here, other: str(Path(other).resolve())}
     envs = {}
@@ -234,7 +235,9 @@ def against(other: str, repeat: int) -> None:
     walls: dict[str, list[float]] = {name: [] for name in sides}
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(repeat + 1):
-            for j, (name, path) in enumerate(sides.items()):
+            # which side runs first alternates: with one fixed order, this checkout against
+            # itself gave 0.79-0.88 in one pair, so the order may favour a side
+            for j, (name, path) in enumerate(list(sides.items())[:: 1 if i % 2 else -1]):
                 t0 = time.perf_counter()
                 subprocess.run([sys.executable, "-m", "quadattitude.cli", "sweep", "--quiet", "--out", str(Path(tmp) / f"run{i}-side{j}")],
                                env=envs[name], cwd=path, check=True)
@@ -244,8 +247,8 @@ def against(other: str, repeat: int) -> None:
     code = (f"import sys; sys.path.insert(0, {str(Path(__file__).resolve().parent)!r}); import bench_sweep; "
             "print(bench_sweep.predictor_ns_per_step(1), bench_sweep.predictor_ns_per_step(8))")
     ns: dict[str, list[tuple[float, float]]] = {name: [] for name in sides}
-    for _ in range(repeat):
-        for name, path in sides.items():
+    for i in range(repeat):
+        for name, path in list(sides.items())[:: -1 if i % 2 else 1]:
             out = subprocess.run([sys.executable, "-c", code], env=envs[name], cwd=path, capture_output=True, text=True, check=True)
             one, eight = (float(x) for x in out.stdout.split()[-2:])
             ns[name].append((one, eight))
