@@ -47,19 +47,24 @@ def sample_initial_state(
     return quat_wxyz, omega_body
 
 
-def initial_conditions(kind: str, n: int, seed: int) -> list[tuple[str, NDArray[np.float64], NDArray[np.float64]]]:
+def initial_conditions(
+    kind: str, n: int, seed: int, stream: int = 0,
+) -> list[tuple[str, NDArray[np.float64], NDArray[np.float64]]]:
     """``[(id, R0, omega0)]``: the paper's (``kind="paper"``), or n random ones.
 
     Random ones are n successive draws of :func:`sample_initial_state` (attitude uniform on
-    SO(3), |Omega| <= RANDOM_RATE_MAX) from ``numpy.random.default_rng(seed)``, with ids
-    ``random-0`` ... ``random-<n-1>``.
+    SO(3), |Omega| <= RANDOM_RATE_MAX) from ``numpy.random.default_rng(seed)`` for evaluation
+    (``stream`` 0, :data:`quadattitude.plant.params.STREAM_EVALUATE`), and from
+    ``default_rng(SeedSequence(seed, spawn_key=(stream,)))`` for another stream (tuning's,
+    :data:`~quadattitude.plant.params.STREAM_TUNE`): two independent generators, so tuning
+    and evaluation never share a start. Ids are ``random-0`` ... ``random-<n-1>``.
     """
     if kind == "paper":
         return [("paper", PAPER_R0.copy(), PAPER_OMEGA0.copy())]
     if kind != "random":
         raise ValueError(f"initial conditions are 'paper' or 'random', got {kind!r}")
     n = _validate.integer(n, "random:N (number of initial conditions)", low=1, high=_validate.MAX_INITIAL)
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(seed if stream == 0 else np.random.SeedSequence(int(seed), spawn_key=(int(stream),)))
     out = []
     for i in range(n):
         quat_wxyz, omega_body = sample_initial_state(rng)

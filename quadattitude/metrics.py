@@ -1,9 +1,20 @@
 """Episode metrics, defined once for the simulator, the sweep harness and the env.
 
 Convergence to (R, Omega) = (I, 0) is judged on the attitude error angle
-``theta = arccos((tr R - 1) / 2)`` and the rate norm ``|Omega|``: an episode has converged
-at ``t_s`` when ``theta < 1 deg`` and ``|Omega| < 0.01 rad/s`` for every sample from
-``t_s`` to the end of the episode. ``settling_time`` is the least such ``t_s``.
+``theta = arccos((tr R - 1) / 2)`` and the rate norm ``|Omega|`` against a success band
+(the paper's: ``theta < 1 deg``, ``|Omega| < 0.01 rad/s``), by one of two rules:
+
+* **to the end** (``success_dwell_s=None``, the paper's rule and every noise-free world's):
+  settled at ``t_s`` when every sample from ``t_s`` to the end of the episode is in the band;
+* **dwell** (``success_dwell_s=W``, the noisy worlds'): settled at the first ``t_s`` from
+  which every sample of ``[t_s, t_s + W]`` is in the band, ``t_s + W`` inside the episode.
+  A noisy state leaves a band now and then, so "to the end" would make the settling time
+  track the horizon; the first dwell does not move once the episode holds it.
+
+``settling_time`` is that ``t_s``. Beside the transient RMS error over the whole episode,
+the **steady accuracy** is judged over the final window (the last :data:`STEADY_WINDOW_S`):
+the fraction of its samples in the band (``time_in_band``) and its RMS attitude and rate
+errors.
 """
 
 from __future__ import annotations
@@ -21,6 +32,7 @@ __all__ = [
     "CONVERGED_ANGLE_DEG",
     "CONVERGED_RATE",
     "DIVERGED_RATE",
+    "STEADY_WINDOW_S",
     "EpisodeMetrics",
     "metrics_from_series",
     "episode_metrics",
@@ -32,6 +44,11 @@ CONVERGED_ANGLE_DEG: float = 1.0
 CONVERGED_RATE: float = 0.01
 #: Rate norm above which an episode has diverged (rad/s): :data:`quadattitude.plant.DIVERGED_RATE`.
 DIVERGED_RATE: float = _DIVERGED_RATE
+#: Length (s) of the final window over which the steady accuracy is judged: two dwell
+#: windows of the noisy worlds (1 s each), and a fifth of the standard 10 s horizon.
+STEADY_WINDOW_S: float = 2.0
+#: The attitude error charged to a diverged episode's final window, deg (the largest).
+_DIVERGED_ANGLE_DEG: float = 180.0
 
 
 @dataclass(frozen=True)
@@ -58,8 +75,15 @@ class EpisodeMetrics:
     reason: str = ""
     #: root mean square of the true attitude error angle over the episode's samples, deg.
     rms_angle_deg: float = float("nan")
-    #: fraction of the control periods in which any actuator was at its torque limit.
+    #: fraction of the control periods in which the actuators could not give the commanded
+    #: torque (a motor at its ctrlrange, or the rotor allocator reducing an axis).
     saturation_fraction: float = 0.0
+    #: fraction of the final window's samples inside the success band (0 when diverged).
+    time_in_band: float = float("nan")
+    #: RMS of the true attitude error over the final window, deg (180 when diverged).
+    rms_final_angle_deg: float = float("nan")
+    #: RMS of the true |Omega| over the final window, rad/s (nan when diverged).
+    rms_final_rate: float = float("nan")
 
     def __getitem__(self, key: str) -> Any:
         if key not in self.__dataclass_fields__:
@@ -84,13 +108,16 @@ def metrics_from_series(
     *,
     success_angle_deg: float = CONVERGED_ANGLE_DEG,
     success_rate: float = CONVERGED_RATE,
+    success_dwell_s: float | None = None,
     saturated_steps: int = 0,
+    steady_window_s: float = STEADY_WINDOW_S,
 ) -> EpisodeMetrics:
     """Metrics from sampled series: error angle (rad), |Omega| (rad/s), |U_applied| (N m).
 
     ``converged`` / ``settling_time`` are judged against the success band
-    (``success_angle_deg``, ``success_rate``; default the paper's 1 deg and 0.01 rad/s);
-    ``saturated_steps`` is the plant's count of control periods at a torque limit.
+    (``success_angle_deg``, ``success_rate``; default the paper's 1 deg and 0.01 rad/s) by
+    the rule of ``success_dwell_s`` (None: in the band to the end; W s: the first dwell of W s
+    in the band); ``saturated_steps`` is the plant's count of control periods at a limit.
 
     Sample k holds the state at ``t[k]`` and the torque held over ``[t[k], t[k] + dt)``;
     the effort sums the torques of the intervals that were simulated (all but the last
@@ -101,11 +128,27 @@ def metrics_from_series(
     rate = np.asarray(rate, dtype=float)
     tn = np.asarray(torque_norm, dtype=float)
     ok = (np.degrees(angle) < success_angle_deg) & (rate < success_rate)
-    converged = bool(ok[-1]) and not diverged
     settling: float | None = None
-    if converged:
-        bad = np.flatnonzero(~ok)
-        settling = float(t[bad[-1] + 1]) if bad.size else float(t[0])
+    if success_dwell_s is None:
+        converged = bool(ok[-1]) and not diverged
+        if converged:
+            bad = np.flatnonzero(~ok)
+            settling = float(t[bad[-1] + 1]) if bad.size else float(t[0])
+    else:
+        w = int(round(success_dwell_s / control_dt)) + 1  # samples of [t_s, t_s + W]
+        converged = False
+        if not diverged and len(ok) >= w:
+            bad = np.concatenate(([0], np.cumsum(~ok)))
+            runs = np.flatnonzero(bad[w:] == bad[:-w])  # windows [i, i + w) all in the band
+            if runs.size:
+                converged, settling = True, float(t[runs[0]])
+    if diverged:
+        in_band, final_angle, final_rate = 0.0, _DIVERGED_ANGLE_DEG, float("nan")
+    else:
+        tail = t >= t[-1] - steady_window_s - 1e-9
+        in_band = float(np.mean(ok[tail]))
+        final_angle = float(np.degrees(np.sqrt(np.mean(angle[tail] ** 2))))
+        final_rate = float(np.sqrt(np.mean(rate[tail] ** 2)))
     finite_angle = angle[np.isfinite(angle)]
     return EpisodeMetrics(
         converged=converged,
@@ -120,6 +163,9 @@ def metrics_from_series(
         reason=reason if diverged else "",
         rms_angle_deg=float(np.degrees(np.sqrt(np.mean(finite_angle**2)))) if finite_angle.size else float("nan"),
         saturation_fraction=float(saturated_steps) / len(t),
+        time_in_band=in_band,
+        rms_final_angle_deg=final_angle,
+        rms_final_rate=final_rate,
     )
 
 

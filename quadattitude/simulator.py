@@ -62,6 +62,8 @@ class Trajectory:
     success_band: tuple[float, float] = (1.0, 0.01)
     #: control periods in which any actuator was at its limit
     saturated_steps: int = 0
+    #: the world's settling rule: None, in the band to the end; W, a first dwell of W s
+    success_dwell_s: float | None = None
 
     @property
     def attitude_error_deg(self) -> NDArray[np.float64]:
@@ -73,6 +75,7 @@ class Trajectory:
         return episode_metrics(
             self.t, self.R, self.omega, self.torque_applied, self.control_dt, self.diverged, self.reason,
             success_angle_deg=self.success_band[0], success_rate=self.success_band[1], saturated_steps=self.saturated_steps,
+            success_dwell_s=self.success_dwell_s,
         )
 
 
@@ -102,6 +105,8 @@ class BatchResult:
     success_band: tuple[float, float] = (1.0, 0.01)
     #: (B,) control periods in which any actuator of the row was at its limit
     saturated_steps: NDArray[np.int64] | None = None
+    #: the settling rule (:mod:`quadattitude.metrics`): None, to the end; W, a dwell of W s
+    success_dwell_s: float | None = None
 
     def metrics(self, b: int) -> EpisodeMetrics:
         """Metrics of episode ``b``."""
@@ -111,6 +116,7 @@ class BatchResult:
             self.control_dt, bool(self.diverged[b]), self.reason[b] if self.reason else "",
             success_angle_deg=self.success_band[0], success_rate=self.success_band[1],
             saturated_steps=0 if self.saturated_steps is None else int(self.saturated_steps[b]),
+            success_dwell_s=self.success_dwell_s,
         )
 
 
@@ -211,6 +217,7 @@ def run_batch(
     seeds: Sequence[np.random.SeedSequence] | None = None,
     success_band: tuple[float, float] = (1.0, 0.01),
     delay_process: tuple[float, float, float] | None = None,
+    success_dwell_s: float | None = None,
 ) -> BatchResult:
     """Run B delayed closed loops in lockstep on one :class:`~quadattitude.plant.BatchPlant`.
 
@@ -251,6 +258,9 @@ def run_batch(
         ``(delay_min_s, delay_max_s, delay_hold_prob)``: the true lag varies around ``delay``
         (a :class:`~quadattitude.delay.JitterDelayLine`, drawing from a child of each row's
         seed); ``delay`` stays what the controllers are told. None: the FIFO delay.
+    success_dwell_s
+        The settling rule: None, in the band to the end; W, the first dwell of W s
+        (:mod:`quadattitude.metrics`).
     """
     R0 = np.asarray(R0, dtype=float)
     B = len(R0)
@@ -311,6 +321,7 @@ def run_batch(
         t=t, angle_rad=angle, rate=rate, torque_norm=tnorm, end=end, diverged=plant.diverged.copy(),
         control_dt=control_dt, reason=[plant.reason(b) for b in range(B)],
         success_band=(float(success_band[0]), float(success_band[1])), saturated_steps=plant.saturated_steps.copy(),
+        success_dwell_s=success_dwell_s,
     )
     if record_full:
         out.R, out.omega, out.torque_cmd, out.torque_applied = R_rec, w_rec, cmd_rec, app_rec
@@ -417,6 +428,7 @@ def simulate(
         torque_history=None if history is None else history[None],
         control_dt=control_dt, record_full=True, seeds=[episode_seed(seed, 0)],
         success_band=(world.success_angle_deg, world.success_rate_rad_s), delay_process=world.delay_process,
+        success_dwell_s=world.success_dwell_s,
     )
     e = int(res.end[0]) + 1
     assert res.R is not None and res.omega is not None and res.torque_cmd is not None and res.torque_applied is not None
@@ -426,4 +438,5 @@ def simulate(
         delay=delay, control_dt=control_dt, diverged=bool(res.diverged[0]), controller=name,
         inertia=plant_inertia, reason=res.reason[0], scenario=world.name, success_band=res.success_band,
         saturated_steps=int(res.saturated_steps[0]) if res.saturated_steps is not None else 0,
+        success_dwell_s=world.success_dwell_s,
     )

@@ -194,14 +194,15 @@ def test_sweep_scenario_axis_is_reproducible_and_recorded(tmp_path):
     assert {(r["scenario"], r["success_angle_deg"]) for r in one} == {("paper", "1.0"), ("noisy-imu", "3.0"), ("gusty", "4.0")}
     record = json.loads((tmp_path / "one" / "config.json").read_text())
     assert record["config"]["scenario_parameters"]["gusty"]["gust_tau_s"] == 0.5
-    # a row is its episode run alone with SeedSequence([sweep seed, episode id])
+    # a row is its episode run alone with SeedSequence([sweep seed, index of its start]):
+    # common random numbers, the same noise for every controller from that start
     from quadattitude.harness import episodes
 
     row = next(r for r in one if r["scenario"] == "noisy-imu" and r["controller"] == "lee")
     ep = next(e for e in episodes(config) if e.index == int(row["episode"]))
     world = config.worlds()["noisy-imu"]
     res = qa.run_batch([(qa.Lee(), [0])], 0.1, 1.0, ep.R0[None], ep.omega0[None], [config.plant_for(world, ep.scale)],
-                       seeds=[episode_seed(config.seed, ep.index)], success_band=(3.0, 0.05))
+                       seeds=[episode_seed(config.seed, ep.seed_id)], success_band=(3.0, 0.05), success_dwell_s=1.0)
     m = res.metrics(0)
     assert repr(m.rms_angle_deg) == row["rms_angle_deg"] and repr(m.final_rate) == row["final_rate"]
 
@@ -252,20 +253,65 @@ def test_rotor_allocation_round_trips_and_rotors_equal_the_torque_plant():
     np.testing.assert_allclose(rotors.torque_applied, torque.torque_applied, atol=1e-9)
 
 
-def test_rotor_thrusts_are_clipped_by_ctrlrange_and_the_torque_reports_it():
+def _lp_allocation(A_tau, t_max, u):
+    """The rule of plant.rotors by linear programs over the achievable set {A_tau T : 0 <= T <= T_max}:
+    the largest yaw fraction beside the full roll-pitch, else the largest roll-pitch fraction and then yaw."""
+    from scipy.optimize import linprog
+
+    def largest(base, direction):
+        # maximise s: A_tau T - s direction = base, 0 <= T <= t_max, 0 <= s <= 1
+        res = linprog(c=[0, 0, 0, 0, -1], A_eq=np.hstack([A_tau, -direction[:, None]]), b_eq=base,
+                      bounds=[(0, t_max)] * 4 + [(0, 1)], method="highs")
+        return res.x[4] if res.status == 0 else None
+
+    rp, yaw = np.array([u[0], u[1], 0.0]), np.array([0.0, 0.0, u[2]])
+    beta = largest(rp, yaw)
+    if beta is not None:
+        return rp + beta * yaw
+    alpha = largest(np.zeros(3), rp)
+    beta = largest(alpha * rp, yaw)
+    return alpha * rp + (beta or 0.0) * yaw
+
+
+def test_rotor_allocator_reaches_the_achievable_set_gives_up_yaw_first_and_adds_no_axis():
     from quadattitude.plant.mujoco_plant import actuator_model
-    from quadattitude.plant.rotors import allocation_matrix, mix
+    from quadattitude.plant.rotors import allocate, allocation_matrix
 
     model = actuator_model("rotors", None, 0.0)
-    hover, M = mix(model)
     A = allocation_matrix(model)
+    t_max = 8.54858
+    grid = [(x, y, z) for x in (-4.0, -1.0, 0.0, 0.7, 3.0) for y in (-2.5, 0.0, 1.0, 4.0) for z in (-0.6, -0.1, 0.0, 0.2, 0.5)]
+    u = np.array(grid)
+    thrust, tau = allocate(model, u)
+    assert np.all(thrust >= 0.0) and np.all(thrust <= t_max)
+    np.testing.assert_allclose(tau, thrust @ A[1:].T, atol=1e-12)
+    expected = np.array([_lp_allocation(A[1:], t_max, row) for row in u])
+    np.testing.assert_allclose(tau, expected, atol=1e-6)
+    # roll and pitch keep their ratio (no uncommanded axis), yaw keeps its sign and never grows
+    for cmd, got in zip(u, tau):
+        assert (cmd[0] * got[1] - cmd[1] * got[0]) == pytest.approx(0.0, abs=1e-9) and np.dot(cmd[:2], got[:2]) >= -1e-12
+        assert abs(got[2]) <= abs(cmd[2]) + 1e-12 and got[2] * cmd[2] >= -1e-12
+    # the audit's cases: roll kept whole, yaw given up first; the full roll authority reached
+    _, t = allocate(model, np.array([[1.0, 0.0, 0.5], [1.0, 0.0, 0.2], [3.0, 0.0, 0.0]]))
+    assert t[0, 0] == pytest.approx(1.0) and t[0, 1] == pytest.approx(0.0, abs=1e-12) and 0 < t[0, 2] < 0.5
+    assert t[1, 0] == pytest.approx(1.0) and t[1, 1] == pytest.approx(0.0, abs=1e-12)
+    assert t[2] == pytest.approx([2 * 0.175 * t_max, 0.0, 0.0])
+    # inside the set the collective stays at hover: the linear mix
+    hover, M = qa.plant.rotors.mix(model)
+    small = np.array([[0.3, -0.2, 0.05]])
+    np.testing.assert_allclose(allocate(model, small)[0], hover + small @ M.T, atol=1e-12)
+
+
+def test_the_rotor_plant_applies_the_allocation_and_counts_what_it_reduced():
+    from quadattitude.plant.mujoco_plant import actuator_model
+    from quadattitude.plant.rotors import allocate
+
+    model = actuator_model("rotors", None, 0.0)
     traj = qa.simulate("lee", 0.0, 0.5, scenario="rotors")  # the paper's start asks for 2 N m
-    wanted = hover + traj.torque_cmd @ M.T
-    thrust = np.clip(wanted, 0.0, 8.54858)
-    np.testing.assert_allclose(traj.torque_applied, thrust @ A[1:].T, atol=1e-12)
-    clipped = np.any((wanted < 0.0) | (wanted > 8.54858), axis=1)
-    assert traj.metrics().saturation_fraction == pytest.approx(clipped.mean(), abs=1e-12) and clipped.mean() > 0.25
-    # yaw: 0.23 N m while hover holds, at most 2 c T_max = 0.27 N m when the clip drops it
+    thrust, tau = allocate(model, traj.torque_cmd)
+    np.testing.assert_allclose(traj.torque_applied, tau, atol=1e-12)
+    reduced = np.any(np.abs(tau - traj.torque_cmd) > 1e-12, axis=1)
+    assert traj.metrics().saturation_fraction == pytest.approx(reduced.mean(), abs=1e-12) and reduced.mean() > 0.1
     assert np.abs(traj.torque_applied[:, 2]).max() <= 2 * 0.016 * 8.54858 + 1e-12
 
 
@@ -318,11 +364,11 @@ def test_monte_carlo_runs_in_a_scenario_with_the_episode_seeds():
     from quadattitude.analysis import monte_carlo
     from quadattitude.initial import initial_conditions
 
-    mc = monte_carlo(["lee"], [0.05], 2, seed=1, horizon_s=6.0, scenario="noisy-imu")
+    mc = monte_carlo(["lee"], [0.05], 2, seed=1, horizon_s=10.0, scenario="noisy-imu")
     _, R0, w0 = initial_conditions("random", 2, 1)[0]
-    first = qa.simulate("lee", 0.05, 6.0, R0=R0, omega0=w0, scenario="noisy-imu", seed=1).metrics()  # episode 0
+    first = qa.simulate("lee", 0.05, 10.0, R0=R0, omega0=w0, scenario="noisy-imu", seed=1).metrics()  # episode 0
     assert first.converged and first.settling_time in mc.cells[0].settling_times_s
-    paper = monte_carlo(["lee"], [0.05], 2, seed=1, horizon_s=6.0)
+    paper = monte_carlo(["lee"], [0.05], 2, seed=1, horizon_s=10.0)
     assert sorted(paper.cells[0].settling_times_s) != sorted(mc.cells[0].settling_times_s)
 
 
@@ -429,3 +475,66 @@ def test_review_fixes_lag_in_flight_toml_names_and_monte_carlo_seeds(tmp_path):
     alone = monte_carlo(["lee"], [0.05], 6, seed=0, horizon_s=3.0, scenario="noisy-imu").cells[0]
     shared = monte_carlo(["lee"], [0.03, 0.05], 6, seed=0, horizon_s=3.0, scenario="noisy-imu").cells[1]
     assert alone.delay_s == shared.delay_s == 0.05 and alone.settling_times_s == shared.settling_times_s
+
+
+def test_correlated_attitude_estimate_error_has_its_first_order_spectrum():
+    from quadattitude.plant import BatchPlant, PlantParams
+    from quadattitude.so3 import attitude_error_vector as log_so3  # sin(|n|) n / |n|: n to 1e-6 here
+
+    sigma, tau, B, n = 0.005, 0.05, 16, 4000
+    plant = BatchPlant([PlantParams(attitude_noise_rad=sigma, attitude_noise_tau_s=tau)] * B)
+    plant.reset(np.tile([1.0, 0, 0, 0], (B, 1)), np.zeros((B, 3)), [qa.plant.episode_seed(3, b) for b in range(B)])
+    err = np.empty((n, B, 3))
+    for k in range(n):
+        R_meas, _ = plant.sense()
+        err[k] = log_so3(R_meas)  # the true attitude stays I
+        plant.actuate(np.zeros((B, 3)))
+        plant.step()
+    assert err.std() == pytest.approx(sigma, rel=0.05)  # stationary from the first sample
+    lag = 50  # one tau: the autocorrelation is exp(-1)
+    rho = np.mean(err[lag:] * err[:-lag]) / np.mean(err**2)
+    assert rho == pytest.approx(math.exp(-1.0), abs=0.04)
+    white = BatchPlant([PlantParams(attitude_noise_rad=sigma)] * B)  # tau = 0: white, as before
+    white.reset(np.tile([1.0, 0, 0, 0], (B, 1)), np.zeros((B, 3)))
+    e0 = log_so3(white.sense()[0]).copy()
+    white.actuate(np.zeros((B, 3)))
+    white.step()
+    assert abs(np.mean(e0 * log_so3(white.sense()[0]))) < 0.2 * sigma**2
+
+
+def test_dwell_rule_settles_at_the_first_dwell_and_ignores_the_horizon():
+    from quadattitude.metrics import metrics_from_series
+
+    t = np.arange(0, 6.001, 0.001)
+    rate = np.full(t.shape, 0.001)
+    rate[(t > 2.0) & (t < 2.5)] = 1.0  # an early dip into the band, too short for the dwell
+    rate[t < 1.5] = 1.0
+    rate[(t > 4.2) & (t < 4.21)] = 1.0  # a later excursion after the first 1 s dwell
+    angle = np.zeros_like(t)
+    kw = dict(control_dt=0.001, diverged=False, success_angle_deg=1.0, success_rate=0.01)
+    m = metrics_from_series(t, angle, rate, rate, success_dwell_s=1.0, **kw)
+    assert m.converged and m.settling_time == pytest.approx(2.5, abs=1e-9)  # the first sample of the first dwell
+    to_end = metrics_from_series(t, angle, rate, rate, **kw)
+    assert to_end.converged and to_end.settling_time == pytest.approx(4.21)  # the paper's rule: the last exit
+    assert m.time_in_band == pytest.approx(1 - 9 / 2001, abs=1e-3)  # the final 2 s less the 10 ms excursion
+    short = metrics_from_series(t[:3000], angle[:3000], rate[:3000], rate[:3000], success_dwell_s=1.0, **kw)
+    assert not short.converged  # no full dwell inside a 3 s episode
+
+
+def test_noisy_settling_times_do_not_move_with_the_horizon():
+    from quadattitude.initial import initial_conditions
+
+    ics = initial_conditions("random", 6, 4)
+    R0 = np.array([r for _, r, _ in ics])
+    w0 = np.array([w for _, _, w in ics])
+    world = qa.plant.SCENARIOS["realistic"]
+    out = {}
+    for horizon in (10.0, 20.0):
+        ctrl = qa.make_controller("predictor", delay=0.1)
+        res = qa.run_batch([(ctrl, range(6))], 0.1, horizon, R0, w0, [world.plant_params()] * 6,
+                           seeds=[qa.plant.episode_seed(0, i) for i in range(6)], success_band=(5.0, 0.11),
+                           delay_process=world.delay_process, success_dwell_s=world.success_dwell_s)
+        out[horizon] = [res.metrics(b).settling_time for b in range(6)]
+    settled = [i for i, s in enumerate(out[10.0]) if s is not None]
+    assert len(settled) >= 3
+    assert [out[20.0][i] for i in settled] == [out[10.0][i] for i in settled]

@@ -21,6 +21,10 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     c.add_initial(t, "'random:N': the fixed initial conditions every candidate runs from (default random:16)")
     t.set_defaults(initial="random:16")
     t.add_argument("--budget", type=c.positive_int, default=200, help="candidate evaluations per delay (default 200; each is N episodes)")
+    t.add_argument("--robust-delay", type=float, default=0.1, metavar="F",
+                   help="robust objective: half the starts run with the true delay (1 + F) D, the controller told D (default 0.1; 0: nominal only)")
+    t.add_argument("--robust-inertia", type=float, default=0.1, metavar="F",
+                   help="robust objective: the plant inertia (1 - F) or (1 + F) times the model's, alternating over the starts (default 0.1; 0: nominal only)")
     c.add_horizon(t)
     c.add_set(t)
     c.add_plugins(t)
@@ -45,6 +49,9 @@ def run(a: argparse.Namespace) -> int:
         raise ValueError(f"--initial {a.initial}: tuning runs from random:N initial conditions")
     fixed = parse_set(a.set_options, (a.controller,)).get(a.controller, {})
     delays = parse_numbers(a.delays, "--delays")
+    from ..harness.tune import robust_conditions
+
+    robust_conditions(a.robust_delay, a.robust_inertia)  # refused before anything is written
     out = Path(a.out) if a.out else c.timestamped("tune")
     target = out / "tuned.json"
     c.refuse_existing([target, out / "tuned.md"], a.force)
@@ -56,7 +63,8 @@ def run(a: argparse.Namespace) -> int:
         try:
             with episode_executor([spec.name], plugins, jobs=jobs, kind=kind, ray_address=address) as executor:
                 result = tune(spec.name, delays, scenario=a.scenario, n_initial=n, seed=a.seed, budget=a.budget,
-                              horizon_s=a.horizon, fixed_options=fixed, progress=bar, executor=executor)
+                              horizon_s=a.horizon, fixed_options=fixed, progress=bar, executor=executor,
+                              robust_delay=a.robust_delay, robust_inertia=a.robust_inertia)
         finally:
             bar.close()
         target.write_text(json.dumps(result.as_dict(), indent=1) + "\n")

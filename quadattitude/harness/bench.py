@@ -235,4 +235,8 @@ def _run_locked(
             for d in {float(r["delay"]) for r in part}:
                 opts = config.tuned_for(c, d) or config.options_for(c)
                 options[(c, name, round(d, 9))] = (opts, sources[c])
-    return score_card(rows, suite.as_dict(), options=options, versions=_versions())
+    from ..analysis.ceiling import ceiling
+
+    ceilings = {name: {d: ceiling(config.worlds()[name], d, horizon_s=suite.horizon_s).as_dict() for d in suite.delays_s}
+                for name, (config, _) in configs.items()}
+    return score_card(rows, suite.as_dict(), options=options, versions=_versions(), ceilings=ceilings)

@@ -59,6 +59,8 @@ class EpisodeBatch:
     seed: int
     options: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
     control_dt: float = CONTROL_DT
+    #: the random stream (``plant.params.STREAMS``): evaluation, or tuning's disjoint one
+    stream: int = 0
 
 
 def run_batch_items(batch: EpisodeBatch, tick: Callable[[int], None] | None = None) -> list[tuple[Hashable, EpisodeMetrics]]:
@@ -74,8 +76,9 @@ def run_batch_items(batch: EpisodeBatch, tick: Callable[[int], None] | None = No
     res = run_batch(
         groups, np.array([it.delay_s for it in rows]), batch.horizon_s, np.array([it.R0 for it in rows]),
         np.array([it.omega0 for it in rows]), [w.plant_params(inertia=np.asarray(it.inertia, dtype=float)) for it in rows],
-        control_dt=batch.control_dt, progress=tick, seeds=[episode_seed(batch.seed, it.seed_id) for it in rows],
+        control_dt=batch.control_dt, progress=tick, seeds=[episode_seed(batch.seed, it.seed_id, batch.stream) for it in rows],
         success_band=(w.success_angle_deg, w.success_rate_rad_s), delay_process=w.delay_process,
+        success_dwell_s=w.success_dwell_s,
     )
     return [(it.key, res.metrics(b)) for b, it in enumerate(rows)]
 
@@ -137,17 +140,19 @@ def run_items(
     control_dt: float = CONTROL_DT,
     executor: Executor | None = None,
     done: Callable[[int, int], None] | None = None,
+    stream: int = 0,
 ) -> dict[Hashable, EpisodeMetrics]:
     """The metrics of ``items`` by key, run in this process or on ``executor`` (started with
     an :class:`EpisodesJob`, see :func:`episode_executor`) in at least as many batches as it
     has workers, at most ``analysis._common.MAX_BATCH`` (256) episodes each. ``done(n, total)`` counts items
-    finished as batches complete."""
+    finished as batches complete; ``stream`` picks the random stream of every item's noise
+    (:func:`~quadattitude.plant.params.episode_seed`)."""
     if not items:
         return {}
     workers = 1 if executor is None else max(1, int(executor.workers))
     n_batches = max(workers, math.ceil(len(items) / MAX_BATCH))
     opts = {k: dict(v) for k, v in (options or {}).items()}
-    batches = [EpisodeBatch(tuple(part), world, horizon_s, seed, opts, control_dt) for part in _split(items, n_batches)]
+    batches = [EpisodeBatch(tuple(part), world, horizon_s, seed, opts, control_dt, stream) for part in _split(items, n_batches)]
     out: dict[Hashable, EpisodeMetrics] = {}
     results: Iterator[Any]
     if executor is None:

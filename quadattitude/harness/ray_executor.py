@@ -8,7 +8,7 @@ CPUs) and results are taken as tasks finish, so the driver's memory does not gro
 the grid. A task whose worker process dies (killed, out
 of memory, its node lost) is re-run by Ray (``max_retries``); its rows reach the driver once,
 when it succeeds, so no row is lost or doubled. Rows do not depend on the executor: every
-episode's random streams come from ``episode_seed(seed, episode id)``.
+episode's random streams come from ``episode_seed(seed, index of its initial condition)``.
 
 Where it connects (``address``, the CLI's ``--ray-address``):
 

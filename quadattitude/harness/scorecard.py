@@ -17,10 +17,16 @@ From the rows of a sweep over random initial conditions (one inertia scale, D_ha
   diverge (a diverged episode's effort is cut short and not comparable), and the mean
   **saturation fraction** (control periods with an actuator at its limit).
 
+* **steady accuracy** over the final window (:data:`quadattitude.metrics.STEADY_WINDOW_S`):
+  the mean time in band and the mean RMS attitude error there.
+
 Per controller x scenario the summary row gives the mean success rate over the delays and
 the largest delay up to which the success rate stays >= 95 % at every delay of the suite.
-In the markdown each scenario's controllers are ranked by mean success, then by that delay,
-then by the mean over delays of the RMS error's CVaR0.5 (smaller first).
+The ranking is by **paired comparisons** (:mod:`quadattitude.harness.ranking`): every entry
+runs on the same starts and noise streams, so entries are compared episode by episode
+(sign tests on success, then on the RMS error, Holm-corrected); entries no test separates
+are tied. Beside the entries, the card gives each world's **ceiling** at each delay, the
+success rate of the perfect-knowledge reference (:mod:`quadattitude.analysis.ceiling`).
 """
 
 from __future__ import annotations
@@ -34,6 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..analysis.stats import median_interval, wilson_interval
+from .ranking import Ranking, rank_entries, starts_to_separate
 
 __all__ = [
     "SCORECARD_FORMAT",
@@ -63,7 +70,12 @@ ESTIMATORS: dict[str, str] = {
     "saturation_mean": "mean fraction of control periods with an actuator at its limit",
     "mean_success": "mean of the success rates over the suite's delays",
     "reliable_up_to_s": "the largest suite delay up to which the success rate is >= 95 % at every delay; null when the smallest fails",
-    "rms_cvar50_mean_deg": "mean over the delays of rms_cvar50_deg; ranks controllers tied on the two above",
+    "rms_cvar50_mean_deg": "mean over the delays of rms_cvar50_deg",
+    "time_in_band_mean": "mean over episodes of the fraction of the final window's samples in the success band (0 for a diverged episode)",
+    "rms_final_mean_deg": "mean over episodes of the RMS attitude error over the final window (180 deg for a diverged episode)",
+    "rank": "1 + the number of entries that beat it in a paired comparison (exact sign test on success, then on the horizon "
+            "RMS error, over the episodes both ran from the same start and noise; Holm-corrected, family-wise 5 %); equal ranks are ties",
+    "ceiling": "success rate of the perfect-knowledge reference controller in the world at that delay (quadattitude.analysis.ceiling)",
 }
 #: Identifies the layout of scorecard.json.
 SCORECARD_FORMAT: str = "quadattitude-scorecard/1"
@@ -140,6 +152,9 @@ class ScoreCell:
     options: dict[str, Any] = field(default_factory=dict)
     #: where the options came from: "defaults" or "tuned: FILE"
     options_source: str = "defaults"
+    #: steady accuracy over the final window: mean time in band, mean RMS error (deg)
+    time_in_band_mean: float = math.nan
+    rms_final_mean_deg: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -165,6 +180,12 @@ class ScoreCard:
     summary: list[ScoreSummary]
     versions: dict[str, str] = field(default_factory=dict)
     bands: dict[str, tuple[float, float]] = field(default_factory=dict)
+    #: per scenario: the paired-comparison ranking of its entries
+    rankings: dict[str, Ranking] = field(default_factory=dict)
+    #: per scenario: {delay_s: the perfect-knowledge ceiling's record} (``Ceiling.as_dict()``)
+    ceilings: dict[str, dict[float, dict[str, Any]]] = field(default_factory=dict)
+    #: per scenario: the settling rule's dwell (s), None for "to the end"
+    dwells: dict[str, float | None] = field(default_factory=dict)
 
     def cell(self, controller: str, scenario: str, delay_s: float) -> ScoreCell:
         for c in self.cells:
@@ -172,13 +193,44 @@ class ScoreCard:
                 return c
         raise KeyError((controller, scenario, delay_s))
 
+    def rank(self, controller: str, scenario: str) -> int:
+        """``controller``'s rank in ``scenario`` (1 + how many entries beat it, paired)."""
+        ranking = self.rankings.get(scenario)
+        return 1 if ranking is None else ranking.ranks[controller]
+
     def ranked(self, scenario: str) -> list[ScoreSummary]:
-        """The summary rows of ``scenario``, best first: mean success, then the reliable delay,
-        then the smaller mean RMS-error CVaR0.5."""
+        """The summary rows of ``scenario``, best first: by paired rank, then (within a tie,
+        for display only) mean success, the reliable delay and the mean RMS-error CVaR0.5."""
         rows = [s for s in self.summary if s.scenario == scenario]
         return sorted(rows, key=lambda s: (
+            self.rank(s.controller, scenario),
             -round(s.mean_success, 12), -(-1.0 if s.reliable_up_to_s is None else s.reliable_up_to_s), round(s.rms_cvar50_mean_deg, 9),
         ))
+
+    def rank_label(self, controller: str, scenario: str) -> str:
+        """The rank as the card prints it: ``"2="`` when tied."""
+        ranking = self.rankings.get(scenario)
+        r = self.rank(controller, scenario)
+        return f"{r}=" if ranking is not None and ranking.tied(controller) else str(r)
+
+    def separation(self, scenario: str) -> str:
+        """One sentence on the top two of ``scenario``: separated, or how many starts would."""
+        top = self.ranked(scenario)[:2]
+        ranking = self.rankings.get(scenario)
+        if len(top) < 2 or ranking is None:
+            return ""
+        a, b = top[0].controller, top[1].controller
+        comp = next(c for c in ranking.comparisons if {c.a, c.b} == {a, b})
+        won = [d for d in ranking.decided if {d[0], d[1]} == {a, b}]
+        if won:
+            return f"{won[0][0]} beats {won[0][1]} on {won[0][2]} over {comp.pairs} paired episodes."
+        n_delays = len({c.delay_s for c in self.cells if c.scenario == scenario})
+        what, starts = starts_to_separate(comp, n_delays)
+        if starts is None:
+            return f"{a} and {b} are tied: no difference on success or RMS error in {comp.pairs} paired episodes."
+        return (f"{a} and {b} are tied (sign tests on {comp.pairs} paired episodes: success p = {comp.p_success:.3g}, "
+                f"RMS error p = {comp.p_rms:.3g}); about {starts} starts per cell would separate them on {what} "
+                "(80 % power, two-sided 5 %, at the observed effect).")
 
     def as_dict(self) -> dict[str, Any]:
         """JSON data: infinities (not settled) and NaNs (no value) are ``null``."""
@@ -186,54 +238,82 @@ class ScoreCard:
             "format": SCORECARD_FORMAT,
             "suite": self.suite,
             "versions": self.versions,
-            "success_bands": {k: {"angle_deg": a, "rate_rad_s": r} for k, (a, r) in self.bands.items()},
+            "success_bands": {k: {"angle_deg": a, "rate_rad_s": r, "dwell_s": self.dwells.get(k)} for k, (a, r) in self.bands.items()},
             "estimators": ESTIMATORS,
-            "summary": [asdict(s) for s in self.summary],
+            "summary": [{**asdict(s), "rank": self.rank(s.controller, s.scenario), "tied": self.rank_label(s.controller, s.scenario).endswith("=")}
+                        for s in self.summary],
             "cells": [asdict(c) for c in self.cells],
+            "ceilings": {k: [v[d] for d in sorted(v)] for k, v in self.ceilings.items()},
+            "comparisons": {k: [asdict(c) for c in r.comparisons] for k, r in self.rankings.items()},
         })
 
     def markdown(self) -> str:
         s = self.suite
         horizon = float(s["horizon_s"])
+
+        def rule(k: str) -> str:
+            dwell = self.dwells.get(k)
+            return "to the end" if dwell is None else f"first dwell of {dwell:g} s"
+
         lines = [
             f"# Score card: {s['suite_id']}",
             "",
-            f"{s['n_initial']} random initial conditions per cell (uniform on SO(3), |Omega| <= 1 rad/s, seed {s['seed']}), "
+            f"{s['n_initial']} random initial conditions per cell (uniform on SO(3), |Omega| <= 1 rad/s, seed {s['seed']}, the "
+            "evaluation stream), every entry on the same starts and noise streams; "
             f"horizon {horizon:g} s, plant inertia = model inertia (the paper's), D_hat = D. "
-            "Success: settled in the scenario's band by the horizon "
-            + "; ".join(f"({k}: theta < {a:g} deg, |Omega| < {r:g} rad/s)" for k, (a, r) in self.bands.items())
-            + ". Intervals are 95 %: Wilson for the success rate, order statistics for the median settling time "
+            "Success: settled in the scenario's band by its rule "
+            + "; ".join(f"({k}: theta < {a:g} deg, |Omega| < {r:g} rad/s, {rule(k)})" for k, (a, r) in self.bands.items())
+            + ". Rank: 1 + the entries that beat it in paired sign tests (success, then RMS error; Holm, 5 %); '=' marks a tie. "
+            "Ceiling: the perfect-knowledge reference's success rate (quadattitude.analysis.ceiling). "
+            "Intervals are 95 %: Wilson for the success rate, order statistics for the median settling time "
             "(an unsettled episode counts as never settling). RMS error over the horizon; a diverged episode is charged "
-            f"{DIVERGED_ANGLE_DEG:g} deg after it stops; CVaR0.5 = mean of the worst half. Effort = mean integral |U|^2 dt "
-            "(N^2 m^2 s) of the episodes that did not diverge.",
+            f"{DIVERGED_ANGLE_DEG:g} deg after it stops; CVaR0.5 = mean of the worst half. Steady: time in band and RMS error over "
+            "the final 2 s. Effort = mean integral |U|^2 dt (N^2 m^2 s) of the episodes that did not diverge.",
             "",
             "## Summary",
             "",
-            "| scenario | rank | controller | options | mean success | success >= 95 % up to D (s) | RMS error CVaR0.5, mean over D (deg) |",
-            "|---|---|---|---|---|---|---|",
+            "| scenario | rank | controller | options | mean success | ceiling, mean over D | success >= 95 % up to D (s) | RMS error CVaR0.5, mean over D (deg) |",
+            "|---|---|---|---|---|---|---|---|",
         ]
         scenarios = list(dict.fromkeys(c.scenario for c in self.cells))
         for sc in scenarios:
-            for rank, row in enumerate(self.ranked(sc), 1):
+            ceil = self.ceilings.get(sc, {})
+            ceil_mean = f"{100 * float(np.mean([v['success_rate'] for v in ceil.values()])):.1f} %" if ceil else "-"
+            for row in self.ranked(sc):
                 up = "-" if row.reliable_up_to_s is None else f"{row.reliable_up_to_s:g}"
-                lines.append(f"| {sc} | {rank} | {row.controller} | {row.options_source} | {100 * row.mean_success:.1f} % | {up} | {row.rms_cvar50_mean_deg:.2f} |")
+                lines.append(f"| {sc} | {self.rank_label(row.controller, sc)} | {row.controller} | {row.options_source} | "
+                             f"{100 * row.mean_success:.1f} % | {ceil_mean} | {up} | {row.rms_cvar50_mean_deg:.2f} |")
         for sc in scenarios:
+            ceil = self.ceilings.get(sc, {})
+            lines += ["", f"## {sc}", ""]
+            sep = self.separation(sc)
+            if sep:
+                lines += [sep, ""]
+            if ceil:
+                lines.append("Ceiling (perfect knowledge): " + ", ".join(
+                    f"D = {d:g} s: {100 * v['success_rate']:.1f} %" for d, v in sorted(ceil.items())) + ".")
+                lines.append("")
             lines += [
-                "",
-                f"## {sc}",
-                "",
-                "| controller | D (s) | success [95 % CI] | median settling (s) [95 % CI] | RMS error mean / CVaR0.5 (deg) | effort | saturation |",
-                "|---|---|---|---|---|---|---|",
+                "| controller | D (s) | success [95 % CI] | ceiling | median settling (s) [95 % CI] | RMS error mean / CVaR0.5 (deg) | steady: in band, RMS (deg) | effort | saturation |",
+                "|---|---|---|---|---|---|---|---|---|",
             ]
             for c in (c for c in self.cells if c.scenario == sc):
+                cv = ceil.get(round(c.delay_s, 9))
+                cv_text = "-" if cv is None else f"{100 * cv['success_rate']:.1f} %"
                 lines.append(
                     f"| {c.controller} | {c.delay_s:g} | {c.successes}/{c.n} = {100 * c.success_rate:.0f} % "
                     f"[{100 * c.success_ci[0]:.0f}, {100 * c.success_ci[1]:.0f}]"
                     + (f", {c.diverged} diverged" if c.diverged else "")
+                    + f" | {cv_text}"
                     + f" | {_time(c.settling_median_s, horizon)} [{_time(c.settling_ci_s[0], horizon)}, {_time(c.settling_ci_s[1], horizon)}]"
-                    f" | {c.rms_mean_deg:.2f} / {c.rms_cvar50_deg:.2f} | {_num(c.effort_mean)} | {100 * c.saturation_mean:.1f} % |"
+                    f" | {c.rms_mean_deg:.2f} / {c.rms_cvar50_deg:.2f} | {_pct(c.time_in_band_mean)}, {_num(c.rms_final_mean_deg)}"
+                    f" | {_num(c.effort_mean)} | {100 * c.saturation_mean:.1f} % |"
                 )
         return "\n".join(lines)
+
+
+def _pct(x: float) -> str:
+    return "-" if not math.isfinite(x) else f"{100 * x:.0f} %"
 
 
 def _time(t: float, horizon: float) -> str:
@@ -293,7 +373,14 @@ def score_cell(
         saturation_mean=float(np.mean([float(r["saturation_fraction"] or 0.0) for r in rows])),
         options=dict(options or {}),
         options_source=options_source,
+        time_in_band_mean=_mean_of(rows, "time_in_band"),
+        rms_final_mean_deg=_mean_of(rows, "rms_final_angle_deg"),
     )
+
+
+def _mean_of(rows: Sequence[Mapping[str, str]], column: str) -> float:
+    values = [float(r[column]) for r in rows if r.get(column)]
+    return float(np.mean(values)) if values else math.nan
 
 
 def summarise(cells: Sequence[ScoreCell]) -> list[ScoreSummary]:
@@ -321,22 +408,33 @@ def score_card(
     *,
     options: Mapping[tuple[str, str, float], tuple[Mapping[str, Any], str]] | None = None,
     versions: Mapping[str, str] | None = None,
+    ceilings: Mapping[str, Mapping[float, Mapping[str, Any]]] | None = None,
 ) -> ScoreCard:
     """The score card of ``rows`` (CSV rows of any number of controllers, scenarios, delays).
 
     ``suite`` describes the run (``suite_id``, ``n_initial``, ``seed``, ``horizon_s``, ...);
-    ``options`` maps (controller, scenario, delay) to (the options it ran with, their source).
-    Cells keep the order in which their first rows appear.
+    ``options`` maps (controller, scenario, delay) to (the options it ran with, their source);
+    ``ceilings`` maps scenario -> delay -> the ceiling's record. Cells keep the order in
+    which their first rows appear. Entries are paired on (delay, start, noise seed).
     """
     horizon = float(suite["horizon_s"])
     cells_rows: dict[tuple[str, str, float], list[Mapping[str, str]]] = {}
     bands: dict[str, tuple[float, float]] = {}
+    dwells: dict[str, float | None] = {}
+    paired: dict[str, dict[str, dict[tuple[object, ...], tuple[bool, float]]]] = {}
     for r in rows:
-        key = (r["controller"], r["scenario"], round(float(r["delay"]), 9))
+        d = round(float(r["delay"]), 9)
+        key = (r["controller"], r["scenario"], d)
         cells_rows.setdefault(key, []).append(r)
         bands.setdefault(r["scenario"], (float(r["success_angle_deg"]), float(r["success_rate"])))
+        dwells.setdefault(r["scenario"], float(r["success_dwell_s"]) if r.get("success_dwell_s") else None)
+        ep_key = (d, r["initial"], r.get("noise_seed", ""))
+        paired.setdefault(r["scenario"], {}).setdefault(r["controller"], {})[ep_key] = (
+            r["converged"] == "true", horizon_rms_deg(r, horizon))
     cells = []
     for key, rs in cells_rows.items():
         opts, source = (options or {}).get(key, ({}, "defaults"))
         cells.append(score_cell(rs, horizon, opts, source))
-    return ScoreCard(dict(suite), cells, summarise(cells), dict(versions or {}), bands)
+    rankings = {sc: rank_entries(entries) for sc, entries in paired.items()}
+    ceil = {sc: {round(float(d), 9): dict(v) for d, v in per.items()} for sc, per in (ceilings or {}).items()}
+    return ScoreCard(dict(suite), cells, summarise(cells), dict(versions or {}), bands, rankings, ceil, dwells)

@@ -36,6 +36,7 @@ CSV_COLUMNS: tuple[str, ...] = (
     "converged", "settling_time", "final_angle_deg", "final_rate", "max_angle_deg",
     "peak_torque", "effort", "diverged", "end_time", "wall_s",
     "scenario", "success_angle_deg", "success_rate", "rms_angle_deg", "saturation_fraction", "reason",
+    "success_dwell_s", "time_in_band", "rms_final_angle_deg", "rms_final_rate", "noise_seed",
 )
 
 
@@ -87,7 +88,8 @@ DAMAGED_NAME = "results.damaged.txt"
 SWEEP_FILES: tuple[str, ...] = ("config.json", "results.csv", "summary.md", "heatmap_settling.png")
 
 _BOOL_COLUMNS = ("converged", "diverged")
-_FLOAT_COLUMNS = ("delay", "settling_time", "final_angle_deg", "final_rate", "max_angle_deg", "peak_torque", "effort", "end_time", "wall_s")
+_FLOAT_COLUMNS = ("delay", "settling_time", "final_angle_deg", "final_rate", "max_angle_deg", "peak_torque", "effort", "end_time", "wall_s",
+                  "time_in_band", "rms_final_angle_deg", "rms_final_rate")
 
 
 def scan_results(

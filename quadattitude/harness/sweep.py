@@ -96,7 +96,9 @@ class SweepConfig:
     ``scenarios`` (names of ``quadattitude.plant.SCENARIOS`` or TOML files) is the
     outermost grid axis: each scenario's effects replace the base plant's (the ``paper``
     world keeps them) and its success band judges settling. Random effects draw from
-    ``episode_seed(seed, episode id)``, the same on any executor and any ``--jobs``.
+    ``episode_seed(seed, index of the initial condition)`` (common random numbers: every
+    controller, delay and inertia scale sees the same noise from the same start), the same
+    on any executor and any ``--jobs``.
     """
 
     controllers: tuple[str, ...] = ("lee", "predictor")
@@ -259,6 +261,9 @@ class Episode:
     R0: NDArray[np.float64] = field(repr=False, compare=False)
     omega0: NDArray[np.float64] = field(repr=False, compare=False)
     scenario: str = "paper"
+    #: the index of its initial condition, which also names its random streams: every
+    #: controller, delay and inertia of the grid sees the same noise from the same start
+    seed_id: int = 0
 
 
 def episodes(config: SweepConfig) -> list[Episode]:
@@ -275,8 +280,8 @@ def episodes(config: SweepConfig) -> list[Episode]:
                 for m in mismatches:
                     d_model = None if m is None else round(m * delay / dt) * dt
                     for scale in config.inertia_scales:
-                        for ic_id, R0, w0 in ics:
-                            out.append(Episode(len(out), name, delay, d_model, scale, ic_id, R0, w0, world))
+                        for i, (ic_id, R0, w0) in enumerate(ics):
+                            out.append(Episode(len(out), name, delay, d_model, scale, ic_id, R0, w0, world, i))
     return out
 
 
@@ -284,7 +289,7 @@ def _fmt(x: float | None) -> str:
     return "" if x is None else repr(float(x))
 
 
-def _row(ep: Episode, m: EpisodeMetrics, wall_s: float, band: tuple[float, float]) -> dict[str, str]:
+def _row(ep: Episode, m: EpisodeMetrics, wall_s: float, band: tuple[float, float], dwell_s: float | None, seed: int) -> dict[str, str]:
     uniform = ep.scale[0] == ep.scale[1] == ep.scale[2]
     return {
         "episode": str(ep.index),
@@ -312,6 +317,11 @@ def _row(ep: Episode, m: EpisodeMetrics, wall_s: float, band: tuple[float, float
         "rms_angle_deg": _fmt(m.rms_angle_deg),
         "saturation_fraction": _fmt(m.saturation_fraction),
         "reason": m.reason,
+        "success_dwell_s": _fmt(dwell_s),
+        "time_in_band": _fmt(m.time_in_band),
+        "rms_final_angle_deg": _fmt(m.rms_final_angle_deg),
+        "rms_final_rate": _fmt(m.rms_final_rate),
+        "noise_seed": f"{seed}:{ep.seed_id}",
     }
 
 
@@ -349,12 +359,13 @@ def run_episodes(
         [plants[e.scale] for e in eps],
         control_dt=config.control_dt,
         progress=progress,
-        seeds=[episode_seed(config.seed, e.index) for e in eps],
+        seeds=[episode_seed(config.seed, e.seed_id) for e in eps],
         success_band=(world.success_angle_deg, world.success_rate_rad_s),
         delay_process=world.delay_process,
+        success_dwell_s=world.success_dwell_s,
     )
     wall = (time.perf_counter() - t0) / len(eps)
-    return [_row(ep, res.metrics(b), wall, res.success_band) for b, ep in enumerate(eps)]
+    return [_row(ep, res.metrics(b), wall, res.success_band, world.success_dwell_s, config.seed) for b, ep in enumerate(eps)]
 
 
 @dataclass(frozen=True)
@@ -502,8 +513,8 @@ def _belongs(all_eps: Sequence[Episode], config: SweepConfig) -> Callable[[dict[
             ran = float(row["end_time"])
         except ValueError:
             return f"episode {i}: its success band or end time is not a number"
-        if band != (world.success_angle_deg, world.success_rate_rad_s):
-            return f"episode {i} was judged with another success band ({band[0]:g} deg, {band[1]:g} rad/s)"
+        if band != (world.success_angle_deg, world.success_rate_rad_s) or row.get("success_dwell_s", "") != _fmt(world.success_dwell_s):
+            return f"episode {i} was judged with another success band ({band[0]:g} deg, {band[1]:g} rad/s, dwell {row.get('success_dwell_s') or 'to the end'})"
         if row["diverged"] != "true" and abs(ran - horizon_s) > 1e-9:
             return f"episode {i} ran {ran:g} s, not this sweep's horizon {horizon_s:g} s"
         return None

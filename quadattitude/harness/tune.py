@@ -13,6 +13,18 @@ the score card). Every unsettled episode thus costs at least the horizon, more t
 settled one, and the objective keeps a slope where nothing settles yet (a flat penalty gives
 CMA-ES nothing to follow there). Default penalty: one more horizon.
 
+**Training and test are disjoint.** The initial conditions and the noise of tuning come
+from the tuning stream (:data:`quadattitude.plant.params.STREAM_TUNE`), those of sweeps and
+the score card from the evaluation stream, for any seeds: a tuned entry is never scored on
+the starts or the noise draws it was tuned on.
+
+**Robustness** (``robust_delay``, ``robust_inertia``; both 0.1 by default, the CLI's too):
+the objective's episodes do not all run at the nominal point. Start i runs condition
+``i mod K`` of the design {true delay D, (1 + robust_delay) D} x {plant inertia (1 -
+robust_inertia), (1 + robust_inertia)} x the model's (K = 4; a factor of 0 drops its
+axis), the controller always told the nominal D and the model inertia. A candidate that
+loses the loop 10 % past its delay thus pays for it, in the same batch and at the same cost.
+
 Delays are tuned in increasing order, each search starting from the best options of the
 delay before it (the first from the declared defaults): the optimum moves continuously with
 D. The same seed gives the same ``tuned.json``.
@@ -34,15 +46,31 @@ from ..controllers.base import Option
 from ..initial import initial_conditions
 from ..model import CONTROL_DT, PAPER_INERTIA
 from ..plant import Scenario
+from ..plant.params import STREAM_TUNE
 from ..plant.scenario import scenario as as_scenario
 from .executors import Executor
 from .jobs import EpisodeItem, run_items
 from .scorecard import DIVERGED_ANGLE_DEG, charged_rms_deg
 
-__all__ = ["TuneResult", "tune", "objective", "load_tuned", "TUNED_FORMAT"]
+__all__ = ["TuneResult", "tune", "objective", "load_tuned", "robust_conditions", "TUNED_FORMAT", "ROBUST_DELAY", "ROBUST_INERTIA"]
 
 #: Identifies the file format of tuned.json.
 TUNED_FORMAT: str = "quadattitude-tuned/1"
+#: Default spread of the robust objective: the true delay up to 10 % longer than the nominal
+#: one, the plant inertia 10 % either side of the model's.
+ROBUST_DELAY: float = 0.1
+ROBUST_INERTIA: float = 0.1
+
+
+def robust_conditions(robust_delay: float, robust_inertia: float) -> list[tuple[float, float]]:
+    """The design of the robust objective: ``(delay factor, inertia scale)`` pairs, the
+    product of {1, 1 + robust_delay} and {1 - robust_inertia, 1 + robust_inertia} (an axis
+    with a spread of 0 is the nominal point alone)."""
+    d = _validate.number(robust_delay, "--robust-delay", low=0.0, high=1.0)
+    e = _validate.number(robust_inertia, "--robust-inertia", low=0.0, high=0.5, high_open=True)
+    delays = [1.0, 1.0 + d] if d > 0 else [1.0]
+    scales = [1.0 - e, 1.0 + e] if e > 0 else [1.0]
+    return [(f, s) for f in delays for s in scales]
 
 
 def _require_cma() -> Any:
@@ -66,6 +94,8 @@ class TuneResult:
     horizon_s: float
     penalty_s: float
     fixed_options: dict[str, Any] = field(default_factory=dict)
+    robust_delay: float = 0.0
+    robust_inertia: float = 0.0
 
     def options_for(self, delay_s: float) -> dict[str, Any]:
         """The tuned options at ``delay_s`` (a delay that was tuned, to 1 us)."""
@@ -79,9 +109,14 @@ class TuneResult:
             "format": TUNED_FORMAT,
             "controller": self.controller,
             "scenario": self.scenario.as_dict(),
-            "objective": f"mean over {self.n_initial} initial conditions (random, seed {self.seed}) of the settling time; "
+            "objective": f"mean over {self.n_initial} initial conditions (random, seed {self.seed}, the tuning stream) of the settling time; "
                          f"not settled = horizon {self.horizon_s:g} s + {self.penalty_s:g} s x RMS attitude error over the horizon / 180 deg "
-                         "(diverged: 180 deg after it stopped); delays in increasing order, each started from the previous delay's best",
+                         "(diverged: 180 deg after it stopped); start i runs robust condition i mod K (true delay factor, plant inertia scale) "
+                         f"of {robust_conditions(self.robust_delay, self.robust_inertia)}; "
+                         "delays in increasing order, each started from the previous delay's best",
+            "stream": "tune",
+            "robust": {"delay": self.robust_delay, "inertia": self.robust_inertia,
+                       "conditions": [list(c) for c in robust_conditions(self.robust_delay, self.robust_inertia)]},
             "n_initial": self.n_initial,
             "seed": self.seed,
             "budget": self.budget,
@@ -142,6 +177,8 @@ def tune(
     popsize: int | None = None,
     progress: Callable[[int, int], None] | None = None,
     executor: Executor | None = None,
+    robust_delay: float = ROBUST_DELAY,
+    robust_inertia: float = ROBUST_INERTIA,
 ) -> TuneResult:
     """Tune ``controller``'s tunable options for ``scenario``, separately at each delay.
 
@@ -151,7 +188,9 @@ def tune(
     of a quarter of the (log) search range; ``seed`` seeds it, the initial conditions
     and the episodes' noise. ``progress(done, total)`` counts evaluations. ``executor``
     (:func:`~quadattitude.harness.jobs.episode_executor`) runs each generation's episodes on
-    worker processes or Ray; the result does not depend on it.
+    worker processes or Ray; the result does not depend on it. ``robust_delay`` and
+    ``robust_inertia`` set the robust objective's spread (module docstring; 0 and 0: every
+    episode at the nominal point).
     """
     cma = _require_cma()
     spec = controller_spec(controller)
@@ -167,7 +206,10 @@ def tune(
     horizon_s = steps * CONTROL_DT
     penalty = horizon_s if penalty_s is None else _validate.nonnegative(penalty_s, "penalty_s")
     delays = sorted({_validate.delay_steps(d, CONTROL_DT, "--delays value") * CONTROL_DT for d in delays_s})
-    ics = initial_conditions("random", n_initial, seed)
+    conditions = robust_conditions(robust_delay, robust_inertia)
+    for d in delays:
+        _validate.delay_steps(round(max(f for f, _ in conditions) * d / CONTROL_DT) * CONTROL_DT, CONTROL_DT, "--robust-delay x --delays")
+    ics = initial_conditions("random", n_initial, seed, STREAM_TUNE)
     R0 = np.array([r for _, r, _ in ics])
     w0 = np.array([w for _, _, w in ics])
     lo = [math.log(o.search[0]) if o.log else o.search[0] for o in opts]  # type: ignore[index]
@@ -191,7 +233,7 @@ def tune(
             X = es.ask()
             X = X[: budget - used]
             cands = [_decode(opts, x) for x in X]
-            J, conv = _evaluate(controller, cands, fixed, d, world, R0, w0, horizon_s, penalty, seed, executor)
+            J, conv = _evaluate(controller, cands, fixed, d, world, R0, w0, horizon_s, penalty, seed, executor, conditions)
             used += len(cands)
             done += len(cands)
             for c, j, k in zip(cands, J, conv):
@@ -204,22 +246,31 @@ def tune(
             es.tell(X, J)
         assert best is not None
         per_delay[d] = {"options": {**fixed, **best[1]}, "objective": best[0], "converged": best[2], "evaluations": used}
-    return TuneResult(controller, world, per_delay, n_initial, seed, budget, horizon_s, penalty, dict(fixed))
+    return TuneResult(controller, world, per_delay, n_initial, seed, budget, horizon_s, penalty, dict(fixed),
+                      float(robust_delay), float(robust_inertia))
 
 
 def _evaluate(
     controller: str, cands: list[dict[str, float]], fixed: Mapping[str, Any], delay: float, world: Scenario,
     R0: np.ndarray, w0: np.ndarray, horizon_s: float, penalty_s: float, seed: int, executor: Executor | None = None,
+    conditions: Sequence[tuple[float, float]] = ((1.0, 1.0),),
 ) -> tuple[list[float], list[int]]:
     """Objective and number settled for each candidate: its episodes from every initial
-    condition, in lockstep batches of at most 256 (split across ``executor``'s workers)."""
+    condition, start i under robust condition ``i mod len(conditions)`` (true delay factor,
+    plant inertia scale; the controller is told ``delay`` and the model inertia), in
+    lockstep batches of at most 256 (split across ``executor``'s workers), on the tuning
+    stream."""
     n = len(R0)
-    inertia = tuple(float(v) for v in PAPER_INERTIA)
-    items = [
-        EpisodeItem((c_i, i), controller, delay, None, inertia, R0[i], w0[i], i, {**fixed, **cand})
-        for c_i, cand in enumerate(cands) for i in range(n)
-    ]
-    metrics = run_items(items, world, horizon_s, seed, executor=executor)
+    compensates = controller_spec(controller).compensates_delay
+    items = []
+    for c_i, cand in enumerate(cands):
+        for i in range(n):
+            factor, scale = conditions[i % len(conditions)]
+            true_delay = round(factor * delay / CONTROL_DT) * CONTROL_DT
+            inertia = tuple(float(scale * v) for v in PAPER_INERTIA)
+            items.append(EpisodeItem((c_i, i), controller, true_delay, delay if compensates else None, inertia,
+                                     R0[i], w0[i], i, {**fixed, **cand}))
+    metrics = run_items(items, world, horizon_s, seed, executor=executor, stream=STREAM_TUNE)
     J: list[float] = []
     conv: list[int] = []
     for c_i in range(len(cands)):

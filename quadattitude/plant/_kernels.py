@@ -139,6 +139,79 @@ def actuate(u_cmd, ctrl, applied, lo, hi, alive, code, saturated):  # pragma: no
     return nbad
 
 
+@njit(cache=True, inline="always")
+def _largest_scale(a, b, n, t_max):  # pragma: no cover - compiled
+    """The largest beta in [0, 1] for which the zero-collective thrusts ``a + beta b`` (4,)
+    can be shifted along the null direction ``n`` (> 0) into ``[0, t_max]``; -1 when even
+    beta = 0 cannot. Feasible iff ``(a_j + beta b_j) / n_j - (a_i + beta b_i) / n_i <=
+    t_max / n_j`` for every pair (i, j): linear in beta, so the bound is exact."""
+    beta = 1.0
+    for i in range(4):
+        for j in range(4):
+            const = a[j] / n[j] - a[i] / n[i]
+            slope = b[j] / n[j] - b[i] / n[i]
+            room = t_max / n[j] - const
+            if room < -1e-12:
+                return -1.0
+            if slope > 0.0 and slope * beta > room:
+                beta = max(room, 0.0) / slope
+    return beta
+
+
+@njit(cache=True)
+def allocate(u_cmd, M, n, s_hover, t_max, thrust, alive, saturated):  # pragma: no cover - compiled
+    """Rotor thrusts (B, 4) for body torques u_cmd (B, 3): exact sequential desaturation.
+
+    ``M`` (4, 3) maps a torque to zero-collective thrusts, ``n`` (4,) > 0 is the thrust
+    direction that adds collective and no torque, ``s_hover`` the multiple of ``n`` that
+    gives the hover collective, ``t_max`` each rotor's thrust limit. Priorities, each
+    reached exactly: (1) the collective is free (the attitude joint holds the airframe), so
+    it moves off hover before any torque is lost; (2) yaw is given up first: the largest
+    fraction of the commanded yaw that fits beside the full roll and pitch; (3) if roll and
+    pitch alone do not fit, they are scaled together (their direction kept, so no
+    uncommanded axis) to the largest fraction that fits, with what yaw then still fits.
+    ``saturated[b]`` counts the calls in which a live row's torque had to be reduced.
+    """
+    a = np.empty(4)
+    b = np.empty(4)
+    z = np.zeros(4)
+    for r in range(u_cmd.shape[0]):
+        tx = u_cmd[r, 0]
+        ty = u_cmd[r, 1]
+        tz = u_cmd[r, 2]
+        if not (math.isfinite(tx) and math.isfinite(ty) and math.isfinite(tz)):
+            for i in range(4):
+                thrust[r, i] = tx + ty + tz  # non-finite: the plant's check stops the row
+            continue
+        for i in range(4):
+            a[i] = M[i, 0] * tx + M[i, 1] * ty
+            b[i] = M[i, 2] * tz
+        beta = _largest_scale(a, b, n, t_max)
+        reduced = False
+        if beta < 0.0:  # roll and pitch alone do not fit: scale them, then what yaw fits
+            alpha = _largest_scale(z, a, n, t_max)
+            for i in range(4):
+                a[i] *= alpha
+            beta = _largest_scale(a, b, n, t_max)
+            if beta < 0.0:
+                beta = 0.0
+            reduced = True
+        if beta < 1.0:
+            reduced = True
+        lo = -1e300
+        hi = 1e300
+        for i in range(4):
+            t0 = a[i] + beta * b[i]
+            lo = max(lo, -t0 / n[i])
+            hi = min(hi, (t_max - t0) / n[i])
+        s = min(max(s_hover, lo), hi)
+        for i in range(4):
+            t = a[i] + beta * b[i] + s * n[i]
+            thrust[r, i] = min(max(t, 0.0), t_max)  # rounding only: the shift put it inside
+        if alive[r] and reduced:
+            saturated[r] += 1
+
+
 @njit(cache=True)
 def record(k, R, omega, u_cmd, u_app, end, angle, rate, tnorm, R_rec, w_rec, cmd_rec, app_rec):  # pragma: no cover - compiled
     """Record sample k of the rows still running at k (``end[b] >= k``).
@@ -215,6 +288,7 @@ def warm_up() -> None:
     inf = np.full(3, np.inf)
     for ctrl in (w.copy(), w_view):
         actuate(w, ctrl, w.copy(), -inf, inf, alive, code, np.zeros(1, dtype=np.int64))
+    allocate(w, np.zeros((4, 3)), np.ones(4), 1.0, 2.0, np.empty((1, 4)), alive, np.zeros(1, dtype=np.int64))
     end = np.zeros(1, dtype=np.int64)
     s = np.empty((1, 1))
     record(0, R, w, w, w, end, s, s.copy(), s.copy(), np.empty((1, 1, 3, 3)), np.empty((1, 1, 3)), np.empty((1, 1, 3)), np.empty((1, 1, 3)))

@@ -149,10 +149,11 @@ class BatchPlant:
         self._act = sim.bind("act") if model.na else None
         self.rotors = plist[0].actuation == "rotors"
         if self.rotors:
-            from .rotors import allocation_matrix, mix
+            from .rotors import allocation_matrix, allocator, mix
 
-            self._hover, mix_M = mix(model)
-            self._mix_T = np.ascontiguousarray(mix_M.T)  # u (B,3) @ (3,4) -> thrust offsets
+            self._hover, _ = mix(model)
+            self._alloc = allocator(model)  # (M, n, s_hover, T_max): plant.rotors' rule
+            self._no_count = np.zeros(B, dtype=np.int64)  # the allocator counts saturation
             self._alloc_tau_T = np.ascontiguousarray(allocation_matrix(model)[1:].T)  # T (B,4) @ (4,3)
             self._thrust_cmd = np.empty((B, model.nu))
             self._thrust = np.empty((B, model.nu))
@@ -170,6 +171,12 @@ class BatchPlant:
         self._sigma_w = np.array([[p.gyro_noise_density / math.sqrt(self.control_dt)] for p in plist])
         self._sigma_R = np.array([[p.attitude_noise_rad] for p in plist])
         self._attitude_noisy = any(p.attitude_noise_rad > 0 for p in plist)
+        # a correlated estimate error (attitude_noise_tau_s > 0): first-order Gauss-Markov
+        gm = np.array([[p.attitude_noise_rad > 0 and p.attitude_noise_tau_s > 0] for p in plist])
+        self._att_gm = gm if gm.any() else None
+        att_phi = np.array([[math.exp(-self.control_dt / p.attitude_noise_tau_s) if p.attitude_noise_tau_s > 0 else 0.0] for p in plist])
+        self._att_phi = att_phi
+        self._att_kick = self._sigma_R * np.sqrt(1.0 - att_phi**2)
         self._bias_sigma = np.array([[p.gyro_bias_sigma] for p in plist])
         self._d_const = np.array([p.disturbance_torque_Nm for p in plist])
         self._gust_sigma = np.array([[p.gust_sigma_Nm] for p in plist])
@@ -213,10 +220,13 @@ class BatchPlant:
             self.gyro_bias = self._bias_sigma * np.array([g.standard_normal(3) for g in self._rngs])
             self._z = np.empty((B, NOISE_CHUNK, 9))
             self._z_at = NOISE_CHUNK  # draw on first use
-            self.gust_Nm = self._gust_sigma * self._normals()[:, 6:9]  # stationary start
+            z0 = self._normals()
+            self.gust_Nm = self._gust_sigma * z0[:, 6:9]  # stationary starts
+            self.attitude_error_rad = self._sigma_R * z0[:, 3:6] if self._att_gm is not None else None
         else:
             self.gyro_bias = np.zeros((B, 3))
             self.gust_Nm = np.zeros((B, 3))
+            self.attitude_error_rad = None
         self.k = 0
         #: (B,) control periods in which any actuator of the row was at its limit
         self.saturated_steps = np.zeros(self.batch_size, dtype=np.int64)
@@ -289,7 +299,12 @@ class BatchPlant:
             z = self._zk
             np.add(self.omega_body, self.gyro_bias, out=self.omega_measured)
             self.omega_measured += self._sigma_w * z[:, 0:3]
-            if self._attitude_noisy:
+            if self._att_gm is not None:  # the correlated error n_k, then n_{k+1}
+                n = self.attitude_error_rad
+                white = self._sigma_R * z[:, 3:6]
+                np.matmul(self.R, exp_so3(np.where(self._att_gm, n, white)), out=self.R_measured)
+                self.attitude_error_rad = self._att_phi * n + self._att_kick * z[:, 3:6]
+            elif self._attitude_noisy:
                 np.matmul(self.R, exp_so3(self._sigma_R * z[:, 3:6]), out=self.R_measured)
             else:
                 np.copyto(self.R_measured, self.R)
@@ -315,10 +330,11 @@ class BatchPlant:
         and are not part of the returned torque.
         """
         if self.rotors:
-            # hold hover and mix the torque to thrusts; MuJoCo's ctrlrange rule clips them
-            np.matmul(torque_cmd, self._mix_T, out=self._thrust_cmd)
-            self._thrust_cmd += self._hover
-            if _kernels.actuate(self._thrust_cmd, self._ctrl, self._thrust, self._lo, self._hi, self.alive, self._code, self.saturated_steps):
+            # the allocator (plant.rotors): collective free, yaw given up first, roll-pitch
+            # direction kept; the thrusts are inside ctrlrange, which MuJoCo still applies
+            M, n, s_hover, t_max = self._alloc
+            _kernels.allocate(torque_cmd, M, n, s_hover, t_max, self._thrust_cmd, self.alive, self.saturated_steps)
+            if _kernels.actuate(self._thrust_cmd, self._ctrl, self._thrust, self._lo, self._hi, self.alive, self._code, self._no_count):
                 self._stop(self._code != _kernels.OK)
             thrust = self._act if self._act is not None else self._thrust
             np.matmul(thrust, self._alloc_tau_T, out=self._applied)  # the body torque they give

@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from .. import _validate
 from ..model import CONTROL_DT, PAPER_INERTIA
 
-__all__ = ["PlantParams", "DIVERGED_RATE", "episode_seed", "gyro_sigma_per_sample"]
+__all__ = ["PlantParams", "DIVERGED_RATE", "episode_seed", "gyro_sigma_per_sample", "STREAM_EVALUATE", "STREAM_TUNE", "STREAMS"]
 
 #: Rate norm above which an episode has diverged and stops, in rad/s. 100 rad/s is about
 #: 16 rev/s, far outside attitude stabilisation (the paper starts at 0.55 rad/s), yet only
@@ -40,14 +40,27 @@ def _moments(value: ArrayLike) -> tuple[float, float, float]:
     return (float(m[0]), float(m[1]), float(m[2]))
 
 
-def episode_seed(seed: int, episode: int = 0) -> np.random.SeedSequence:
-    """The seed sequence of one episode: ``SeedSequence([seed, episode])``.
+#: The random streams. Evaluation (sweeps, the score card, margin, ``simulate``, the env)
+#: and tuning draw their initial conditions and noise from disjoint streams, so a tuned entry
+#: is never scored on the starts or the noise it was tuned on, whatever the seeds.
+STREAM_EVALUATE: int = 0
+STREAM_TUNE: int = 2
+STREAMS: dict[str, int] = {"evaluate": STREAM_EVALUATE, "tune": STREAM_TUNE}
 
-    A sweep derives every episode's from (its ``--seed``, the episode id), so the numbers do
-    not depend on the executor, the batch or ``--jobs``; ``simulate(..., seed=s)`` and the
-    env's ``reset(seed=s)`` use episode 0.
+
+def episode_seed(seed: int, episode: int = 0, stream: int = STREAM_EVALUATE) -> np.random.SeedSequence:
+    """The seed sequence of one episode's random effects: ``SeedSequence([seed, episode])``
+    for evaluation, with ``spawn_key=(STREAM_TUNE,)`` for tuning.
+
+    A sweep derives every episode's from (its ``--seed``, the index of its initial
+    condition), so every controller, delay and inertia of a grid sees the same noise from
+    the same start (common random numbers) and the numbers do not depend on the executor,
+    the batch or ``--jobs``; ``simulate(..., seed=s)`` and the env's ``reset(seed=s)`` use
+    episode 0. The delay process draws from the child ``spawn_key + (1,)``
+    (:func:`quadattitude.simulator.make_delay_line`), which no stream's own key equals.
     """
-    return np.random.SeedSequence([int(seed), int(episode)])
+    key = () if stream == STREAM_EVALUATE else (int(stream),)
+    return np.random.SeedSequence([int(seed), int(episode)], spawn_key=key)
 
 
 def gyro_sigma_per_sample(density: float, dt: float = CONTROL_DT) -> float:
@@ -81,8 +94,13 @@ class PlantParams:
     gyro_bias_sigma
         Standard deviation of a constant turn-on gyro bias per axis, drawn per episode, rad/s.
     attitude_noise_rad
-        Attitude-estimate noise: the measured R is ``R exp(hat(n))``, n ~ N(0, sigma^2 I)
-        per sample, in rad.
+        Attitude-estimate error: the measured R is ``R exp(hat(n))``, n of standard deviation
+        sigma per axis, in rad.
+    attitude_noise_tau_s
+        Correlation time of that error, s: 0 makes n white (independent per sample);
+        tau > 0 makes it first-order Gauss-Markov, ``n_{k+1} = phi n_k + sigma sqrt(1 - phi^2)
+        z_k`` with ``phi = exp(-dt / tau)``, started from its stationary distribution (an
+        estimator's error is low-passed by its correction gain: see the scenarios' sources).
     disturbance_torque_Nm
         Constant disturbance torque in the body frame, N m (3,).
     gust_sigma_Nm, gust_tau_s
@@ -98,6 +116,7 @@ class PlantParams:
     gyro_noise_density: float = 0.0
     gyro_bias_sigma: float = 0.0
     attitude_noise_rad: float = 0.0
+    attitude_noise_tau_s: float = 0.0
     disturbance_torque_Nm: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gust_sigma_Nm: float = 0.0
     gust_tau_s: float = 0.0
@@ -112,7 +131,7 @@ class PlantParams:
             raise ValueError(f"actuation must be 'torque' or 'rotors', got {self.actuation!r}")
         if self.actuation == "rotors" and self.torque_limit_Nm is not None:
             raise ValueError("torque_limit_Nm applies to actuation = 'torque'; rotors are limited by their thrust range")
-        for name in ("motor_tau_s", "gyro_noise_density", "gyro_bias_sigma", "attitude_noise_rad", "gust_sigma_Nm", "gust_tau_s"):
+        for name in ("motor_tau_s", "gyro_noise_density", "gyro_bias_sigma", "attitude_noise_rad", "attitude_noise_tau_s", "gust_sigma_Nm", "gust_tau_s"):
             set_(self, name, _validate.nonnegative(getattr(self, name), name))
         d = _validate.finite_vector(self.disturbance_torque_Nm, (3,), "disturbance_torque_Nm")
         set_(self, "disturbance_torque_Nm", (float(d[0]), float(d[1]), float(d[2])))

@@ -28,7 +28,7 @@ __all__ = ["Scenario", "SCENARIOS", "scenario", "scenario_names"]
 
 _PLANT_FIELDS = (
     "torque_limit_Nm", "actuation", "motor_tau_s", "gyro_noise_density", "gyro_bias_sigma", "attitude_noise_rad",
-    "disturbance_torque_Nm", "gust_sigma_Nm", "gust_tau_s",
+    "attitude_noise_tau_s", "disturbance_torque_Nm", "gust_sigma_Nm", "gust_tau_s",
 )
 
 
@@ -56,6 +56,7 @@ class Scenario:
     gyro_noise_density: float = 0.0
     gyro_bias_sigma: float = 0.0
     attitude_noise_rad: float = 0.0
+    attitude_noise_tau_s: float = 0.0
     disturbance_torque_Nm: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gust_sigma_Nm: float = 0.0
     gust_tau_s: float = 0.0
@@ -64,6 +65,7 @@ class Scenario:
     delay_hold_prob: float = 1.0
     success_angle_deg: float = 1.0
     success_rate_rad_s: float = 0.01
+    success_dwell_s: float | None = None
     band_reason: str = "the paper's convergence to (I, 0): theta < 1 deg, |Omega| < 0.01 rad/s"
     sources: tuple[str, ...] = field(default=(), compare=False)
 
@@ -76,6 +78,8 @@ class Scenario:
             object.__setattr__(self, f, getattr(plant, f))
         object.__setattr__(self, "success_angle_deg", _validate.number(self.success_angle_deg, "success_angle_deg", low=0.0, high=180.0, low_open=True, unit="deg"))
         object.__setattr__(self, "success_rate_rad_s", _validate.number(self.success_rate_rad_s, "success_rate_rad_s", low=0.0, low_open=True, unit="rad/s"))
+        if self.success_dwell_s is not None:
+            object.__setattr__(self, "success_dwell_s", _validate.number(self.success_dwell_s, "success_dwell_s", low=0.0, high=1000.0, low_open=True, unit="s"))
         object.__setattr__(self, "sources", tuple(str(s) for s in self.sources))
         lo = _validate.number(self.delay_min_s, "delay_min_s", unit="s")
         hi = _validate.number(self.delay_max_s, "delay_max_s", unit="s")
@@ -106,6 +110,13 @@ class Scenario:
 
 
 _PX4_IMU = "PX4 Gazebo IMU plugin defaults, modelled on an ADIS16448: gyroscopeNoiseDensity 3.39e-4 rad/s/sqrt(Hz), gyroscopeTurnOnBiasSigma 8.7e-3 rad/s"
+_PX4_ESTIMATOR = (
+    "attitude-estimate error correlation time 5 s: 1 / ATT_W_ACC, PX4 attitude_estimator_q's complementary-filter "
+    "accelerometer weight 0.2 (1/s), the bandwidth at which the estimator corrects its tilt"
+)
+#: The settling rule of the noisy worlds: the first dwell of 1 s in the band (two gust
+#: correlation times; the loop's slow time constant at the default gains is about 0.7 s).
+NOISY_DWELL_S: float = 1.0
 
 #: The named suite. Bands at the default gains k_R = 2, k_Omega = 1.5 (see ``band_reason``).
 SCENARIOS: dict[str, Scenario] = {
@@ -130,14 +141,17 @@ SCENARIOS: dict[str, Scenario] = {
             gyro_noise_density=3.39e-4,
             gyro_bias_sigma=8.7e-3,
             attitude_noise_rad=0.005,
+            attitude_noise_tau_s=5.0,
             success_angle_deg=3.0,
             success_rate_rad_s=0.05,
+            success_dwell_s=NOISY_DWELL_S,
             band_reason=(
-                "a gyro bias b holds Lee's loop at e_R = -(k_Omega / k_R) b: 0.5 k_Omega/k_R deg per 8.7 mrad/s (0.37 deg at the default gains); "
-                "3 sigma over three axes is 2 deg, plus the 0.3 deg estimate noise: 3 deg; the rate band is "
-                "5 x the 0.0107 rad/s per-sample gyro sigma the loop feeds back"
+                "first dwell of 1 s; no disturbance, so the perfect-knowledge reference is at rest by D + 0 s and succeeds "
+                "in 100 % at every delay; the band holds what an estimator-free loop leaves: a gyro bias b holds Lee's loop "
+                "at e_R = -(k_Omega / k_R) b (0.37 deg per 8.7 mrad/s at the default gains, 2 deg at 3 sigma over three axes) "
+                "plus the 0.3 deg estimate error: 3 deg; the rate band is 5 x the 0.0107 rad/s per-sample gyro sigma"
             ),
-            sources=(_PX4_IMU, "attitude noise 0.005 rad: an assumption, the order of a tuned EKF's tilt error at hover"),
+            sources=(_PX4_IMU, "attitude-estimate error 0.005 rad: an assumption, the order of a tuned EKF's tilt error at hover", _PX4_ESTIMATOR),
         ),
         Scenario(
             name="gusty",
@@ -146,10 +160,14 @@ SCENARIOS: dict[str, Scenario] = {
             gust_sigma_Nm=0.02,
             gust_tau_s=0.5,
             success_angle_deg=4.0,
-            success_rate_rad_s=0.05,
+            success_rate_rad_s=0.1,
+            success_dwell_s=NOISY_DWELL_S,
             band_reason=(
-                "the constant torque d holds Lee's loop at sin(theta) = |d| / k_R (1.43 deg at k_R = 2); gusts add "
-                "up to 3 sigma / k_R = 1.7 deg: 4 deg; the rate band covers the gusts' 3 sigma / k_Omega = 0.04 rad/s"
+                "first dwell of 1 s; the rate band is set by the delay: the gust over the last D seconds acts before any "
+                "torque decided after it, a rate error of per-axis sd 0.041 rad/s at D = 0.3 s that no causal controller "
+                "removes; 0.1 rad/s lets the perfect-knowledge reference dwell in >= 99 % of episodes at every D <= 0.3 s "
+                "(0.05 rad/s fails it from D = 0.2 s on); the angle band keeps what a loop without integral action leaves: "
+                "sin(theta) = |d| / k_R (1.43 deg at k_R = 2) plus 3 sigma / k_R = 1.7 deg of gusts: 4 deg"
             ),
             sources=("disturbance sizes: assumptions, 5 % and 2 % of the torque the paper's scenario uses (about 1 N m)",),
         ),
@@ -181,6 +199,7 @@ SCENARIOS: dict[str, Scenario] = {
             gyro_noise_density=3.39e-4,
             gyro_bias_sigma=8.7e-3,
             attitude_noise_rad=0.005,
+            attitude_noise_tau_s=5.0,
             disturbance_torque_Nm=(0.05, 0.0, 0.0),
             gust_sigma_Nm=0.02,
             gust_tau_s=0.5,
@@ -188,8 +207,15 @@ SCENARIOS: dict[str, Scenario] = {
             delay_max_s=0.02,
             delay_hold_prob=0.95,
             success_angle_deg=5.0,
-            success_rate_rad_s=0.05,
-            band_reason="the gusty band (4 deg) plus the 2 deg that the noisy IMU's bias and estimate noise add at 3 sigma, rounded down to 5 deg since both rarely peak together; the rate band of noisy-imu and gusty",
+            success_rate_rad_s=0.11,
+            success_dwell_s=NOISY_DWELL_S,
+            band_reason=(
+                "first dwell of 1 s; the rate band from the gust over the longest lag, D + 20 ms, and the later arrival "
+                "the rotors allow (about 2.8 s): 0.11 rad/s lets the perfect-knowledge reference dwell in >= 99.9 % of "
+                "episodes at every D <= 0.3 s (gusty's 0.1 rad/s gives 98 % at 0.3 s, 0.05 rad/s fails from 0.2 s on); "
+                "the angle band is gusty's 4 deg plus the 2 deg the IMU's bias and estimate error add at 3 sigma, "
+                "rounded down to 5 deg"
+            ),
             sources=("the sources of rotors, motor-lag, noisy-imu, gusty and jitter",),
         ),
     )
@@ -231,6 +257,8 @@ def scenario(spec: str | Path | Scenario) -> Scenario:
     if "name" not in data and path.stem in SCENARIOS:
         raise ValueError(f"scenario file {path} is named {path.stem!r} like a named scenario; set name = \"...\" in it or rename the file")
     data.setdefault("name", path.stem)
+    if data.get("success_dwell_s") == "end":
+        data["success_dwell_s"] = None
     if "disturbance_torque_Nm" in data and isinstance(data["disturbance_torque_Nm"], list):
         data["disturbance_torque_Nm"] = tuple(data["disturbance_torque_Nm"])
     try:
