@@ -12,6 +12,9 @@ inertia variations and delay mismatch", section 5 and 6), answered with numbers:
 * :func:`monte_carlo` (:mod:`.montecarlo`): fraction converged (Wilson interval,
   :mod:`.stats`) and settling-time distribution (median with an order-statistic interval,
   quartiles) over random initial conditions.
+* :func:`ceiling` (:mod:`.ceiling`): the success rate of the perfect-knowledge reference in
+  a world at a delay, what no causal controller can beat; the score card shows it beside the
+  entries and every named world's band is passable by it.
 
 Computation returns frozen dataclasses with ``markdown()`` and ``as_dict()``; the
 ``plot_*`` functions (:mod:`quadattitude.plots.stability`) draw them and return the Figure.
@@ -63,8 +66,12 @@ if TYPE_CHECKING:
         inertia_scale_map,
     )
     from .stats import median_interval, wilson_interval
+    from .ceiling import Ceiling, ceiling, ceilings
 
 __all__ = [
+    "Ceiling",
+    "ceiling",
+    "ceilings",
     "AXIS_NAMES",
     "CriticalDelay",
     "MarginTable",
@@ -109,11 +116,12 @@ _WHERE: dict[str, str] = {
         ".robustness",
     ),
     **dict.fromkeys(("median_interval", "wilson_interval"), ".stats"),
+    **dict.fromkeys(("Ceiling", "ceiling", "ceilings"), ".ceiling"),
     "parse_gain_pair": "..grid",
     # the figures need matplotlib
     **dict.fromkeys(("plot_growth_rates", "plot_stability_region", "plot_monte_carlo"), "..plots.stability"),
 }
-_SUBMODULES = ("_common", "_search", "critical", "envelope", "margins", "montecarlo", "robustness", "stats")
+_SUBMODULES = ("_common", "_search", "ceiling", "critical", "envelope", "margins", "montecarlo", "robustness", "stats")
 
 
 def __getattr__(name: str) -> Any:

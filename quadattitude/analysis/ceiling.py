@@ -55,7 +55,7 @@ from ..plant.scenario import Scenario
 from ..plant.scenario import scenario as as_scenario
 from .stats import wilson_interval
 
-__all__ = ["Ceiling", "ceiling", "ceilings", "arrival_time_s", "innovation_kernels", "axis_authority_Nm", "PATHS"]
+__all__ = ["Ceiling", "percent", "ceiling", "ceilings", "arrival_time_s", "innovation_kernels", "axis_authority_Nm", "PATHS"]
 
 #: Sample paths per ceiling: the Wilson interval of a 99 % rate is then +-0.3 points.
 PATHS: int = 4000
@@ -81,6 +81,16 @@ class Ceiling:
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
+
+    @property
+    def text(self) -> str:
+        """The rate as the card prints it: ``100 %`` only when every episode succeeds."""
+        return percent(self.success_rate)
+
+
+def percent(rate: float) -> str:
+    """A success rate in percent, with two decimals unless it is exactly 0 or 1."""
+    return f"{100 * rate:.0f} %" if rate in (0.0, 1.0) else f"{100 * rate:.2f} %"
 
 
 def axis_authority_Nm(world: Scenario) -> NDArray[np.float64]:

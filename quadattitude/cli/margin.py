@@ -184,7 +184,7 @@ def run(args: argparse.Namespace) -> int:
     text = _report(table, maps, mc, mismatch_skipped=[n for n in names if n not in mismatch_names] if args.robustness in ("both", "mismatch") else [],
                    band=(world.success_angle_deg, world.success_rate_rad_s))
     if world.name != "paper":
-        text = f"Robustness maps and Monte Carlo in the scenario {world.name} ({world.description}); success band theta < {world.success_angle_deg:g} deg, |Omega| < {world.success_rate_rad_s:g} rad/s.\n\n" + text
+        text = f"Robustness maps and Monte Carlo in the scenario {world.name} ({world.description}); success band {world.band_text}.\n\n" + text
     (out / "margin.md").write_text(text + "\n")
     record = {
         "margin_table": table.as_dict(),

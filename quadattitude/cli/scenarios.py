@@ -14,6 +14,8 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p = sub.add_parser("scenarios", help="list the named scenarios (worlds) with their parameters")
     p.add_argument("files", nargs="*", metavar="FILE.toml", help="also show these scenario files (fields over a named base)")
     p.add_argument("--json", action="store_true", help="print every scenario's full parameters as JSON")
+    p.add_argument("--ceiling", action="store_true",
+                   help="also compute each world's perfect-knowledge ceiling at the standard delays (seconds per noisy world)")
     return p
 
 
@@ -21,8 +23,14 @@ def run(a: argparse.Namespace) -> int:
     from ..plant.scenario import SCENARIOS, scenario
 
     worlds = list(SCENARIOS.values()) + [scenario(f) for f in a.files]
+    ceilings: dict[str, list] = {}
+    if a.ceiling:
+        from ..analysis.ceiling import ceilings as compute
+        from ..harness.sweep import STANDARD_DELAYS
+
+        ceilings = {w.name: compute(w, STANDARD_DELAYS) for w in worlds}
     if a.json:
-        print(json.dumps([w.as_dict() for w in worlds], indent=1))
+        print(json.dumps([{**w.as_dict(), **({"ceiling": [c.as_dict() for c in ceilings[w.name]]} if ceilings else {})} for w in worlds], indent=1))
         return 0
     for w in worlds:
         print(f"{w.name}: {w.description}")
@@ -30,7 +38,9 @@ def run(a: argparse.Namespace) -> int:
             if key in ("name", "description", "sources", "band_reason"):
                 continue
             print(f"    {key:22s} {value}")
-        print(f"    success band: theta < {w.success_angle_deg:g} deg, |Omega| < {w.success_rate_rad_s:g} rad/s ({w.band_reason})")
+        print(f"    success band: {w.band_text} ({w.band_reason})")
         for src in w.sources:
             print(f"    source: {src}")
+        if ceilings:
+            print("    ceiling (perfect knowledge): " + ", ".join(f"D = {c.delay_s:g} s: {c.text}" for c in ceilings[w.name]))
     return 0

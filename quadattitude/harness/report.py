@@ -102,15 +102,13 @@ def tables_markdown(tables: list[SettlingTable], config: SweepConfig) -> str:
     options = "".join(f" {name}: " + ", ".join(f"{k} = {v}" for k, v in opts) + ";" for name, opts in config.controller_options)
     worlds = config.worlds()
     if list(worlds) == ["paper"]:
-        band = "theta < 1 deg and |Omega| < 0.01 rad/s"
+        band = "theta < 1 deg and |Omega| < 0.01 rad/s until the end"
     else:
-        band = "each scenario's success band: " + "; ".join(
-            f"{w.name} theta < {w.success_angle_deg:g} deg, |Omega| < {w.success_rate_rad_s:g} rad/s" for w in worlds.values()
-        )
+        band = "each scenario's success band and rule: " + "; ".join(f"{w.name} {w.band_text}" for w in worlds.values())
     lines = [
         "# Sweep summary",
         "",
-        f"Settling time in s ({band} until t = {config.horizon:g} s); "
+        f"Settling time in s ({band}; horizon {config.horizon:g} s); "
         f"'-' = did not converge. Gains k_R = {config.k_R:g}, k_Omega = {config.k_Omega:g};"
         f"{options} {ic}. Inertia scale = plant inertia / controller model inertia.",
         "",
@@ -136,7 +134,7 @@ def scenario_summary(rows: Iterable[Mapping[str, str]], config: SweepConfig) -> 
         if r["converged"] == "true":
             times.setdefault(key, []).append(float(r["settling_time"]))
     delays = sorted({k[2] for k in counts})
-    head = "| scenario | band (deg, rad/s) | controller | " + " | ".join(f"D = {d:g} s: converged, median settling (s)" for d in delays) + " |"
+    head = "| scenario | band (deg, rad/s, dwell s) | controller | " + " | ".join(f"D = {d:g} s: converged, median settling (s)" for d in delays) + " |"
     lines = [head, "|---|---|---|" + "---|" * len(delays)]
     worlds = config.worlds()
     for world in worlds.values():
@@ -147,5 +145,6 @@ def scenario_summary(rows: Iterable[Mapping[str, str]], config: SweepConfig) -> 
                 conv = times.get((world.name, name, d), [])
                 med = f"{float(np.median(conv)):.2f}" if conv else "-"
                 out.append(f"{len(conv)}/{n}{f' ({div} diverged)' if div else ''}, {med}")
-            lines.append(f"| {world.name} | {world.success_angle_deg:g}, {world.success_rate_rad_s:g} | {name} | " + " | ".join(out) + " |")
+            dwell = "to the end" if world.success_dwell_s is None else f"{world.success_dwell_s:g}"
+            lines.append(f"| {world.name} | {world.success_angle_deg:g}, {world.success_rate_rad_s:g}, {dwell} | {name} | " + " | ".join(out) + " |")
     return "\n".join(lines)

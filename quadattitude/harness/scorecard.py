@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
+from ..analysis.ceiling import percent
 from ..analysis.stats import median_interval, wilson_interval
 from .ranking import Ranking, rank_entries, starts_to_separate
 
@@ -227,7 +228,8 @@ class ScoreCard:
         n_delays = len({c.delay_s for c in self.cells if c.scenario == scenario})
         what, starts = starts_to_separate(comp, n_delays)
         if starts is None:
-            return f"{a} and {b} are tied: no difference on success or RMS error in {comp.pairs} paired episodes."
+            return (f"{a} and {b} are tied: over {comp.pairs} paired episodes their wins balance exactly on success "
+                    f"({comp.success_wins} to {comp.success_losses}) and on RMS error ({comp.rms_wins} to {comp.rms_losses}).")
         return (f"{a} and {b} are tied (sign tests on {comp.pairs} paired episodes: success p = {comp.p_success:.3g}, "
                 f"RMS error p = {comp.p_rms:.3g}); about {starts} starts per cell would separate them on {what} "
                 "(80 % power, two-sided 5 %, at the observed effect).")
@@ -278,7 +280,7 @@ class ScoreCard:
         scenarios = list(dict.fromkeys(c.scenario for c in self.cells))
         for sc in scenarios:
             ceil = self.ceilings.get(sc, {})
-            ceil_mean = f"{100 * float(np.mean([v['success_rate'] for v in ceil.values()])):.1f} %" if ceil else "-"
+            ceil_mean = percent(float(np.mean([v["success_rate"] for v in ceil.values()]))) if ceil else "-"
             for row in self.ranked(sc):
                 up = "-" if row.reliable_up_to_s is None else f"{row.reliable_up_to_s:g}"
                 lines.append(f"| {sc} | {self.rank_label(row.controller, sc)} | {row.controller} | {row.options_source} | "
@@ -291,7 +293,7 @@ class ScoreCard:
                 lines += [sep, ""]
             if ceil:
                 lines.append("Ceiling (perfect knowledge): " + ", ".join(
-                    f"D = {d:g} s: {100 * v['success_rate']:.1f} %" for d, v in sorted(ceil.items())) + ".")
+                    f"D = {d:g} s: {percent(v['success_rate'])}" for d, v in sorted(ceil.items())) + ".")
                 lines.append("")
             lines += [
                 "| controller | D (s) | success [95 % CI] | ceiling | median settling (s) [95 % CI] | RMS error mean / CVaR0.5 (deg) | steady: in band, RMS (deg) | effort | saturation |",
@@ -299,7 +301,7 @@ class ScoreCard:
             ]
             for c in (c for c in self.cells if c.scenario == sc):
                 cv = ceil.get(round(c.delay_s, 9))
-                cv_text = "-" if cv is None else f"{100 * cv['success_rate']:.1f} %"
+                cv_text = "-" if cv is None else percent(cv["success_rate"])
                 lines.append(
                     f"| {c.controller} | {c.delay_s:g} | {c.successes}/{c.n} = {100 * c.success_rate:.0f} % "
                     f"[{100 * c.success_ci[0]:.0f}, {100 * c.success_ci[1]:.0f}]"
@@ -428,7 +430,7 @@ def score_card(
         cells_rows.setdefault(key, []).append(r)
         bands.setdefault(r["scenario"], (float(r["success_angle_deg"]), float(r["success_rate"])))
         dwells.setdefault(r["scenario"], float(r["success_dwell_s"]) if r.get("success_dwell_s") else None)
-        ep_key = (d, r["initial"], r.get("noise_seed", ""))
+        ep_key = (d, r.get("initial", r["episode"]), r.get("noise_seed", ""))
         paired.setdefault(r["scenario"], {}).setdefault(r["controller"], {})[ep_key] = (
             r["converged"] == "true", horizon_rms_deg(r, horizon))
     cells = []

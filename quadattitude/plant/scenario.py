@@ -92,6 +92,12 @@ class Scenario:
         object.__setattr__(self, "delay_hold_prob", _validate.number(self.delay_hold_prob, "delay_hold_prob", low=0.0, high=1.0))
 
     @property
+    def band_text(self) -> str:
+        """The success band and its rule in words: ``theta < 5 deg, |Omega| < 0.11 rad/s, first dwell of 1 s``."""
+        rule = "to the end" if self.success_dwell_s is None else f"first dwell of {self.success_dwell_s:g} s"
+        return f"theta < {self.success_angle_deg:g} deg, |Omega| < {self.success_rate_rad_s:g} rad/s, {rule}"
+
+    @property
     def delay_process(self) -> tuple[float, float, float] | None:
         """``(delay_min_s, delay_max_s, delay_hold_prob)``, or None for the constant delay."""
         if self.delay_min_s == 0 and self.delay_max_s == 0:
@@ -137,7 +143,7 @@ SCENARIOS: dict[str, Scenario] = {
         ),
         Scenario(
             name="noisy-imu",
-            description="gyro white noise and turn-on bias of an ADIS16448-class IMU, 0.3 deg attitude-estimate noise",
+            description="gyro white noise and turn-on bias of an ADIS16448-class IMU, 0.3 deg attitude-estimate error correlated over 5 s",
             gyro_noise_density=3.39e-4,
             gyro_bias_sigma=8.7e-3,
             attitude_noise_rad=0.005,
@@ -173,7 +179,7 @@ SCENARIOS: dict[str, Scenario] = {
         ),
         Scenario(
             name="rotors",
-            description="four thrust motors of an X airframe (PX4 x500: 2 kg, 0.175 m, 8.55 N each), hover held, thrusts clipped to [0, T_max]",
+            description="four thrust motors of an X airframe (PX4 x500: 2 kg, 0.175 m, 8.55 N each) in [0, T_max], torque allocated with yaw given up first",
             actuation="rotors",
             sources=(
                 "PX4 Gazebo x500: mass 2.0 kg, rotors at (+-0.175, +-0.175) m, motorConstant 8.54858e-6 x maxRotVelocity 1000^2 = 8.55 N, momentConstant 0.016 m",
@@ -212,7 +218,7 @@ SCENARIOS: dict[str, Scenario] = {
             band_reason=(
                 "first dwell of 1 s; the rate band from the gust over the longest lag, D + 20 ms, and the later arrival "
                 "the rotors allow (about 2.8 s): 0.11 rad/s lets the perfect-knowledge reference dwell in >= 99.9 % of "
-                "episodes at every D <= 0.3 s (gusty's 0.1 rad/s gives 98 % at 0.3 s, 0.05 rad/s fails from 0.2 s on); "
+                "episodes at every D <= 0.3 s (0.1 rad/s would give 98 % at 0.3 s, and 0.05 rad/s fails from 0.2 s on); "
                 "the angle band is gusty's 4 deg plus the 2 deg the IMU's bias and estimate error add at 3 sigma, "
                 "rounded down to 5 deg"
             ),
@@ -259,6 +265,8 @@ def scenario(spec: str | Path | Scenario) -> Scenario:
     data.setdefault("name", path.stem)
     if data.get("success_dwell_s") == "end":
         data["success_dwell_s"] = None
+    if {"success_angle_deg", "success_rate_rad_s", "success_dwell_s"} & set(data) and "band_reason" not in data:
+        data["band_reason"] = f"set in {path.name}; not derived (quadattitude.analysis.ceiling gives its perfect-knowledge ceiling)"
     if "disturbance_torque_Nm" in data and isinstance(data["disturbance_torque_Nm"], list):
         data["disturbance_torque_Nm"] = tuple(data["disturbance_torque_Nm"])
     try:
