@@ -215,8 +215,9 @@ SHIPPED = Path(__file__).resolve().parent.parent / "benchmarks" / "tuned"
 
 @pytest.mark.parametrize("name", ["lee-paper", "pd-paper"])
 def test_shipped_tuned_baselines_are_linearly_stable_at_their_delays(name):
-    """The tuned gains README's score card uses: each delay's gains have an analytic Lee
-    margin (the same linearisation holds for pd: the gyroscopic term is second order) above D."""
+    """The tuned gains README's score card uses, tuned with the robust objective (the true
+    delay up to 1.1 D): each delay's gains have an analytic Lee margin (the same
+    linearisation holds for pd: the gyroscopic term is second order) above 1.1 D."""
     from quadattitude import lee_delay_margin
     from quadattitude.harness.tune import load_tuned
 
@@ -224,7 +225,8 @@ def test_shipped_tuned_baselines_are_linearly_stable_at_their_delays(name):
     assert [e["delay_s"] for e in data["delays"]] == pytest.approx([0.05, 0.1, 0.15, 0.2, 0.25, 0.3])
     for e in data["delays"]:
         margin = lee_delay_margin(e["options"]["k_R"], e["options"]["k_Omega"])
-        assert margin.min() > e["delay_s"], (e["delay_s"], margin)
+        assert margin.min() > 1.1 * e["delay_s"], (e["delay_s"], margin)
+    assert data["stream"] == "tune" and data["robust"] == {"delay": 0.1, "inertia": 0.1, "conditions": [[1.0, 0.9], [1.0, 1.1], [1.1, 0.9], [1.1, 1.1]]}
     # and the standard suite accepts them
     from quadattitude.harness.bench import SUITES, bench_configs
 
@@ -236,8 +238,10 @@ def test_the_shipped_tuned_files_together_configure_the_standard_suite():
     from quadattitude.harness.bench import SUITES, bench_configs
 
     files = sorted(str(p) for p in SHIPPED.glob("*.json"))
-    assert len(files) == 6
+    assert len(files) == 8  # every entry of the suite in both its worlds, with the same budget
     configs = bench_configs(SUITES["standard"], files)
     sources = {w: cfg[1] for w, cfg in configs.items()}
-    assert all(v.startswith("tuned: ") for v in sources["paper"].values())
-    assert sources["realistic"]["predictor"] == "defaults" and sources["realistic"]["lee"].startswith("tuned: ")
+    assert all(v.startswith("tuned: ") for w in ("paper", "realistic") for v in sources[w].values())
+    from quadattitude.harness.tune import load_tuned
+
+    assert {load_tuned(f)["budget"] for f in files} == {60} and {load_tuned(f)["n_initial"] for f in files} == {16}

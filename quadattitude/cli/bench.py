@@ -18,8 +18,10 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         "bench",
         help="run the benchmark suite (quadattitude-bench/1) and write its score card",
         description="Run the versioned benchmark suite: every controller x scenario x delay from the same random "
-        "initial conditions, then score it (success rate with 95%% Wilson interval, median settling time with its "
-        "interval, RMS error mean and CVaR0.5, effort, saturation) into scorecard.md, scorecard.json and scorecard.png. "
+        "initial conditions and noise streams, then score it (success rate with 95 % Wilson interval, median settling time with its "
+        "interval, RMS error mean and CVaR0.5, steady time in band and RMS error, effort, saturation), rank the entries by "
+        "paired sign tests (ties marked) and show each world's perfect-knowledge ceiling, into scorecard.md, scorecard.json "
+        "and scorecard.png. "
         "Default suite: controllers lee,pd,predictor,predictor-omega; scenarios paper,realistic; D = 0.05..0.30 s; 32 starts.",
     )
     b.add_argument("--quick", action="store_true", help="the reduced suite quadattitude-bench/1-quick (D = 0.1, 0.2, 0.3 s; 8 starts; about a minute)")

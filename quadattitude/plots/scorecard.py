@@ -14,7 +14,8 @@ __all__ = ["plot_scorecard"]
 
 
 def plot_scorecard(card: Any, path: str | Path | None = None) -> Figure:
-    """One column per scenario: success rate with its 95 % Wilson interval (top) and the
+    """One column per scenario: success rate with its 95 % Wilson interval and the world's
+    perfect-knowledge ceiling, dashed (top), and the
     median settling time with its 95 % interval (bottom), one line per controller.
 
     ``card`` is a :class:`~quadattitude.harness.scorecard.ScoreCard`. A median that is not
@@ -56,6 +57,10 @@ def plot_scorecard(card: Any, path: str | Path | None = None) -> Figure:
             for xk, ok, h in zip(x, settled, shi):
                 if ok and math.isinf(h):
                     bottom.annotate("", xy=(xk, horizon), xytext=(xk, horizon * 0.93), arrowprops={"arrowstyle": "->", "color": colour, "lw": 0.8})
+        ceil = getattr(card, "ceilings", {}).get(sc, {})
+        if ceil:  # what no causal controller can beat, at each delay
+            ds = sorted(ceil)
+            top.plot(ds, [100 * ceil[d]["success_rate"] for d in ds], color="k", lw=1.0, ls="--", label="ceiling (perfect knowledge)")
         top.set_ylim(-3, 103)
         top.axhline(95, color="0.6", lw=0.7, ls=":")
         top.set_title(sc)
