@@ -2,6 +2,7 @@
 
     pip install ".[rl]"        # stable-baselines3 (and PyTorch, which it pulls in)
     python benchmarks/train_sb3.py [--algo ppo|sac] [--steps 400000] [--envs 4] [--seed 0] [--out results/sb3]
+    python benchmarks/train_sb3.py --export DIR    # add policy.json/.npz to an older directory you trust
 
 The training env (:data:`quadattitude.env.TRAIN_KWARGS`): D = 0.1 s, a decision every 10 ms
 (the delay still exact on the 1 ms grid), the 10 decisions in flight observed, 3 s
@@ -9,8 +10,10 @@ episodes, starts within 60 deg of the identity at <= 0.5 rad/s, reward the mean 
 -(Psi + 0.1 |Omega|^2 + 0.01 |u|^2) over the 10 ms. Observations and rewards are normalised
 (``VecNormalize``) while training.
 
-Written to ``--out``: ``model.zip`` and ``vecnormalize.pkl`` (the policy and its
-observation statistics, what ``--controllers sb3:DIR`` loads), ``monitor.csv`` (every
+Written to ``--out``: ``policy.json`` and ``policy.npz`` (the network and its observation
+statistics as plain data: what ``--controllers sb3:DIR`` loads, executing nothing),
+``model.zip`` and ``vecnormalize.pkl`` (SB3's own pickled format, to resume training; never
+read by quadattitude), ``monitor.csv`` (every
 training episode), ``learning_curve.png`` / ``.csv`` (mean return per decision and final
 attitude error over training), and ``results.md`` / ``.json``: the trained policy against
 zero action, Lee and the predictor from the same ``--eval-starts`` starts, each run as a
@@ -33,6 +36,7 @@ import gymnasium
 import numpy as np
 
 import quadattitude as qa
+from quadattitude.controllers.sb3 import save_policy
 from quadattitude.env import TRAIN_ENV_ID, TRAIN_KWARGS, ControllerPolicy
 
 
@@ -72,6 +76,37 @@ def evaluate(policy: Callable[[np.ndarray], np.ndarray], seeds: list[int], reset
         "start_error_deg_mean": float(np.mean(starts)),
         "final_error_deg": [float(x) for x in f],
     }
+
+
+def _env_meta() -> dict[str, Any]:
+    """What policy.json records of the training env."""
+    probe = gymnasium.make(TRAIN_ENV_ID)
+    meta = {
+        "env_id": TRAIN_ENV_ID, "env_kwargs": dict(TRAIN_KWARGS),
+        "control_period_s": float(TRAIN_KWARGS["control_period_s"]),
+        "decisions_in_flight": int(probe.get_wrapper_attr("decisions_in_flight")),
+        "torque_scale_Nm": float(probe.unwrapped.torque_scale_Nm),
+        "observation": "float32 (R row-major 9, omega_body 3 rad/s, decisions in flight oldest first 3 each), normalised by obs_mean, obs_var",
+    }
+    probe.close()
+    return meta
+
+
+def export_trusted(path: Path) -> int:
+    """policy.json and policy.npz for a directory holding only SB3's model.zip and
+    vecnormalize.pkl: loads both (pickles: whatever code they hold runs), so only for a
+    directory you trust."""
+    sb3 = _require_sb3()
+    import pickle
+
+    old = json.loads((path / "policy.json").read_text()) if (path / "policy.json").is_file() else {}
+    algo = getattr(sb3, str(old.get("algo", "ppo")).upper())
+    model = algo.load(path / "model.zip", device="cpu")
+    with open(path / "vecnormalize.pkl", "rb") as fh:
+        norm = pickle.load(fh)
+    save_policy(model, norm.obs_rms.mean, norm.obs_rms.var, norm.epsilon, norm.clip_obs, path, _env_meta())
+    print(f"wrote {path}/policy.json and policy.npz")
+    return 0
 
 
 def plot_curve(out: Path) -> None:
@@ -124,10 +159,15 @@ def main() -> int:
     p.add_argument("--eval-starts", type=int, default=50, help="starts of the final comparison (default 50)")
     p.add_argument("--out", default="results/sb3")
     p.add_argument("--replot", action="store_true", help="only redraw learning_curve.png from the files in --out")
+    p.add_argument("--export", metavar="DIR", default=None,
+                   help="write policy.json and policy.npz into DIR from its model.zip and vecnormalize.pkl; this loads their "
+                        "pickles, which run whatever code they hold: only for a directory you trust")
     a = p.parse_args()
     if a.replot:
         plot_curve(Path(a.out))
         return 0
+    if a.export is not None:
+        return export_trusted(Path(a.export))
     sb3 = _require_sb3()
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecNormalize
@@ -149,15 +189,7 @@ def main() -> int:
     train_s = time.perf_counter() - t0
     model.save(out / "model.zip")
     venv.save(str(out / "vecnormalize.pkl"))
-    probe = gymnasium.make(TRAIN_ENV_ID)
-    (out / "policy.json").write_text(json.dumps({
-        "algo": a.algo, "env_id": TRAIN_ENV_ID, "env_kwargs": dict(TRAIN_KWARGS),
-        "control_period_s": float(TRAIN_KWARGS["control_period_s"]),
-        "decisions_in_flight": int(probe.get_wrapper_attr("decisions_in_flight")),
-        "torque_scale_Nm": float(probe.unwrapped.torque_scale_Nm),
-        "observation": "float32 (R row-major 9, omega_body 3 rad/s, decisions in flight oldest first 3 each), normalised by vecnormalize.pkl",
-    }, indent=1) + "\n")
-    probe.close()
+    save_policy(model, venv.obs_rms.mean, venv.obs_rms.var, venv.epsilon, venv.clip_obs, out, _env_meta())
 
     # the learning curve, from the monitors: mean reward per decision of each training episode
     import csv
@@ -213,7 +245,7 @@ def main() -> int:
 
     plot_curve(out)
     print(text)
-    print(f"\nwrote {out}/model.zip, vecnormalize.pkl, learning_curve.png, results.md")
+    print(f"\nwrote {out}/policy.json, policy.npz, model.zip, vecnormalize.pkl, learning_curve.png, results.md")
     return 0
 
 

@@ -176,21 +176,19 @@ def _tiny_policy_dir(tmp_path):
     """A small PPO policy (untrained, with observation statistics from a few steps) saved as
     benchmarks/train_sb3.py saves one."""
     sb3 = pytest.importorskip("stable_baselines3", reason="Stable-Baselines3 is optional (pip install '.[rl]')")
-    import json
-
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import VecNormalize
 
     venv = VecNormalize(make_vec_env(TRAIN_ENV_ID, n_envs=1, seed=0), gamma=0.98)
     model = sb3.PPO("MlpPolicy", venv, n_steps=64, batch_size=32, seed=0, policy_kwargs={"net_arch": [16]})
     model.learn(total_timesteps=64)  # a few steps: non-trivial statistics and weights
-    model.save(tmp_path / "model.zip")
-    venv.save(str(tmp_path / "vecnormalize.pkl"))
+    from quadattitude.controllers.sb3 import save_policy
+
     probe = gymnasium.make(TRAIN_ENV_ID)
-    (tmp_path / "policy.json").write_text(json.dumps({
-        "algo": "ppo", "control_period_s": 0.01, "decisions_in_flight": probe.get_wrapper_attr("decisions_in_flight"),
+    save_policy(model, venv.obs_rms.mean, venv.obs_rms.var, venv.epsilon, venv.clip_obs, tmp_path, {
+        "control_period_s": 0.01, "decisions_in_flight": probe.get_wrapper_attr("decisions_in_flight"),
         "torque_scale_Nm": probe.unwrapped.torque_scale_Nm,
-    }))
+    })
     return model, venv
 
 

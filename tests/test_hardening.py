@@ -389,3 +389,48 @@ def test_in_flight_actions_are_observed_inside_the_space():
     assert env.observation_space.contains(obs)
     assert obs[-3:].tolist() == [1.0, -1.0, 0.5]  # the newest action in flight, clipped to the action space
     env.close()
+
+
+class _Marker:
+    """Unpickling this writes a file: the proof that a pickle ran."""
+
+    def __init__(self, path):
+        self.path = str(path)
+
+    def __reduce__(self):
+        return (open, (self.path, "w"))
+
+
+def test_a_policy_directory_is_read_as_data_and_its_pickles_never_run(tmp_path):
+    import json
+    import pickle
+    import subprocess
+    import sys
+
+    import numpy as np
+
+    import quadattitude as qa
+
+    marker = tmp_path / "pwned"
+    policy = tmp_path / "policy"
+    policy.mkdir()
+    (policy / "vecnormalize.pkl").write_bytes(pickle.dumps(_Marker(marker)))
+    (policy / "model.zip").write_bytes(pickle.dumps(_Marker(marker)))
+    (policy / "policy.json").write_text(json.dumps({"algo": "ppo", "control_period_s": 0.01, "decisions_in_flight": 10, "torque_scale_Nm": 1.0}))
+    with pytest.raises(ValueError, match="no policy.npz there; quadattitude never unpickles"):
+        qa.simulate(f"sb3:{policy}", 0.1, 0.1)
+    res = subprocess.run([sys.executable, "-m", "quadattitude.cli", "sweep", "--controllers", f"sb3:{policy}", "--out", str(tmp_path / "s")],
+                         capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1 and "policy.npz" in res.stderr, res.stderr
+    # a weights file that smuggles an object array is refused by np.load(allow_pickle=False)
+    meta = {"format": "quadattitude-policy/1", "algo": "ppo", "activation": "tanh", "net_arch": [16], "control_period_s": 0.01,
+            "decisions_in_flight": 10, "torque_scale_Nm": 1.0, "obs_dim": 42, "obs_epsilon": 1e-8, "obs_clip": 10.0}
+    (policy / "policy.json").write_text(json.dumps(meta))
+    np.save(policy / "x.npy", np.array([_Marker(marker)], dtype=object), allow_pickle=True)
+    import zipfile
+
+    with zipfile.ZipFile(policy / "policy.npz", "w") as z:
+        z.write(policy / "x.npy", "obs_mean.npy")
+    with pytest.raises(ValueError, match="policy.npz is not a weights file"):
+        qa.simulate(f"sb3:{policy}", 0.1, 0.1)
+    assert not marker.exists()

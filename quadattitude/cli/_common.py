@@ -149,7 +149,8 @@ def finite(text: str) -> float:
 
 
 def add_controllers(p: argparse.ArgumentParser, default: str, what: str = "") -> None:
-    p.add_argument("--controllers", default=default, help=f"comma list of registered controllers{what} (default: {default}); see --set and --plugin")
+    p.add_argument("--controllers", default=default, help=f"comma list of registered controllers{what} (default: {default}); see --set and --plugin; "
+                   "sb3:DIR runs a policy from DIR's policy.json and policy.npz, read as data: nothing in DIR is executed")
 
 
 def add_plugins(p: argparse.ArgumentParser) -> None:
