@@ -78,6 +78,23 @@ def nonnegative(value: object, name: str, **kw: object) -> float:
     return number(value, name, low=0.0, **kw)  # type: ignore[arg-type]
 
 
+#: RK4's stability bound on the negative real axis: |R(-z)| <= 1 for 0 <= z <= this, the real
+#: root of z^3 - 4 z^2 + 12 z - 24 (R the RK4 amplification factor 1 - z + z^2/2 - z^3/6 + z^4/24).
+RK4_REAL_STABILITY: float = 2.785293563405282
+
+
+def lag_time_constant(value: object, name: str, dt: float = 0.001) -> float:
+    """A first-order lag's time constant, s: 0 (no lag) or one that RK4 at step ``dt``
+    integrates stably, ``tau >= dt / 2.785`` (0.359 ms at 1 ms); shorter ones would make the
+    integrated lag grow without bound, which the results would blame on the controller."""
+    tau = nonnegative(value, name)
+    bound = dt / RK4_REAL_STABILITY
+    if 0.0 < tau < bound:
+        raise ValueError(f"{name} = {tau!r} s is below {bound:.4g} s, the shortest lag RK4 integrates stably at "
+                         f"dt = {dt:g} s (dt / tau <= {RK4_REAL_STABILITY:.4g}); use 0 for no lag")
+    return tau
+
+
 def integer(value: object, name: str, *, low: int | None = None, high: int | None = None) -> int:
     """An int (not a bool) in [low, high]."""
     if not _is_integer(value):

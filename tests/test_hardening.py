@@ -434,3 +434,45 @@ def test_a_policy_directory_is_read_as_data_and_its_pickles_never_run(tmp_path):
     with pytest.raises(ValueError, match="policy.npz is not a weights file"):
         qa.simulate(f"sb3:{policy}", 0.1, 0.1)
     assert not marker.exists()
+
+
+def test_a_lag_rk4_cannot_integrate_is_refused_with_its_bound():
+    import quadattitude as qa
+    from quadattitude._validate import RK4_REAL_STABILITY
+    from quadattitude.plant import PlantParams
+
+    z = RK4_REAL_STABILITY  # RK4's amplification factor R(-z) is 1 there: the edge of stability
+    assert abs(1 - z + z**2 / 2 - z**3 / 6 + z**4 / 24) == pytest.approx(1.0, abs=1e-12)
+    for tau in (0.0003, 1e-9):
+        with pytest.raises(ValueError, match=r"motor_tau_s = .* is below 0.000359 s"):
+            PlantParams(motor_tau_s=tau)
+        with pytest.raises(ValueError, match=r"tau_model_s = .* is below 0.000359 s"):
+            qa.make_controller("predictor-lag", delay=0.1, tau_model_s=tau)
+    # just above the bound the loop is the fast-lag loop it should be, not a blow-up
+    world = qa.Scenario(name="fast-lag", motor_tau_s=0.0004)
+    m = qa.simulate("predictor", 0.1, 10.0, scenario=world).metrics()
+    assert m.converged and not m.diverged and m.peak_torque < 3.0
+    assert PlantParams(motor_tau_s=0.0).motor_tau_s == 0.0
+
+
+@pytest.mark.parametrize("text, needle", [
+    ('name = "../escaped"', "scenario name must be"),
+    ('name = "a/b/c"', "scenario name must be"),
+    ('name = "/tmp/abs"', "scenario name must be"),
+    ('name = "paper"\ntorque_limit_Nm = 1.0', "is a named scenario's"),
+    ('name = ["x"]', "scenario name must be"),
+    ('base = ["paper"]', "is not the name of a named scenario"),
+    ('base = {a = 1}', "is not the name of a named scenario"),
+    ("x = " + "[" * 2000 + "]" * 2000, "too deeply"),
+])
+def test_a_scenario_name_is_data_not_a_path(tmp_path, text, needle):
+    import subprocess
+    import sys
+
+    f = tmp_path / "world.toml"
+    f.write_text(text + "\n")
+    out = tmp_path / "out"
+    res = subprocess.run([sys.executable, "-m", "quadattitude.cli", "bench", "--quick", "--scenarios", str(f), "--controllers", "lee",
+                          "--out", str(out)], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1 and needle in res.stderr, res.stderr
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["world.toml"]

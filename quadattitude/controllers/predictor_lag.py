@@ -48,7 +48,7 @@ class PredictorLag(Predictor):
         tau_model_s: float = 0.05,
     ) -> None:
         super().__init__(delay_model, k_R, k_Omega, inertia_model, control_dt)
-        self.tau_model_s = _validate.nonnegative(tau_model_s, "tau_model_s")
+        self.tau_model_s = _validate.lag_time_constant(tau_model_s, "tau_model_s", self.control_dt)
         self._lag_state: NDArray[np.float64] | None = None
 
     def reset(self, torque_history: ArrayLike | None = None) -> None:

@@ -87,7 +87,8 @@ class PlantParams:
         thrust motors of an X airframe clipped to [0, T_max] (``models/quadrotor_rotors.xml``,
         :mod:`quadattitude.plant.rotors`); the lag then acts on each rotor's thrust.
     motor_tau_s
-        Time constant of a first-order lag between command and torque, s; 0: none.
+        Time constant of a first-order lag between command and torque, s; 0: none; else at
+        least 0.359 ms, the shortest lag the model's RK4 at 1 ms integrates stably.
     gyro_noise_density
         White gyro noise, rad/s/sqrt(Hz); the per-sample sigma at 1 kHz is
         ``density * sqrt(1000)`` (:func:`gyro_sigma_per_sample`).
@@ -131,8 +132,10 @@ class PlantParams:
             raise ValueError(f"actuation must be 'torque' or 'rotors', got {self.actuation!r}")
         if self.actuation == "rotors" and self.torque_limit_Nm is not None:
             raise ValueError("torque_limit_Nm applies to actuation = 'torque'; rotors are limited by their thrust range")
-        for name in ("motor_tau_s", "gyro_noise_density", "gyro_bias_sigma", "attitude_noise_rad", "attitude_noise_tau_s", "gust_sigma_Nm", "gust_tau_s"):
+        for name in ("gyro_noise_density", "gyro_bias_sigma", "attitude_noise_rad", "attitude_noise_tau_s", "gust_sigma_Nm", "gust_tau_s"):
             set_(self, name, _validate.nonnegative(getattr(self, name), name))
+        # MuJoCo integrates the filter actuator with the model's RK4 at 1 ms
+        set_(self, "motor_tau_s", _validate.lag_time_constant(self.motor_tau_s, "motor_tau_s", CONTROL_DT))
         d = _validate.finite_vector(self.disturbance_torque_Nm, (3,), "disturbance_torque_Nm")
         set_(self, "disturbance_torque_Nm", (float(d[0]), float(d[1]), float(d[2])))
         if self.gust_sigma_Nm > 0 and self.gust_tau_s <= 0:

@@ -15,6 +15,7 @@ follows from what the scenario contains.
 from __future__ import annotations
 
 import dataclasses
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,6 +26,10 @@ from ..model import CONTROL_DT
 from .params import PlantParams
 
 __all__ = ["Scenario", "SCENARIOS", "scenario", "scenario_names"]
+
+#: What a scenario name may be: it names output directories (``bench``'s ``OUT/<name>/``), so
+#: letters, digits, '_', '-' and '.', starting with a letter or digit, at most 64 characters.
+NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 
 _PLANT_FIELDS = (
     "torque_limit_Nm", "actuation", "motor_tau_s", "gyro_noise_density", "gyro_bias_sigma", "attitude_noise_rad",
@@ -70,8 +75,9 @@ class Scenario:
     sources: tuple[str, ...] = field(default=(), compare=False)
 
     def __post_init__(self) -> None:
-        if not isinstance(self.name, str) or not self.name.strip():
-            raise ValueError(f"scenario name must be a non-empty string, got {self.name!r}")
+        if not isinstance(self.name, str) or not NAME_PATTERN.fullmatch(self.name) or ".." in self.name:
+            raise ValueError(f"scenario name must be 1-64 letters, digits, '_', '-' or '.', starting with a letter or digit "
+                             f"(it names output directories), got {self.name!r}")
         # the plant's own checks, with its messages (field named)
         plant = self.plant_params()
         for f in _PLANT_FIELDS:
@@ -253,15 +259,19 @@ def scenario(spec: str | Path | Scenario) -> Scenario:
         raise ValueError(f"scenario file {path}: {exc.strerror or exc}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ValueError(f"scenario file {path} does not parse as TOML: {exc}") from None
+    except RecursionError:
+        raise ValueError(f"scenario file {path} nests its arrays or tables too deeply to read") from None
     base_name = data.pop("base", "paper")
-    if base_name not in SCENARIOS:
-        raise ValueError(f"scenario file {path}: base {base_name!r} is not a named scenario ({', '.join(SCENARIOS)})")
+    if not isinstance(base_name, str) or base_name not in SCENARIOS:
+        raise ValueError(f"scenario file {path}: base {base_name!r} is not the name of a named scenario ({', '.join(SCENARIOS)})")
     fields = {f.name for f in dataclasses.fields(Scenario)} - {"sources"}
     unknown = sorted(set(data) - fields)
     if unknown:
         raise ValueError(f"scenario file {path}: unknown field(s) {', '.join(unknown)}; fields: base, {', '.join(sorted(fields))}")
     if "name" not in data and path.stem in SCENARIOS:
         raise ValueError(f"scenario file {path} is named {path.stem!r} like a named scenario; set name = \"...\" in it or rename the file")
+    if isinstance(data.get("name"), str) and data["name"] in SCENARIOS:
+        raise ValueError(f"scenario file {path}: name {data['name']!r} is a named scenario's; a file's world needs a name of its own")
     data.setdefault("name", path.stem)
     if data.get("success_dwell_s") == "end":
         data["success_dwell_s"] = None
