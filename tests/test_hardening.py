@@ -476,3 +476,40 @@ def test_a_scenario_name_is_data_not_a_path(tmp_path, text, needle):
                           "--out", str(out)], capture_output=True, text=True, timeout=120)
     assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1 and needle in res.stderr, res.stderr
     assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["world.toml"]
+
+
+def test_a_tuned_file_cannot_misstate_the_experiment(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    from quadattitude.harness.tune import TUNED_FORMAT
+    from quadattitude.plant import SCENARIOS
+
+    def tuned(name, world, delays):
+        path = tmp_path / name
+        path.write_text(json.dumps({"format": TUNED_FORMAT, "controller": "predictor", "scenario": SCENARIOS[world].as_dict(),
+                                    "delays": [{"delay_s": d, "options": o} for d, o in delays]}))
+        return str(path)
+
+    def cli(*args):
+        return subprocess.run([sys.executable, "-m", "quadattitude.cli", *args], capture_output=True, text=True, timeout=120)
+
+    good = [(0.1, {"k_R": 2.0, "k_Omega": 1.5})]
+    cases = [
+        (["sweep", "--controllers", "predictor", "--delays", "0.1", "--tuned", tuned("dm.json", "paper", [(0.1, {"k_R": 2.0, "delay_model": 0.3})])],
+         "sets delay_model"),
+        (["sweep", "--controllers", "predictor", "--delays", "0.1", "--tuned", tuned("dup.json", "paper", good + good)], "repeats D = 0.1 s"),
+        (["sweep", "--controllers", "predictor", "--delays", "0.1", "--tuned", tuned("real.json", "realistic", good)],
+         "tuned in scenario 'realistic', not this run's 'paper'"),
+        (["episode", "--controller", "predictor", "--delay", "0.1", "--no-plot", "--tuned", str(tmp_path / "real.json")],
+         "tuned in scenario 'realistic', not this run's 'paper'"),
+        (["tune", "--controller", "predictor", "--set", "predictor.delay_model=0.3", "--budget", "2", "--out", str(tmp_path / "t")],
+         "delay_model"),
+    ]
+    for args, needle in cases:
+        res = cli(*args, *(["--out", str(tmp_path / "o")] if args[0] == "sweep" else []))
+        assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1 and needle in res.stderr, (args, res.stderr)
+    assert not (tmp_path / "o").exists() and not (tmp_path / "t").exists()
+    ok = cli("episode", "--controller", "predictor", "--delay", "0.1", "--no-plot", "--json", "--scenario", "realistic", "--tuned", str(tmp_path / "real.json"))
+    assert ok.returncode == 0, ok.stderr

@@ -112,11 +112,12 @@ def run(a: argparse.Namespace) -> int:
     for spec in specs:
         options: dict[str, Any] = {}
         if a.tuned is not None:
-            from ..harness.tune import load_tuned, tuned_options
+            from ..harness.tune import check_tuned_world, load_tuned, tuned_options
 
             data = load_tuned(a.tuned)
             if data["controller"] != spec.name:
                 raise ValueError(f"--tuned {a.tuned} tunes {data['controller']!r}, not --controller {spec.name!r}")
+            check_tuned_world(data, a.tuned, as_scenario(a.scenario))
             options.update(spec.resolve(tuned_options(data, a.delay)))
         options.update(c.controller_options(a, names).get(spec.name, {}))
         if a.delay_model is not None:

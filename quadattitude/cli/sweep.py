@@ -43,12 +43,16 @@ def _load_plotting() -> None:
     warm_up()
 
 
-def _tuned(paths: list[str]) -> tuple[Any, ...]:
-    from ..harness.tune import load_tuned
+def _tuned(paths: list[str], scenarios: tuple[str, ...]) -> tuple[Any, ...]:
+    from ..harness.tune import check_tuned_world, load_tuned
+    from ..plant.scenario import scenario as as_scenario
 
     out = []
     for path in paths:
         data = load_tuned(path)
+        if len(scenarios) != 1:
+            raise ValueError(f"--tuned {path}: tuned options belong to one world; run the sweep in that --scenarios alone")
+        check_tuned_world(data, path, as_scenario(scenarios[0]))
         out.append((data["controller"], tuple((e["delay_s"], e["options"]) for e in data["delays"])))
     if len({name for name, _ in out}) != len(out):
         raise ValueError("--tuned: two files tune the same controller")
@@ -81,7 +85,7 @@ def run(a: argparse.Namespace) -> int:
         controller_options=parse_set(a.set_options, controllers),
         plugins=plugins,
         scenarios=c.split_names(a.scenarios),
-        tuned=_tuned(a.tuned),
+        tuned=_tuned(a.tuned, tuple(c.split_names(a.scenarios))),
     )
     config.validate()
     out = Path(a.out) if a.out else c.timestamped("sweep")

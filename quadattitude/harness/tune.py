@@ -52,7 +52,7 @@ from .executors import Executor
 from .jobs import EpisodeItem, run_items
 from .scorecard import DIVERGED_ANGLE_DEG, charged_rms_deg
 
-__all__ = ["TuneResult", "tune", "objective", "load_tuned", "robust_conditions", "TUNED_FORMAT", "ROBUST_DELAY", "ROBUST_INERTIA"]
+__all__ = ["TuneResult", "tune", "objective", "load_tuned", "check_tuned_world", "robust_conditions", "TUNED_FORMAT", "ROBUST_DELAY", "ROBUST_INERTIA"]
 
 #: Identifies the file format of tuned.json.
 TUNED_FORMAT: str = "quadattitude-tuned/1"
@@ -195,6 +195,8 @@ def tune(
     cma = _require_cma()
     spec = controller_spec(controller)
     fixed = spec.resolve(dict(fixed_options or {}))
+    if spec.compensates_delay and "delay_model" in fixed:
+        raise ValueError(f"--set {controller}.delay_model: tuning tells the controller the nominal D (the robust spread varies the true one)")
     opts = [o for o in spec.tunable() if o.name not in fixed]
     if not opts:
         raise ValueError(f"controller {controller!r} has no tunable options left to tune (declared: {', '.join(o.name for o in spec.options) or 'none'})")
@@ -315,7 +317,24 @@ def _layout_problem(data: Mapping[str, Any]) -> str | None:
             return f"delays[{i}] has no numeric 'delay_s'"
         if not isinstance(entry.get("options"), dict):
             return f"delays[{i}] has no 'options' record"
+        if "delay_model" in entry["options"]:
+            return f"delays[{i}] sets delay_model, which the run defines (D_hat per episode: --delay-mismatch, bench's D_hat = D)"
+        if any(abs(float(e["delay_s"]) - d) < 1e-6 for e in delays[:i]):
+            return f"delays[{i}] repeats D = {d:g} s"
     return None
+
+
+def check_tuned_world(data: Mapping[str, Any], path: str, world: Scenario) -> None:
+    """Refuse (one-line ValueError) a tuned.json tuned for another world than ``world``: its
+    options are that world's, and a row must not claim them for this one."""
+    tuned = data["scenario"]
+    if tuned == world.as_dict():
+        return
+    name = tuned.get("name")
+    if name != world.name:
+        raise ValueError(f"--tuned {path} was tuned in scenario {name!r}, not this run's {world.name!r}")
+    differ = sorted(k for k in set(tuned) | set(world.as_dict()) if tuned.get(k) != world.as_dict().get(k))
+    raise ValueError(f"--tuned {path} was tuned in another {name!r} world than this run's (it differs in {', '.join(differ)})")
 
 
 def tuned_options(data: Mapping[str, Any], delay_s: float) -> dict[str, Any]:
