@@ -301,11 +301,38 @@ def run_batch(
     w_rec = np.full((B, m, 3), np.nan)
     cmd_rec = np.full((B, m, 3), np.nan)
     app_rec = np.full((B, m, 3), np.nan)
-    u_cmd = np.empty((B, 3))
+    u_cmd = np.zeros((B, 3))
+    # what each controller reads: read-only views of the plant's measured state (the same
+    # buffers every step), so a controller that writes into its inputs cannot move the plant
+    calls = []
+    for controller, r in group_rows:
+        if isinstance(r, slice):
+            R_view, w_view = plant.R_measured[r], plant.omega_measured[r]
+            R_view.flags.writeable = False
+            w_view.flags.writeable = False
+        else:
+            R_view = w_view = None  # fancy indexing copies each step
+        mask = np.zeros(B, dtype=bool)
+        mask[r] = True
+        calls.append((controller, r, R_view, w_view, int(mask.sum()), mask))
     for k in range(n + 1):
         R, w = plant.sense()
-        for controller, r in group_rows:
-            u_cmd[r] = controller(R[r], w[r])
+        failed = None
+        for i, (controller, r, R_view, w_view, size, mask) in enumerate(calls):
+            try:
+                out = controller(R[r] if R_view is None else R_view, w[r] if w_view is None else w_view)
+            except Exception as exc:  # the controller's bug ends its episodes, with the reason, not the batch
+                why = f"controller raised {type(exc).__name__}: {' '.join(str(exc).split())[:200]}"
+            else:
+                if np.shape(out) == (size, 3):
+                    u_cmd[r] = out
+                    continue
+                why = f"controller returned shape {np.shape(out)} for {size} vehicles, not ({size}, 3)"
+            plant.stop(mask, why)
+            u_cmd[r] = 0.0
+            failed = (failed or []) + [i]
+        if failed:
+            calls = [c for i, c in enumerate(calls) if i not in failed]
         u_app = plant.actuate(line.push(u_cmd))
         record(k, plant.R, plant.omega_body, u_cmd, u_app, plant.end, angle, rate, tnorm, R_rec, w_rec, cmd_rec, app_rec)
         if plant.done:

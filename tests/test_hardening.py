@@ -513,3 +513,82 @@ def test_a_tuned_file_cannot_misstate_the_experiment(tmp_path):
     assert not (tmp_path / "o").exists() and not (tmp_path / "t").exists()
     ok = cli("episode", "--controller", "predictor", "--delay", "0.1", "--no-plot", "--json", "--scenario", "realistic", "--tuned", str(tmp_path / "real.json"))
     assert ok.returncode == 0, ok.stderr
+
+
+class _Broadcasts:
+    def reset(self, torque_history=None):
+        pass
+
+    def __call__(self, R, omega_body):
+        return np.zeros(3)  # one vehicle's torque for a whole batch
+
+
+class _EditsItsInputs:
+    def reset(self, torque_history=None):
+        pass
+
+    def __call__(self, R, omega_body):
+        omega_body *= 0.5
+        return np.zeros((len(R), 3))
+
+
+class _RaisesLater:
+    def __init__(self):
+        self.k = 0
+
+    def reset(self, torque_history=None):
+        self.k = 0
+
+    def __call__(self, R, omega_body):
+        self.k += 1
+        if self.k > 100:
+            raise RuntimeError("boom at step 101")
+        return np.zeros((len(R), 3))
+
+
+def test_a_buggy_controller_ends_its_own_episodes_with_the_reason():
+    import quadattitude as qa
+    from quadattitude.model import PAPER_OMEGA0
+
+    R0 = np.tile(np.eye(3), (4, 1, 1))
+    w0 = np.tile(PAPER_OMEGA0, (4, 1))
+    res = qa.run_batch([(_Broadcasts(), [0, 1]), (qa.Lee(), [2, 3])], 0.0, 1.0, R0, w0, qa.plant.PlantParams())
+    assert res.diverged.tolist() == [True, True, False, False]
+    assert res.reason[0] == "controller returned shape (3,) for 2 vehicles, not (2, 3)" and res.end[0] == 0
+    edits = qa.simulate(_EditsItsInputs(), 0.0, 1.0)
+    assert edits.diverged and edits.reason.startswith("controller raised ValueError") and "read-only" in edits.reason
+    # the true state was not touched: the torque-free body keeps |Omega(0)| = 0.548 rad/s
+    assert np.linalg.norm(edits.omega[-1]) == pytest.approx(np.linalg.norm(PAPER_OMEGA0), rel=1e-12)
+    late = qa.simulate(_RaisesLater(), 0.0, 1.0)
+    assert late.diverged and late.reason == "controller raised RuntimeError: boom at step 101" and late.t[-1] == pytest.approx(0.1)
+
+
+def test_a_plugin_that_exits_on_import_is_an_error(tmp_path):
+    import subprocess
+    import sys
+
+    (tmp_path / "exits_plugin.py").write_text("import sys\nsys.exit(0)\n")
+    res = subprocess.run([sys.executable, "-m", "quadattitude.cli", "sweep", "--plugin", "exits_plugin", "--out", str(tmp_path / "s")],
+                         capture_output=True, text=True, timeout=120, env={**__import__("os").environ, "PYTHONPATH": str(tmp_path)})
+    assert res.returncode == 2 and "importing it raised SystemExit" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    assert not (tmp_path / "s").exists()
+
+
+def test_shadowing_a_built_in_controller_takes_an_explicit_flag_and_is_recorded(tmp_path):
+    import json
+
+    import quadattitude as qa
+    from quadattitude.controllers.base import _REGISTRY
+    from quadattitude.harness import SweepConfig
+
+    original = _REGISTRY["lee"]
+    with pytest.raises(ValueError, match="'lee' is a built-in controller; replacing it takes"):
+        qa.register("lee", qa.Lee, overwrite=True)
+    assert _REGISTRY["lee"] is original
+    try:
+        qa.register("lee", qa.Lee, overwrite=True, shadow_builtin=True)
+        record = SweepConfig(controllers=("lee",), delays=(0.05,), inertia_scales=((1.0, 1.0, 1.0),)).as_dict()
+        assert record["controller_specs"]["lee"]["shadows_builtin"] is True
+        json.dumps(record)
+    finally:
+        _REGISTRY["lee"] = original

@@ -25,6 +25,9 @@ from .lee import Lee
 from .pd import PD
 from .predictor import Predictor, PredictorOmega
 from .predictor_lag import PredictorLag
+from .base import _freeze_builtins
+
+_freeze_builtins()  # the names above are built-ins: replacing one takes shadow_builtin=True
 
 __all__ = [
     "Controller",

@@ -223,6 +223,8 @@ class ControllerSpec:
     wants_control_dt: bool = False
     accepts_any: bool = False
     summary: str = ""
+    #: registered over a built-in controller of the same name (``register(..., shadow_builtin=True)``)
+    shadows_builtin: bool = False
 
     def option(self, name: str) -> Option:
         for o in self.options:
@@ -331,13 +333,17 @@ def register(
     compensates_delay: bool | None = None,
     summary: str | None = None,
     overwrite: bool = False,
+    shadow_builtin: bool = False,
 ) -> Any:
     """Register a controller factory under ``name``; usable as a decorator.
 
     ``options`` declares the factory's keyword options; without it they are read from its
     signature. The factory receives ``delay`` (true delay, s) and ``control_dt`` (s) only
     if its signature names them. ``compensates_delay`` marks controllers with a model
-    delay ``delay_model`` (default: whether such an option exists).
+    delay ``delay_model`` (default: whether such an option exists). ``overwrite`` replaces a
+    registered controller; a built-in one (``lee``, ``predictor``, ...) only with
+    ``shadow_builtin=True`` as well, and the spec then says so (``shadows_builtin``, recorded
+    in every sweep's ``config.json``).
 
     Examples
     --------
@@ -354,8 +360,10 @@ def register(
             raise ValueError(f"controller factory for {name!r} must be callable, got {f!r}")
         if name in _REGISTRY and not overwrite:
             raise ValueError(f"a controller named {name!r} is already registered; pass overwrite=True to replace it")
+        if name in _BUILTINS and not shadow_builtin:
+            raise ValueError(f"{name!r} is a built-in controller; replacing it takes register(..., overwrite=True, shadow_builtin=True)")
         spec = _infer(name, f)
-        changes: dict[str, Any] = {}
+        changes: dict[str, Any] = {"shadows_builtin": name in _BUILTINS}
         if options is not None:
             changes["options"] = tuple(options)
             if compensates_delay is None:
@@ -368,6 +376,15 @@ def register(
         return f
 
     return _add if factory is None else _add(factory)
+
+
+_BUILTINS: frozenset[str] = frozenset()
+
+
+def _freeze_builtins() -> None:
+    """Mark every controller registered so far as built-in (the package's own modules)."""
+    global _BUILTINS
+    _BUILTINS = frozenset(_REGISTRY)
 
 
 def register_spec(spec: ControllerSpec) -> None:
@@ -408,7 +425,7 @@ def load_plugin(module: str) -> None:
         importlib.import_module(module)
     except ImportError as exc:
         raise ValueError(f"--plugin {module}: cannot import it ({exc}); is it on PYTHONPATH or installed?") from None
-    except Exception as exc:
+    except (Exception, SystemExit, KeyboardInterrupt) as exc:  # a plugin that exits must not end the command as a success
         raise ValueError(f"--plugin {module}: importing it raised {type(exc).__name__}: {' '.join(str(exc).split())}") from None
 
 

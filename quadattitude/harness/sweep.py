@@ -234,6 +234,7 @@ class SweepConfig:
             specs[name] = {
                 "factory": f"{getattr(spec.factory, '__module__', '?')}:{getattr(spec.factory, '__qualname__', repr(spec.factory))}",
                 "compensates_delay": spec.compensates_delay,
+                "shadows_builtin": spec.shadows_builtin,
                 "options": self.options_for(name),
             }
         d["controller_specs"] = specs

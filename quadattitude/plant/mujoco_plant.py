@@ -370,6 +370,13 @@ class BatchPlant:
         # warnings (MuJoCo replaced a state or a control) are read by the next sense()
         self.k += 1
 
+    def stop(self, rows: NDArray[np.bool_], reason: str) -> None:
+        """End the live ``rows`` (B,) at the current sample for ``reason`` (a controller that
+        raised or returned a malformed command): they count as diverged, with that reason."""
+        for i in np.flatnonzero(rows & self.alive).tolist():
+            self._reasons[i] = reason
+        self._stop(rows)
+
     # -- internals -------------------------------------------------------------------------
 
     def _normals(self) -> NDArray[np.float64]:
