@@ -175,26 +175,47 @@ def episode_frames(
 
 def write_video(paths: str | Path | Sequence[str | Path], frames: Iterable[NDArray[np.uint8]], fps: float = DEFAULT_FPS) -> int:
     """Write ``frames`` to each of ``paths`` as they come: ``.mp4`` (H.264, yuv420p) or
-    ``.gif`` (loops). Returns the number of frames written."""
+    ``.gif`` (loops). Returns the number of frames written. Each file is written under a
+    temporary name and renamed when it is complete: an interrupted or failed write (a full
+    disk) leaves no file under its name, and a failure is an ``OSError`` naming the file."""
+    import contextlib
+
+    from ._atomic import atomic_target
+
     iio = require_imageio()
     targets = [Path(paths)] if isinstance(paths, (str, Path)) else [Path(p) for p in paths]
-    writers = []
-    try:
-        for out in targets:
-            suffix = out.suffix.lower()
-            if suffix == ".gif":
-                writers.append(iio.get_writer(out, mode="I", duration=1000.0 / fps, loop=0))
-            elif suffix == ".mp4":
-                # H.264 wants even sizes; imageio pads to a macro block of 2
-                writers.append(iio.get_writer(out, fps=fps, codec="libx264", quality=7, pixelformat="yuv420p", macro_block_size=2))
-            else:
-                raise ValueError(f"a video file ends in .mp4 or .gif, got {out.name!r}")
-        n = 0
-        for frame in frames:
+    for out in targets:
+        if out.suffix.lower() not in (".gif", ".mp4"):
+            raise ValueError(f"a video file ends in .mp4 or .gif, got {out.name!r}")
+    with contextlib.ExitStack() as stack:
+        tmps = [stack.enter_context(atomic_target(out)) for out in targets]
+        writers = []
+        current = targets[0]
+        try:
+            for out, tmp in zip(targets, tmps):
+                current = out
+                if out.suffix.lower() == ".gif":
+                    writers.append(iio.get_writer(tmp, mode="I", duration=1000.0 / fps, loop=0))
+                else:
+                    # H.264 wants even sizes; imageio pads to a macro block of 2
+                    writers.append(iio.get_writer(tmp, fps=fps, codec="libx264", quality=7, pixelformat="yuv420p", macro_block_size=2))
+            n = 0
+            for frame in frames:
+                for out, w in zip(targets, writers):
+                    current = out
+                    w.append_data(frame)
+                n += 1
+            while writers:  # closing finishes the file (the MP4's index): it can fail too
+                current = targets[len(targets) - len(writers)]
+                writers.pop(0).close()
+        except (OSError, RuntimeError, ValueError) as exc:
             for w in writers:
-                w.append_data(frame)
-            n += 1
-    finally:
-        for w in writers:
-            w.close()
+                with contextlib.suppress(Exception):
+                    w.close()
+            raise OSError(f"writing {current}: {' '.join(str(exc).split())[:200]}") from None
+        except BaseException:
+            for w in writers:
+                with contextlib.suppress(Exception):
+                    w.close()
+            raise
     return n

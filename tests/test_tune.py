@@ -84,3 +84,34 @@ def test_sweep_runs_the_tuned_options_of_each_delay(tmp_path):
         assert repr(alone.final_rate) == r["final_rate"], r
     with pytest.raises(ValueError, match="not tuned at D = 0.2 s"):
         SweepConfig(controllers=("pd",), delays=(0.2,), tuned=(("pd", per_delay),)).validate()
+
+
+def test_tune_resume_after_a_kill_ends_at_the_uninterrupted_result(tmp_path):
+    import json
+    import shutil
+    import subprocess
+    import sys
+
+    def tune(*extra, out):
+        return subprocess.run([sys.executable, "-m", "quadattitude.cli", "tune", "--controller", "lee", "--delays", "0.1,0.15",
+                               "--initial", "random:2", "--budget", "8", "--horizon", "2", "--jobs", "1", "--quiet", "--out", str(out), *extra],
+                              capture_output=True, text=True, timeout=300)
+
+    whole = tmp_path / "whole"
+    assert tune(out=whole).returncode == 0
+    lines = (whole / "evaluations.jsonl").read_text().splitlines(keepends=True)
+    assert len(lines) == 1 + 16  # the header, then every evaluation
+    killed = tmp_path / "killed"
+    killed.mkdir()
+    # a kill during the first delay's second generation: six evaluations kept, a seventh torn
+    (killed / "evaluations.jsonl").write_text("".join(lines[:7]) + lines[7][:25])
+    res = tune("--resume", out=killed)
+    assert res.returncode == 0, res.stderr
+    assert json.loads((killed / "tuned.json").read_text()) == json.loads((whole / "tuned.json").read_text())
+    assert (killed / "evaluations.jsonl").read_text() == "".join(lines)  # the torn line was replaced, nothing doubled
+    # a resume with other options is refused in one line, and a second fresh run needs --force
+    other = tune("--resume", "--seed", "1", out=killed)
+    assert other.returncode == 2 and "the log of another tune run (it differs in seed)" in other.stderr
+    again = tune(out=whole)
+    assert again.returncode == 2 and "already exist(s); use --force" in again.stderr
+    shutil.rmtree(killed)

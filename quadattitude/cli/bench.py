@@ -99,8 +99,10 @@ def _bench_and_report(a: argparse.Namespace, suite: Any, out: Path, plugins: Any
             bar.close()
     wall = time.perf_counter() - t0
     text = card.markdown()
-    (out / "scorecard.md").write_text(text + "\n")
-    (out / "scorecard.json").write_text(json.dumps(card.as_dict(), indent=1) + "\n")
+    from .._atomic import write_text_atomic
+
+    write_text_atomic(out / "scorecard.md", text + "\n")
+    write_text_atomic(out / "scorecard.json", json.dumps(card.as_dict(), indent=1) + "\n")
     from ..plots import plot_scorecard
 
     plot_scorecard(card, out / "scorecard.png")

@@ -185,7 +185,9 @@ def run(args: argparse.Namespace) -> int:
                    band=(world.success_angle_deg, world.success_rate_rad_s))
     if world.name != "paper":
         text = f"Robustness maps and Monte Carlo in the scenario {world.name} ({world.description}); success band {world.band_text}.\n\n" + text
-    (out / "margin.md").write_text(text + "\n")
+    from .._atomic import write_text_atomic
+
+    write_text_atomic(out / "margin.md", text + "\n")
     record = {
         "margin_table": table.as_dict(),
         "robustness": {m.kind: m.as_dict() for m in maps},
@@ -193,7 +195,7 @@ def run(args: argparse.Namespace) -> int:
         "scenario": world.as_dict(),
         "wall_s": wall,
     }
-    (out / "margin.json").write_text(json.dumps(record, indent=1) + "\n")
+    write_text_atomic(out / "margin.json", json.dumps(record, indent=1) + "\n")
     if args.json:
         print(json.dumps(record))
     elif not quiet:

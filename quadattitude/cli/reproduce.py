@@ -61,7 +61,9 @@ def run(a: argparse.Namespace) -> int:
             cells += ["yes" if m.converged else ("no (diverged)" if m.diverged else "no"), f"{m.settling_time:.3f}" if m.converged else "-"]
         lines.append(f"| {d:g} | " + " | ".join(cells) + " |")
     text = "\n".join(lines)
-    (out / "claims.md").write_text(text + "\n")
+    from .._atomic import write_text_atomic
+
+    write_text_atomic(out / "claims.md", text + "\n")
     if not a.quiet:
         print(text)
         print(f"wrote {out}/fig1_attitude.png, fig2_angular_velocity.png, fig3_control_input.png, claims.md")

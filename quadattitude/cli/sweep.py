@@ -116,7 +116,9 @@ def _sweep_and_report(a: argparse.Namespace, config: Any, out: Path, where: tupl
     text = tables_markdown(tables, config)
     if len(config.scenarios) > 1:
         text += "\n\n## Per scenario\n\n" + scenario_summary(iter_results(csv_path), config)
-    (out / "summary.md").write_text(text + "\n")
+    from .._atomic import write_text_atomic
+
+    write_text_atomic(out / "summary.md", text + "\n")
     from ..plots import plot_settling_heatmaps  # matplotlib: loaded while workers ran
 
     heat = {t.title: t.median for t in tables}

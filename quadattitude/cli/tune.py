@@ -30,7 +30,9 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     c.add_plugins(t)
     c.add_executor(t)
     c.add_out(t, "tune")
-    c.add_force(t, "tuned.json and tuned.md in --out")
+    t.add_argument("--resume", action="store_true",
+                   help="go on with the killed tune run in --out from its evaluations.jsonl (the same options): it ends at the same tuned.json")
+    c.add_force(t, "tuned.json, tuned.md and evaluations.jsonl in --out")
     c.add_quiet(t, "no progress bar or table")
     return t
 
@@ -52,24 +54,47 @@ def run(a: argparse.Namespace) -> int:
     from ..harness.tune import robust_conditions
 
     robust_conditions(a.robust_delay, a.robust_inertia)  # refused before anything is written
+    from ..plant.scenario import scenario as as_scenario
+
+    world = as_scenario(a.scenario)
+    _validate.integer(a.budget, "--budget", low=1, high=100_000)
+    fixed = spec.resolve(fixed)
+    if not [o for o in spec.tunable() if o.name not in fixed]:
+        raise ValueError(f"controller {spec.name!r} has no tunable options left to tune (declared: {', '.join(o.name for o in spec.options) or 'none'})")
+    if a.resume and a.force:
+        raise ValueError("--resume and --force contradict each other: finish the tune run in --out, or replace it")
+    if a.resume and a.out is None:
+        raise ValueError("--resume needs --out DIR, the directory of the tune run to finish")
     out = Path(a.out) if a.out else c.timestamped("tune")
-    target = out / "tuned.json"
-    c.refuse_existing([target, out / "tuned.md"], a.force)
+    target, log_path = out / "tuned.json", out / "evaluations.jsonl"
+    if a.resume and not log_path.is_file():
+        raise ValueError(f"--resume: {log_path} does not exist; nothing to resume")
+    if not a.resume:
+        c.refuse_existing([target, out / "tuned.md", log_path], a.force)
+    header = {"controller": spec.name, "scenario": world.as_dict(), "delays_s": [round(float(d), 9) for d in delays], "n_initial": n,
+              "seed": a.seed, "budget": a.budget, "horizon_s": a.horizon, "fixed_options": fixed, "robust_delay": a.robust_delay,
+              "robust_inertia": a.robust_inertia, "stream": "tune"}
     kind, address, jobs = c.executor_choice(a)
     bar = c.Progress("tune", a.quiet, unit=" evaluations")
     with OutputLock(out):  # one tune writes into --out at a time; a refused run leaves no new directory
-        c.refuse_existing([target, out / "tuned.md"], a.force)
+        if not a.resume:
+            c.refuse_existing([target, out / "tuned.md", log_path], a.force)
         _validate.writable_dir(out, "--out")
+        from ..harness.tune import EvaluationLog
+
+        log = EvaluationLog.open(log_path, header, resume=a.resume)
         try:
             with episode_executor([spec.name], plugins, jobs=jobs, kind=kind, ray_address=address) as executor:
-                result = tune(spec.name, delays, scenario=a.scenario, n_initial=n, seed=a.seed, budget=a.budget,
+                result = tune(spec.name, delays, scenario=world, n_initial=n, seed=a.seed, budget=a.budget,
                               horizon_s=a.horizon, fixed_options=fixed, progress=bar, executor=executor,
-                              robust_delay=a.robust_delay, robust_inertia=a.robust_inertia)
+                              robust_delay=a.robust_delay, robust_inertia=a.robust_inertia, log=log)
         finally:
             bar.close()
-        target.write_text(json.dumps(result.as_dict(), indent=1) + "\n")
+        from .._atomic import write_text_atomic
+
+        write_text_atomic(target, json.dumps(result.as_dict(), indent=1) + "\n")
         table = result.markdown()
-        (out / "tuned.md").write_text(f"# {spec.name} tuned for {result.scenario.name}\n\n{result.as_dict()['objective']}\n\n{table}\n")
+        write_text_atomic(out / "tuned.md", f"# {spec.name} tuned for {result.scenario.name}\n\n{result.as_dict()['objective']}\n\n{table}\n")
     if not a.quiet:
         print(table)
         print(f"wrote {target} and tuned.md")

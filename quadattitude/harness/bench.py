@@ -224,11 +224,15 @@ def _run_locked(
         os.replace(tmp, marker)
     rows: list[dict[str, str]] = []
     options: dict[tuple[str, str, float], tuple[Mapping[str, Any], str]] = {}
+    # every scenario's directory is ours before the first episode runs: a sweep started in
+    # one meanwhile is refused, not the bench run halfway through
+    existed = {name: (out / name).exists() for name in configs}
+    for name in configs:
+        locks.enter_context(OutputLock(out / name))
     for name, (config, sources) in configs.items():
         sub = out / name
-        locks.enter_context(OutputLock(sub))
         tick = None if progress is None else (lambda d, t, _n=name: progress(_n, d, t))
-        part = run_sweep(config, sub, jobs=jobs, resume=resume and sub.exists(), progress=tick, start_method=start_method,
+        part = run_sweep(config, sub, jobs=jobs, resume=resume and existed[name], progress=tick, start_method=start_method,
                          force=force, notify=notify, executor=where[0], ray_address=where[1])
         rows.extend(part)
         for c in suite.controllers:

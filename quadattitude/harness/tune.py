@@ -34,7 +34,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -52,7 +54,7 @@ from .executors import Executor
 from .jobs import EpisodeItem, run_items
 from .scorecard import DIVERGED_ANGLE_DEG, charged_rms_deg
 
-__all__ = ["TuneResult", "tune", "objective", "load_tuned", "check_tuned_world", "robust_conditions", "TUNED_FORMAT", "ROBUST_DELAY", "ROBUST_INERTIA"]
+__all__ = ["TuneResult", "EvaluationLog", "tune", "objective", "load_tuned", "check_tuned_world", "robust_conditions", "TUNED_FORMAT", "ROBUST_DELAY", "ROBUST_INERTIA"]
 
 #: Identifies the file format of tuned.json.
 TUNED_FORMAT: str = "quadattitude-tuned/1"
@@ -179,6 +181,7 @@ def tune(
     executor: Executor | None = None,
     robust_delay: float = ROBUST_DELAY,
     robust_inertia: float = ROBUST_INERTIA,
+    log: EvaluationLog | None = None,
 ) -> TuneResult:
     """Tune ``controller``'s tunable options for ``scenario``, separately at each delay.
 
@@ -190,7 +193,10 @@ def tune(
     (:func:`~quadattitude.harness.jobs.episode_executor`) runs each generation's episodes on
     worker processes or Ray; the result does not depend on it. ``robust_delay`` and
     ``robust_inertia`` set the robust objective's spread (module docstring; 0 and 0: every
-    episode at the nominal point).
+    episode at the nominal point). ``log`` (an :class:`EvaluationLog`) keeps every evaluation
+    as it is made and supplies the ones it already holds: CMA-ES, seeded, asks for the same
+    candidates again, so a run resumed from a killed one's log replays it without simulating
+    and ends at the same result as one never interrupted.
     """
     cma = _require_cma()
     spec = controller_spec(controller)
@@ -220,6 +226,7 @@ def tune(
     sigma0 = 0.25 * float(np.min(np.subtract(hi, lo)))
     total = budget * len(delays)
     done = 0
+    known: dict[tuple[float, tuple[float, ...]], tuple[float, int]] = {} if log is None else log.known()
     per_delay: dict[float, dict[str, Any]] = {}
     prev: float | None = None
     for d in delays:
@@ -235,7 +242,17 @@ def tune(
             X = es.ask()
             X = X[: budget - used]
             cands = [_decode(opts, x) for x in X]
-            J, conv = _evaluate(controller, cands, fixed, d, world, R0, w0, horizon_s, penalty, seed, executor, conditions)
+            keys = [(round(d, 9), tuple(float(v) for v in x)) for x in X]
+            todo = [i for i, key in enumerate(keys) if key not in known]
+            if todo:
+                Jn, cn = _evaluate(controller, [cands[i] for i in todo], fixed, d, world, R0, w0, horizon_s, penalty, seed, executor, conditions)
+                for i, j, k in zip(todo, Jn, cn):
+                    known[keys[i]] = (j, k)
+                if log is not None:
+                    log.append([{"delay_s": keys[i][0], "x": list(keys[i][1]), "objective": known[keys[i]][0],
+                                 "converged": known[keys[i]][1]} for i in todo])
+            J = [known[key][0] for key in keys]
+            conv = [known[key][1] for key in keys]
             used += len(cands)
             done += len(cands)
             for c, j, k in zip(cands, J, conv):
@@ -281,6 +298,60 @@ def _evaluate(
         J.append(objective([m.settling_time for m in ms], horizon_s, penalty_s, rms))
         conv.append(sum(m.converged for m in ms))
     return J, conv
+
+
+class EvaluationLog:
+    """``evaluations.jsonl`` of a tune run: a header line with what the run is (controller,
+    world, starts, seed, budget, robust spread, ...), then one line per evaluated candidate
+    (delay, search vector, objective, settled count), appended and fsync'd generation by
+    generation. :meth:`open` refuses a log of another run (``ValueError`` naming what differs)."""
+
+    def __init__(self, path: str | os.PathLike[str], header: Mapping[str, Any]) -> None:
+        self.path = Path(path)
+        self.header = json.loads(json.dumps(dict(header)))
+        self._known: dict[tuple[float, tuple[float, ...]], tuple[float, int]] = {}
+
+    @classmethod
+    def open(cls, path: str | os.PathLike[str], header: Mapping[str, Any], resume: bool) -> EvaluationLog:
+        """A fresh log at ``path`` (``resume=False``: replaces it), or the one there to go on
+        with (``resume=True``; a line cut short by a kill is dropped)."""
+        log = cls(path, header)
+        if not resume:
+            with open(log.path, "w") as fh:
+                fh.write(json.dumps({"header": log.header}) + "\n")
+                fh.flush()
+                os.fsync(fh.fileno())
+            return log
+        try:
+            lines = log.path.read_bytes().split(b"\n")
+        except OSError as exc:
+            raise ValueError(f"--resume: cannot read {log.path}: {exc.strerror or exc}") from None
+        try:
+            first = json.loads(lines[0])["header"]
+        except (ValueError, KeyError, TypeError, IndexError):
+            raise ValueError(f"--resume: {log.path} is not a tune evaluation log") from None
+        if first != log.header:
+            differ = sorted(k for k in set(first) | set(log.header) if first.get(k) != log.header.get(k))
+            raise ValueError(f"--resume: {log.path} is the log of another tune run (it differs in {', '.join(differ)})")
+        for raw in lines[1:-1]:  # the last piece has no newline: empty, or cut short by a kill
+            try:
+                e = json.loads(raw)
+                log._known[(float(e["delay_s"]), tuple(float(v) for v in e["x"]))] = (float(e["objective"]), int(e["converged"]))
+            except (ValueError, KeyError, TypeError):
+                continue
+        with open(log.path, "wb") as fh:  # drop a torn last line before appending
+            fh.write(b"\n".join(lines[:-1]) + b"\n")
+        return log
+
+    def known(self) -> dict[tuple[float, tuple[float, ...]], tuple[float, int]]:
+        return dict(self._known)
+
+    def append(self, entries: Sequence[Mapping[str, Any]]) -> None:
+        with open(self.path, "a") as fh:
+            for e in entries:
+                fh.write(json.dumps(dict(e)) + "\n")
+            fh.flush()
+            os.fsync(fh.fileno())
 
 
 def load_tuned(path: str) -> dict[str, Any]:

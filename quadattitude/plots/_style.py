@@ -24,14 +24,20 @@ def _colour(name: str, i: int) -> str:
 
 
 def save_figure(fig: Figure, path: str | Path, *, dpi: float = 120, **savefig_kw: Any) -> Path:
-    """Write ``fig`` to ``path`` as a PNG and close it (free its pyplot slot); returns the path.
+    """Write ``fig`` to ``path`` (a PNG unless its suffix says otherwise) and close it (free
+    its pyplot slot); returns the path. The file appears whole or not at all.
 
     ``dpi`` and any other keyword go to :meth:`matplotlib.figure.Figure.savefig`. The closed
     Figure stays usable: it can be saved again, e.g. in another format.
     """
+    from .._atomic import atomic_target
+
     path = Path(path)
-    fig.savefig(path, dpi=dpi, **savefig_kw)
-    plt.close(fig)
+    try:
+        with atomic_target(path) as tmp:  # a figure is written whole or not at all
+            fig.savefig(tmp, dpi=dpi, **{"format": path.suffix.lstrip(".") or "png", **savefig_kw})
+    finally:
+        plt.close(fig)
     return path
 
 
