@@ -179,13 +179,26 @@ def control_period(control_dt: object) -> float:
     return dt
 
 
+def hold_period(value: object, name: str = "control_period_s") -> float:
+    """How long the env holds one action, s: positive, finite and at most :data:`MAX_HORIZON_S`
+    (one action held past the longest horizon would be one ``step()`` call that never ends)."""
+    return number(value, name, low=0.0, low_open=True, high=MAX_HORIZON_S, unit="s")
+
+
+#: The largest gain accepted (k_R in N m / rad, k_Omega in N m s / rad): 10^6 is 10^5 times
+#: the largest tuned one, and keeps every product the analysis forms finite.
+MAX_GAIN: float = 1e6
+
+
 def gain(value: object, name: str) -> float:
-    """A positive, finite scalar gain."""
+    """A positive, finite scalar gain, at most :data:`MAX_GAIN`."""
     if isinstance(value, bool) or not isinstance(value, (Real, np.floating, np.integer)):
         raise ValueError(f"{name} must be a positive number, got {value!r}")
     v = float(value)
     if not (math.isfinite(v) and v > 0):
         raise ValueError(f"{name} must be a positive finite number, got {v!r}")
+    if v > MAX_GAIN:
+        raise ValueError(f"{name} must be at most {MAX_GAIN:g}, got {v!r}")
     return v
 
 
@@ -212,10 +225,11 @@ def inertia(value: ArrayLike, name: str = "inertia") -> NDArray[np.float64]:
     for i in range(3):
         j, k = (i + 1) % 3, (i + 2) % 3
         # relative slack of 1e-12 so that a flat body (I_z = I_x + I_y) is accepted
-        if arr[i] > (arr[j] + arr[k]) * (1 + 1e-12):
+        # Python floats: a sum past the float limit is inf, without numpy's overflow warning
+        if float(arr[i]) - float(arr[j]) - float(arr[k]) > 1e-12 * (float(arr[j]) + float(arr[k])):
             raise ValueError(
                 f"{name} = {arr.tolist()} breaks the triangle inequality: I[{i}] = {arr[i]:g} > "
-                f"I[{j}] + I[{k}] = {arr[j] + arr[k]:g}, which no rigid body has"
+                f"I[{j}] + I[{k}] = {float(arr[j]) + float(arr[k]):g}, which no rigid body has"
             )
     return arr
 

@@ -592,3 +592,78 @@ def test_shadowing_a_built_in_controller_takes_an_explicit_flag_and_is_recorded(
         json.dumps(record)
     finally:
         _REGISTRY["lee"] = original
+
+
+def test_round_two_inputs_are_one_line_errors_not_tracebacks(tmp_path):
+    import subprocess
+    import sys
+    import warnings
+
+    import gymnasium
+
+    import quadattitude as qa
+    from quadattitude import _validate
+
+    def cli(*args):
+        return subprocess.run([sys.executable, "-m", "quadattitude.cli", *args], capture_output=True, text=True, timeout=120, cwd=tmp_path)
+
+    for args, needle in [
+        (["margin", "--gain-pairs", "1e300,1", "--out", "m"], "k_R of --gain-pairs 1e300,1 must be at most 1e+06"),
+        (["margin", "--gain-pairs", "1", "--out", "m"], "--gain-pairs takes k_R,k_Omega pairs"),
+        (["sweep", "--scenarios", "paper,,gusty", "--out", "s"], "--scenarios 'paper,,gusty' has an empty item"),
+        (["sweep", "--controllers", "lee,", "--out", "s"], "--controllers 'lee,' has an empty item"),
+        (["reproduce", "--set", "foo.x=1", "--out", "r"], "controller 'foo' is not in the controllers reproduce runs"),
+    ]:
+        res = cli(*args)
+        assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1 and needle in res.stderr, (args, res.stderr)
+    assert sorted(p.name for p in tmp_path.iterdir()) == []
+    with pytest.raises(ValueError, match=r"control_period_s must be in \(0, 120\] s"):
+        gymnasium.make("quadattitude/Attitude-v0", control_period_s=1e6)
+    env = gymnasium.make("quadattitude/Attitude-v0")
+    with pytest.raises(ValueError, match="reset options must be a dict"):
+        env.reset(options=[1, 2])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert _validate.inertia([1e308, 1e308, 1e308]).max() == 1e308
+        with pytest.raises(ValueError, match="triangle inequality"):
+            qa.make_controller("lee", inertia_model=[1.7e308, 1e308, 1e300])
+    # a pipe closed early ends the command quietly
+    big = subprocess.Popen([sys.executable, "-m", "quadattitude.cli", "scenarios", "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    big.stdout.read(10)
+    big.stdout.close()
+    assert big.wait(timeout=120) in (0, 1) and b"Broken pipe" not in big.stderr.read()
+
+
+def test_a_scenario_file_describes_its_own_world(tmp_path):
+    from quadattitude.plant import SCENARIOS, scenario
+
+    f = tmp_path / "windier.toml"
+    f.write_text('base = "realistic"\ngust_sigma_Nm = 0.04\nsuccess_angle_deg = 6.0\n')
+    w = scenario(f)
+    assert w.description.endswith("windier.toml sets gust_sigma_Nm, success_angle_deg")
+    assert w.band_reason.startswith("set in windier.toml; not derived") and w.band_reason != SCENARIOS["realistic"].band_reason
+
+
+def test_set_gives_a_keyword_factory_numbers_as_numbers():
+    import quadattitude as qa
+    from quadattitude.controllers.base import _REGISTRY
+    from quadattitude.harness.grid import parse_set
+
+    class AnyOptions:
+        def __init__(self, **options):
+            self.options = options
+
+        def reset(self, torque_history=None):
+            pass
+
+        def __call__(self, R, omega_body):
+            return -self.options["gain"] * np.asarray(omega_body)
+
+    qa.register("test-any-options", AnyOptions, overwrite=True)
+    try:
+        opts = parse_set(["test-any-options.gain=0.3", "test-any-options.n=4", "test-any-options.on=true", "test-any-options.tag=x1"])
+        assert opts == {"test-any-options": {"gain": 0.3, "n": 4, "on": True, "tag": "x1"}}
+        traj = qa.simulate("test-any-options", 0.0, 0.5, **opts["test-any-options"])
+        assert not traj.diverged and np.all(np.isfinite(traj.torque_cmd))
+    finally:
+        _REGISTRY.pop("test-any-options", None)

@@ -66,6 +66,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     try:
         return _COMMANDS[args.command].run(args)
+    except BrokenPipeError:
+        # the reader went away (`quadattitude scenarios | head -1`): stop quietly, as a
+        # pipeline expects, and keep the interpreter from reporting the closed stdout at exit
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     except (ValueError, OSError) as exc:
         sys.stderr.write(f"quadattitude {args.command}: error: {one_line(str(exc))}\n")
         return 2

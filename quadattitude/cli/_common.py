@@ -266,7 +266,7 @@ def gains(text: str | None) -> tuple[float, float] | None:
     return parse_gain_pair(text)
 
 
-def controller_options(args: argparse.Namespace, controllers: Sequence[str]) -> dict[str, dict[str, Any]]:
+def controller_options(args: argparse.Namespace, controllers: Sequence[str], what: str = "--controllers") -> dict[str, dict[str, Any]]:
     """``--gains`` (for the controllers declaring k_R/k_Omega) then ``--set``, checked by each spec."""
     from ..controllers import controller_spec
     from ..harness.grid import parse_set
@@ -279,7 +279,7 @@ def controller_options(args: argparse.Namespace, controllers: Sequence[str]) -> 
             for key, value in zip(("k_R", "k_Omega"), pair):
                 if spec.has_option(key):
                     out.setdefault(name, {})[key] = value
-    for name, opts in parse_set(getattr(args, "set_options", []) or [], controllers).items():
+    for name, opts in parse_set(getattr(args, "set_options", []) or [], controllers, what).items():
         out.setdefault(name, {}).update(opts)
     return out
 
@@ -295,5 +295,12 @@ def timestamped(prefix: str) -> Path:
     return Path("results") / f"{prefix}-{time.strftime('%Y%m%d-%H%M%S')}"
 
 
-def split_names(text: str) -> tuple[str, ...]:
-    return tuple(c.strip() for c in str(text).split(",") if c.strip())
+def split_names(text: str, option: str = "--controllers") -> tuple[str, ...]:
+    """A comma list of names; an empty item (``a,,b``, a trailing comma) is refused, as
+    ``--delays`` refuses one."""
+    items = [c.strip() for c in str(text).split(",")]
+    if any(not c for c in items):
+        from .. import _validate
+
+        raise ValueError(f"{option} {_validate.show(text)} has an empty item")
+    return tuple(items)

@@ -54,7 +54,7 @@ def suite_from_args(a: argparse.Namespace) -> Any:
             raise ValueError(f"--initial {a.initial}: the benchmark runs from random:N initial conditions")
     return suite.with_changes(
         controllers=c.split_names(a.controllers) if a.controllers is not None else None,
-        scenarios=c.split_names(a.scenarios) if a.scenarios is not None else None,
+        scenarios=c.split_names(a.scenarios, "--scenarios") if a.scenarios is not None else None,
         delays_s=tuple(parse_numbers(a.delays, "--delays")) if a.delays is not None else None,
         n_initial=n,
         seed=a.seed,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 from pathlib import Path
 from typing import Any
 
@@ -97,7 +98,7 @@ def run(a: argparse.Namespace) -> int:
     c.load_plugins(a)
     if (a.controller is None) == (a.compare is None):
         raise ValueError("give --controller NAME or --compare A,B (two controllers side by side)")
-    names = (a.controller,) if a.compare is None else c.split_names(a.compare)
+    names = (a.controller,) if a.compare is None else c.split_names(a.compare, "--compare")
     if len(names) != 2 and a.compare is not None:
         raise ValueError(f"--compare takes two controllers A,B, got {_validate.show(a.compare)}")
     specs = [controller_spec(n) for n in names]
@@ -129,7 +130,7 @@ def run(a: argparse.Namespace) -> int:
         per[spec.name] = options
     videos = _video_targets(a)
     width, height = _size(a.size)
-    label = "-vs-".join(names)
+    label = re.sub(r"[^A-Za-z0-9_.-]+", "_", "-vs-".join(names)).strip("_.")  # sb3:/a/b names a path, not a file name
     plot = None if a.no_plot else Path(a.plot) if a.plot else Path(f"{c.timestamped(f'episode-{label}-{a.delay:g}')}.png")
     if plot is not None:
         c.refuse_existing([plot], a.force, "--plot")

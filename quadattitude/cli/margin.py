@@ -97,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
     for group in args.gain_pairs or []:
         for text in group:
             for item in str(text).split():
-                p = parse_gain_pair(item)
+                p = parse_gain_pair(item, "--gain-pairs")
                 if p not in pairs:
                     pairs.append(p)
     inertia = PAPER_INERTIA

@@ -32,7 +32,7 @@ def run(a: argparse.Namespace) -> int:
     from ..plots import plot_paper_figures
 
     controllers = ("lee", "predictor")
-    per_controller = c.controller_options(a, controllers)
+    per_controller = c.controller_options(a, controllers, "the controllers reproduce runs")
     out = Path(a.out) if a.out else c.timestamped("reproduce")
     c.refuse_existing([out / name for name in (*FIGURES, "claims.md")], a.force)
     _validate.writable_dir(out, "--out")

@@ -84,8 +84,8 @@ def run(a: argparse.Namespace) -> int:
         k_Omega=k_O,
         controller_options=parse_set(a.set_options, controllers),
         plugins=plugins,
-        scenarios=c.split_names(a.scenarios),
-        tuned=_tuned(a.tuned, tuple(c.split_names(a.scenarios))),
+        scenarios=c.split_names(a.scenarios, "--scenarios"),
+        tuned=_tuned(a.tuned, c.split_names(a.scenarios, "--scenarios")),
     )
     config.validate()
     out = Path(a.out) if a.out else c.timestamped("sweep")

@@ -482,11 +482,11 @@ def as_batch(R: ArrayLike, omega_body: ArrayLike) -> tuple[NDArray[np.float64], 
 
 # Options shared by the built-in controllers (Lee's law kappa and the predictors).
 K_R_OPTION = Option(
-    "k_R", "float", DEFAULT_K_R, low=0.0, low_open=True, tunable=True, search=(0.05, 50.0), log=True,
+    "k_R", "float", DEFAULT_K_R, low=0.0, low_open=True, high=1e6, tunable=True, search=(0.05, 50.0), log=True,
     doc="attitude gain k_R, N m per unit of e_R (eq. 2)",
 )
 K_OMEGA_OPTION = Option(
-    "k_Omega", "float", DEFAULT_K_OMEGA, low=0.0, low_open=True, tunable=True, search=(0.05, 20.0), log=True,
+    "k_Omega", "float", DEFAULT_K_OMEGA, low=0.0, low_open=True, high=1e6, tunable=True, search=(0.05, 20.0), log=True,
     doc="rate gain k_Omega, N m s/rad",
 )
 INERTIA_MODEL_OPTION = Option(

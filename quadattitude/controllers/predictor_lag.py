@@ -109,7 +109,7 @@ def predictor_lag_factory(*, delay: float, control_dt: float = CONTROL_DT, delay
 
 
 TAU_MODEL_OPTION = Option(
-    "tau_model_s", "float", 0.05, low=0.0, tunable=True, search=(0.0, 0.2),
+    "tau_model_s", "float", 0.05, low=0.0, tunable=True, search=(0.001, 0.2),
     doc="the actuator lag's time constant in the model, s (0: the plain predictor; default 0.05, the motor-lag scenario's)",
 )
 register(

@@ -99,7 +99,7 @@ def make_attitude_env(
         shadows=shadows,
     )
     world = as_scenario(scenario)
-    period = _validate.control_period(control_period_s)
+    period = _validate.hold_period(control_period_s)
     held = abs(period - CONTROL_DT) > 1e-12
     if not held and reward_scale != 1.0:
         raise ValueError(f"reward_scale scales the reward of a held action; it needs control_period_s > {CONTROL_DT:g} s")

@@ -153,6 +153,8 @@ class InputDelay(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[Any, dict[str, Any]]:
         """Reset the inner env and load the delay line's pre-history (zeros by default)."""
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(f"reset options must be a dict, got {options!r}")
         inner_options = None if options is None else dict(options)
         history: ArrayLike | None = None
         if inner_options is not None and "action_history" in inner_options:
@@ -224,7 +226,7 @@ class ControlPeriod(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         dt = getattr(env.unwrapped, "dt", None)
         if dt is None:
             raise ValueError(f"{env.unwrapped!r} has no `dt`; ControlPeriod needs the duration of one inner step")
-        period = _validate.control_period(control_period_s)
+        period = _validate.hold_period(control_period_s)
         k = round(period / dt)
         if k < 1 or abs(k * dt - period) > 1e-9 * max(1.0, period):
             raise ValueError(f"control_period_s must be a whole multiple of the env's step {dt:g} s, got {control_period_s!r}")

@@ -109,21 +109,21 @@ def parse_initial(text: str) -> tuple[str, int]:
     raise ValueError(f"--initial must be 'paper' or 'random:N', got {_validate.show(text)}")
 
 
-def parse_gain_pair(text: str) -> tuple[float, float]:
-    """``"k_R,k_Omega"`` -> (k_R, k_Omega), both positive and finite (``--gains``)."""
+def parse_gain_pair(text: str, option: str = "--gains") -> tuple[float, float]:
+    """``"k_R,k_Omega"`` -> (k_R, k_Omega), both positive and finite (``option``, ``--gains``)."""
     parts = [p.strip() for p in str(text).split(",")]
     if len(parts) != 2:
-        raise ValueError(f"--gains takes k_R,k_Omega pairs, e.g. 2,1.5; got {_validate.show(text)}")
+        raise ValueError(f"{option} takes k_R,k_Omega pairs, e.g. 2,1.5; got {_validate.show(text)}")
     values = []
     for p, name in zip(parts, ("k_R", "k_Omega")):
         try:
             values.append(float(p))
         except ValueError:
-            raise ValueError(f"--gains {_validate.show(text)}: {name} {p!r} is not a number") from None
-    return _validate.gain(values[0], f"k_R of --gains {text}"), _validate.gain(values[1], f"k_Omega of --gains {text}")
+            raise ValueError(f"{option} {_validate.show(text)}: {name} {p!r} is not a number") from None
+    return _validate.gain(values[0], f"k_R of {option} {text}"), _validate.gain(values[1], f"k_Omega of {option} {text}")
 
 
-def parse_set(items: Sequence[str], controllers: Sequence[str] | None = None) -> dict[str, dict[str, Any]]:
+def parse_set(items: Sequence[str], controllers: Sequence[str] | None = None, what: str = "--controllers") -> dict[str, dict[str, Any]]:
     """``--set CONTROLLER.OPTION=VALUE`` items -> ``{controller: {option: value}}``.
 
     Values are checked and converted by the controller's declared option (its type and
@@ -143,18 +143,34 @@ def parse_set(items: Sequence[str], controllers: Sequence[str] | None = None) ->
             raise ValueError(f"--set takes CONTROLLER.OPTION=VALUE, e.g. lee.k_R=1; got {_short(item)!r}")
         option = option.strip()
         if controllers is not None and name not in controllers:
-            raise ValueError(f"--set {_short(item)}: controller {name!r} is not in --controllers ({', '.join(controllers)})")
+            raise ValueError(f"--set {_short(item)}: controller {name!r} is not in {what} ({', '.join(controllers)})")
         spec = controller_spec(name)
         if option in out.get(name, {}):
             raise ValueError(f"--set {_short(item)}: {name}.{option} is set twice")
         if not spec.has_option(option):
             if not spec.accepts_any:
                 spec.option(option)  # raises, naming the controller's options
-            parsed_value: Any = value.strip()
+            parsed_value: Any = _literal(value.strip())
         else:
             parsed_value = spec.option(option).parse(value.strip(), spec.name)
         out.setdefault(name, {})[option] = parsed_value
     return out
+
+
+def _literal(text: str) -> Any:
+    """An undeclared option's value (a ``**options`` factory): true/false, an int, a finite
+    float, or else the text itself: what a number looks like arrives as a number."""
+    if text in ("true", "false"):
+        return text == "true"
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        v = float(text)
+    except ValueError:
+        return text
+    return v if math.isfinite(v) else text
 
 
 def _short(text: object, limit: int = 80) -> str:

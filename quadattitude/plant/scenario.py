@@ -275,6 +275,9 @@ def scenario(spec: str | Path | Scenario) -> Scenario:
     data.setdefault("name", path.stem)
     if data.get("success_dwell_s") == "end":
         data["success_dwell_s"] = None
+    if "description" not in data:  # not the base's description for a world the file changed
+        changed = sorted(set(data) - {"name", "band_reason"})
+        data["description"] = f"{SCENARIOS[base_name].description}; {path.name} sets " + (", ".join(changed) if changed else "nothing else")
     if {"success_angle_deg", "success_rate_rad_s", "success_dwell_s"} & set(data) and "band_reason" not in data:
         data["band_reason"] = f"set in {path.name}; not derived (quadattitude.analysis.ceiling gives its perfect-knowledge ceiling)"
     if "disturbance_torque_Nm" in data and isinstance(data["disturbance_torque_Nm"], list):
