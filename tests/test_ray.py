@@ -326,3 +326,22 @@ def test_ray_address_without_executor_ray_is_refused(tmp_path):
     assert res.returncode == 2 and "--ray-address auto is for --executor ray" in res.stderr
     assert not out.exists()
 
+
+
+@needs_ray
+def test_an_address_that_is_not_ray_is_refused_at_once(tmp_path):
+    """A plain HTTP server accepts the connection but speaks no gRPC: refused in one line,
+    within the handshake's timeout, before anything is written (Ray itself would hang)."""
+    import http.server
+    import threading
+
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), http.server.SimpleHTTPRequestHandler)
+    threading.Thread(target=server.serve_forever, daemon=True).start()
+    try:
+        t0 = time.monotonic()
+        res = _cli("sweep", "--executor", "ray", "--ray-address", f"127.0.0.1:{server.server_address[1]}", "--out", str(tmp_path / "s"), timeout=60)
+        assert time.monotonic() - t0 < 30
+    finally:
+        server.shutdown()
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1 and "is not Ray (no gRPC / HTTP/2 handshake)" in res.stderr
+    assert not (tmp_path / "s").exists()

@@ -139,9 +139,15 @@ def _plugins_of(job: Any) -> tuple[str, ...]:
     return tuple(names)
 
 
+#: HTTP/2's client connection preface (RFC 9113, section 3.4).
+_H2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n"
+
+
 def _check_reachable(address: str, timeout_s: float = 10.0) -> None:
-    """``ValueError`` naming ``address`` when nothing accepts a TCP connection there (Ray
-    itself would retry a wrong address for minutes). ``auto`` is Ray's to resolve."""
+    """``ValueError`` naming ``address`` when nothing there completes a gRPC (HTTP/2)
+    handshake within ``timeout_s``: nothing listening, or a server that is not Ray's (Ray
+    itself would retry a wrong address for minutes, or hang on a plain HTTP server).
+    ``auto`` is Ray's to resolve."""
     if address == "auto":
         return
     hostport = address.split("://", 1)[-1].rsplit("/", 1)[0]
@@ -149,11 +155,26 @@ def _check_reachable(address: str, timeout_s: float = 10.0) -> None:
     if not host or not port.isdigit():
         raise ValueError(f"--ray-address {address!r}: give auto, local, HOST:PORT or ray://HOST:PORT")
     try:
-        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
-            pass
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s) as sock:
+            # Ray's GCS and Ray Client speak gRPC, i.e. HTTP/2: send the client preface and an
+            # empty SETTINGS frame; an HTTP/2 server answers with a SETTINGS frame (type 4)
+            sock.settimeout(timeout_s)
+            sock.sendall(_H2_PREFACE + b"\x00\x00\x00\x04\x00\x00\x00\x00\x00")
+            head = b""
+            while len(head) < 9:
+                chunk = sock.recv(9 - len(head))
+                if not chunk:
+                    break
+                head += chunk
+    except TimeoutError:
+        raise ValueError(f"--ray-address {address}: something accepts connections there but did not answer as Ray (gRPC) "
+                         f"within {timeout_s:g} s; give the address of a Ray head") from None
     except OSError as exc:
         raise ValueError(f"--ray-address {address}: nothing answers there ({exc.strerror or exc}); "
                          "start the cluster (ray start --head) or give its address") from None
+    if len(head) < 9 or head[3] != 0x04:
+        raise ValueError(f"--ray-address {address}: what answers there is not Ray (no gRPC / HTTP/2 handshake); "
+                         "give the address of a Ray head")
 
 
 def connect(address: str | None = None, cpus: int | None = None, py_modules: Sequence[str] = ()) -> bool:
