@@ -667,3 +667,45 @@ def test_set_gives_a_keyword_factory_numbers_as_numbers():
         assert not traj.diverged and np.all(np.isfinite(traj.torque_cmd))
     finally:
         _REGISTRY.pop("test-any-options", None)
+
+
+def test_outputs_appear_whole_or_not_at_all(tmp_path, monkeypatch):
+    import matplotlib.pyplot as plt
+
+    from quadattitude._atomic import write_text_atomic
+    from quadattitude.plots._style import save_figure
+
+    fig = plt.figure()
+    target = tmp_path / "card.png"
+    target.write_bytes(b"the user's old figure")
+
+    def full_disk(self, fname, **kw):
+        with open(fname, "wb") as fh:
+            fh.write(b"\x89PNG half")
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(type(fig), "savefig", full_disk)
+    with pytest.raises(OSError, match="No space left"):
+        save_figure(fig, target)
+    assert target.read_bytes() == b"the user's old figure" and sorted(p.name for p in tmp_path.iterdir()) == ["card.png"]
+    monkeypatch.undo()
+    save_figure(plt.figure(), target)
+    assert target.read_bytes()[:4] == b"\x89PNG"
+    write_text_atomic(tmp_path / "t.json", "{}\n")
+    assert (tmp_path / "t.json").read_text() == "{}\n" and len(list(tmp_path.iterdir())) == 2
+
+
+def test_an_interrupted_video_leaves_no_file(tmp_path):
+    pytest.importorskip("imageio", reason="the video extra is optional")
+    from quadattitude.video import write_video
+
+    def frames():
+        for _ in range(3):
+            yield np.zeros((16, 16, 3), dtype=np.uint8)
+        raise KeyboardInterrupt  # Ctrl-C while rendering
+
+    with pytest.raises(KeyboardInterrupt):
+        write_video([tmp_path / "a.mp4", tmp_path / "a.gif"], frames(), fps=10)
+    assert list(tmp_path.iterdir()) == []
+    assert write_video(tmp_path / "b.gif", (np.zeros((16, 16, 3), dtype=np.uint8) for _ in range(3)), fps=10) == 3
+    assert [p.name for p in tmp_path.iterdir()] == ["b.gif"]
