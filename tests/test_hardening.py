@@ -145,7 +145,9 @@ def test_a_nan_controller_and_absurd_gains_are_diverged_rows_with_reasons(tmp_pa
     m = tr.metrics()
     assert not m.converged and m.diverged and m.reason
     out = tmp_path / "s"
-    rc = main(["sweep", "--controllers", "lee", "--gains", "1e300,1e300", "--delays", "0.1", "--inertia-scales", "1",
+    # gains are bounded (1e6); an absurd model inertia's gyroscopic term still asks > 1e10 N m
+    assert main(["sweep", "--controllers", "lee", "--gains", "1e300,1e300", "--out", str(out)]) == 2 and not out.exists()
+    rc = main(["sweep", "--controllers", "lee", "--set", "lee.inertia_model=1e12,2e12,2.5e12", "--delays", "0.1", "--inertia-scales", "1",
                "--horizon", "1", "--out", str(out), "--quiet", "--jobs", "1"])
     assert rc == 0
     (row,) = rows(out / "results.csv")

@@ -68,22 +68,24 @@ def _sweep_row(tmp_path: Path, *args: str) -> dict[str, str]:
 
 
 @pytest.mark.parametrize(
-    "inertia_scale, gains, reason",
+    "inertia_scale, gains, reason",  # gains: the controller's model inertia (kg m^2), or None
     [
         (1e-300 / 0.0845, None, "mjWARN_INERTIA"),  # plant inertia ~1e-300 kg m^2
         (1e-20 / 0.0845, None, "mjWARN_INERTIA"),  # ~1e-20 kg m^2: MuJoCo resets the state
-        (1.0, (1e300, 1e300), "mjWARN_BADCTRL"),  # a torque MuJoCo refuses (> 1e10 N m)
+        # a torque MuJoCo refuses (> 1e10 N m): the gyroscopic term of an absurd model inertia
+        (1.0, (1e12, 2e12, 2.5e12), "mjWARN_BADCTRL"),
     ],
 )
 def test_absurd_plants_are_diverged_identically_in_simulate_sweep_and_env(tmp_path, monkeypatch, inertia_scale, gains, reason):
     monkeypatch.chdir(tmp_path)  # MuJoCo appends its warnings to ./MUJOCO_LOG.TXT
-    options = {} if gains is None else {"k_R": gains[0], "k_Omega": gains[1]}
+    options = {} if gains is None else {"inertia_model": gains}
     plant = PlantParams.scaled(inertia_scale)
     traj = qa.simulate("lee", 0.1, 1.0, plant=plant, **options)
     m = traj.metrics()
     assert m.diverged and not m.converged and reason in m.reason
 
-    row = _sweep_row(tmp_path, "--inertia-scales", repr(inertia_scale), *(["--gains", f"{gains[0]:g},{gains[1]:g}"] if gains else []))
+    row = _sweep_row(tmp_path, "--inertia-scales", repr(inertia_scale),
+                     *(["--set", "lee.inertia_model=" + ",".join(f"{g:g}" for g in gains)] if gains else []))
     assert row["diverged"] == "true" and row["converged"] == "false"
     assert float(row["end_time"]) == m.end_time
 

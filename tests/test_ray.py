@@ -71,17 +71,27 @@ def cluster(tmp_path_factory):
         pytest.skip('Ray is not installed (pip install ".[ray]")')
     port = _free_port()
     temp = tmp_path_factory.mktemp("ray")
+    # Ray >= 2.61 starts every cluster with token authentication: the head and every driver of
+    # these tests (the CLI's subprocesses inherit the environment) share one token of ours
+    import secrets
+
+    previous = os.environ.get("RAY_AUTH_TOKEN")
+    os.environ["RAY_AUTH_TOKEN"] = secrets.token_hex(32)
     env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0", **LOOPBACK)
     started = subprocess.run(
         ["ray", "start", "--head", "--num-cpus=2", "--include-dashboard=false", "--node-ip-address=127.0.0.1", f"--port={port}",
          f"--temp-dir={temp}", "--disable-usage-stats"],
         capture_output=True, text=True, timeout=120, env=env,
     )
-    assert started.returncode == 0, started.stderr[-2000:]
     try:
+        assert started.returncode == 0, started.stderr[-2000:]
         yield f"127.0.0.1:{port}"
     finally:
         subprocess.run(["ray", "stop", "--force"], capture_output=True, timeout=120, env=env)
+        if previous is None:
+            os.environ.pop("RAY_AUTH_TOKEN", None)
+        else:
+            os.environ["RAY_AUTH_TOKEN"] = previous
 
 
 @pytest.fixture(scope="module")

@@ -164,7 +164,7 @@ def test_scenario_files_and_bad_values_are_refused_naming_the_field(tmp_path):
         'motor_tau_s = -0.1\n': "motor_tau_s must be a non-negative finite number, got -0.1",
         'gust_sigma_Nm = 0.1\n': "gust_tau_s must be > 0 s when gust_sigma_Nm = 0.1 N m",
         'wind = 3\n': "unknown field(s) wind",
-        'base = "mars"\n': "base 'mars' is not a named scenario",
+        'base = "mars"\n': "base 'mars' is not the name of a named scenario",
         'motor_tau_s = \n': "does not parse as TOML",
         'success_angle_deg = 0\n': "success_angle_deg must be in (0, 180] deg",
     }

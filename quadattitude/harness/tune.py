@@ -310,6 +310,7 @@ class EvaluationLog:
         self.path = Path(path)
         self.header = json.loads(json.dumps(dict(header)))
         self._known: dict[tuple[float, tuple[float, ...]], tuple[float, int]] = {}
+        self._fresh = False
 
     @classmethod
     def open(cls, path: str | os.PathLike[str], header: Mapping[str, Any], resume: bool) -> EvaluationLog:
@@ -317,10 +318,7 @@ class EvaluationLog:
         with (``resume=True``; a line cut short by a kill is dropped)."""
         log = cls(path, header)
         if not resume:
-            with open(log.path, "w") as fh:
-                fh.write(json.dumps({"header": log.header}) + "\n")
-                fh.flush()
-                os.fsync(fh.fileno())
+            log._fresh = True  # written with the first evaluations: a run refused before them leaves nothing
             return log
         try:
             lines = log.path.read_bytes().split(b"\n")
@@ -347,7 +345,10 @@ class EvaluationLog:
         return dict(self._known)
 
     def append(self, entries: Sequence[Mapping[str, Any]]) -> None:
-        with open(self.path, "a") as fh:
+        with open(self.path, "w" if self._fresh else "a") as fh:
+            if self._fresh:
+                fh.write(json.dumps({"header": self.header}) + "\n")
+                self._fresh = False
             for e in entries:
                 fh.write(json.dumps(dict(e)) + "\n")
             fh.flush()
