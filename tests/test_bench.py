@@ -245,3 +245,18 @@ def test_the_shipped_tuned_files_together_configure_the_standard_suite():
     from quadattitude.harness.tune import load_tuned
 
     assert {load_tuned(f)["budget"] for f in files} == {60} and {load_tuned(f)["n_initial"] for f in files} == {16}
+
+
+def test_a_tuned_file_matches_its_world_by_what_defines_it(tmp_path):
+    from quadattitude.harness.bench import SUITES, bench_configs
+
+    data = json.loads((SHIPPED / "lee-realistic.json").read_text())
+    data["scenario"]["band_reason"] = "reworded"  # prose: the world is the same
+    same = tmp_path / "same.json"
+    same.write_text(json.dumps(data))
+    assert bench_configs(SUITES["standard"], [str(same)])["realistic"][1]["lee"] == f"tuned: {same}"
+    data["scenario"]["gust_sigma_Nm"] = 0.03  # physics: another world
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps(data))
+    with pytest.raises(ValueError, match="was tuned in a different 'realistic' world"):
+        bench_configs(SUITES["standard"], [str(other)])

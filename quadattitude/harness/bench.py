@@ -27,6 +27,7 @@ from typing import Any
 
 from .. import _validate
 from ..controllers import controller_spec
+from ..plant.scenario import defining_fields
 from ..plant.scenario import scenario as as_scenario
 from .scorecard import ScoreCard, score_card
 from .store import OutputLock, SweepRefused, _differences, _versions
@@ -111,7 +112,7 @@ def _tuned_by_scenario(
             raise ValueError(f"--tuned {path} tunes {name!r}, which is not in the suite's controllers ({', '.join(suite.controllers)})")
         if sc not in by_name:
             raise ValueError(f"--tuned {path} was tuned in scenario {sc!r}, which is not in the suite's scenarios ({', '.join(by_name)})")
-        if by_name[sc].as_dict() != world:
+        if by_name[sc].defining() != defining_fields(world):
             raise ValueError(f"--tuned {path} was tuned in a different {sc!r} world than this suite's (its parameters differ)")
         if name in out.get(sc, {}):
             raise ValueError(f"--tuned: {out[sc][name][0]} and {path} both tune {name} in {sc}")

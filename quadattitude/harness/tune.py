@@ -399,13 +399,16 @@ def _layout_problem(data: Mapping[str, Any]) -> str | None:
 def check_tuned_world(data: Mapping[str, Any], path: str, world: Scenario) -> None:
     """Refuse (one-line ValueError) a tuned.json tuned for another world than ``world``: its
     options are that world's, and a row must not claim them for this one."""
-    tuned = data["scenario"]
-    if tuned == world.as_dict():
+    from ..plant.scenario import defining_fields
+
+    tuned = defining_fields(data["scenario"])
+    here = world.defining()
+    if tuned == here:
         return
     name = tuned.get("name")
     if name != world.name:
         raise ValueError(f"--tuned {path} was tuned in scenario {name!r}, not this run's {world.name!r}")
-    differ = sorted(k for k in set(tuned) | set(world.as_dict()) if tuned.get(k) != world.as_dict().get(k))
+    differ = sorted(k for k in set(tuned) | set(here) if tuned.get(k) != here.get(k))
     raise ValueError(f"--tuned {path} was tuned in another {name!r} world than this run's (it differs in {', '.join(differ)})")
 
 

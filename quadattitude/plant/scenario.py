@@ -114,6 +114,12 @@ class Scenario:
         """The :class:`PlantParams` of this world (``kw``: inertia, diverged_rate_rad_s)."""
         return PlantParams(**{f: getattr(self, f) for f in _PLANT_FIELDS}, **kw)
 
+    def defining(self) -> dict[str, Any]:
+        """What defines the world, as JSON data: every field but the prose (``description``,
+        ``band_reason``, ``sources``). Tuned files are matched to a world by this, so that
+        rewording a reason does not invalidate a tuning."""
+        return defining_fields(self.as_dict())
+
     def as_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d["disturbance_torque_Nm"] = list(self.disturbance_torque_Nm)
@@ -232,6 +238,15 @@ SCENARIOS: dict[str, Scenario] = {
         ),
     )
 }
+
+
+#: The fields of a scenario record that document it rather than define it.
+PROSE_FIELDS: tuple[str, ...] = ("description", "band_reason", "sources")
+
+
+def defining_fields(record: dict[str, Any]) -> dict[str, Any]:
+    """A scenario record (``Scenario.as_dict()``, or one read from a file) without its prose."""
+    return {k: v for k, v in record.items() if k not in PROSE_FIELDS}
 
 
 def scenario_names() -> list[str]:
