@@ -190,15 +190,16 @@ def hold_period(value: object, name: str = "control_period_s") -> float:
 MAX_GAIN: float = 1e6
 
 
-def gain(value: object, name: str) -> float:
-    """A positive, finite scalar gain, at most :data:`MAX_GAIN`."""
+def gain(value: object, name: str, high: float = MAX_GAIN) -> float:
+    """A positive, finite scalar gain, at most ``high`` (:data:`MAX_GAIN`; inf for a scale
+    that may exceed it, such as the env's torque per unit action)."""
     if isinstance(value, bool) or not isinstance(value, (Real, np.floating, np.integer)):
         raise ValueError(f"{name} must be a positive number, got {value!r}")
     v = float(value)
     if not (math.isfinite(v) and v > 0):
         raise ValueError(f"{name} must be a positive finite number, got {v!r}")
-    if v > MAX_GAIN:
-        raise ValueError(f"{name} must be at most {MAX_GAIN:g}, got {v!r}")
+    if v > high:
+        raise ValueError(f"{name} must be at most {high:g}, got {v!r}")
     return v
 
 

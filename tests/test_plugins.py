@@ -159,7 +159,7 @@ def test_declared_options_and_capabilities_of_the_built_ins():
     # options flow untouched: a string from the CLI is converted by the declaration
     assert qa.make_controller("lee", k_R="1.25").k_R == 1.25
     assert qa.make_controller("lee", inertia_model="0.1/0.1/0.15").inertia_model.tolist() == [0.1, 0.1, 0.15]
-    with pytest.raises(ValueError, match=r"lee\.k_Omega must be in \(0, inf\), got -2.0"):
+    with pytest.raises(ValueError, match=r"lee\.k_Omega must be in \(0, 1e\+06\], got -2.0"):
         qa.make_controller("lee", k_Omega=-2)
 
 

@@ -141,7 +141,7 @@ def test_metrics_definitions():
         (dict(delay=0.1, inertia=[0.1, 0.0, 0.1]), "positive and finite"),
         (dict(delay=0.1, R0=2 * np.eye(3)), "R0 must be a rotation matrix"),
         (dict(delay=0.1, omega0=[0.0, np.inf, 0.0]), "omega0 must be finite"),
-        (dict(delay=0.1, k_R=0.0), "predictor.k_R must be in (0, inf), got 0.0"),
+        (dict(delay=0.1, k_R=0.0), "predictor.k_R must be in (0, 1e+06], got 0.0"),
         (dict(delay=0.1, torque_history=np.zeros((99, 3))), "torque_history must have shape (100, 3)"),
         (dict(delay=0.1, delay_model=0.3333), "delay_model = 0.3333 s is not a whole multiple"),
     ],

@@ -267,7 +267,7 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         base = self.scenario.plant_params() if plant is None else plant
         nominal = _validate.inertia(PAPER_INERTIA if inertia is None else inertia, "inertia")
         moments = _validate.inertia(nominal * _inertia_scale(inertia_scale), "inertia * inertia_scale")
-        self.torque_scale_Nm = _validate.gain(torque_scale_Nm, "torque_scale_Nm")
+        self.torque_scale_Nm = _validate.gain(torque_scale_Nm, "torque_scale_Nm", high=math.inf)
         self._action_overflow = 0.5 * float(np.finfo(np.float64).max) / self.torque_scale_Nm  # |a| below: a * scale cannot overflow
         self.rate_weight = _validate.nonnegative(rate_weight, "rate_weight")
         self.torque_weight = _validate.nonnegative(torque_weight, "torque_weight")

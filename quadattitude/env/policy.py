@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import math
 from typing import Any
 
 import numpy as np
@@ -60,7 +61,7 @@ class ControllerPolicy:
         if not isinstance(controller, Controller):
             raise ValueError(f"controller must have reset() and __call__(R, omega_body), got {controller!r}")
         self.controller = controller
-        self.torque_scale_Nm = _validate.gain(torque_scale_Nm, "torque_scale_Nm")
+        self.torque_scale_Nm = _validate.gain(torque_scale_Nm, "torque_scale_Nm", high=math.inf)
         self._template = copy.deepcopy(controller)
         self._rows: list[Controller] | None = None  # one controller per sub-env of a vector env
         self._reset_after_call: NDArray[np.bool_] | None = None
