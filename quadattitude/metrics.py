@@ -32,6 +32,7 @@ __all__ = [
     "CONVERGED_ANGLE_DEG",
     "CONVERGED_RATE",
     "DIVERGED_RATE",
+    "DIVERGED_ANGLE_DEG",
     "STEADY_WINDOW_S",
     "EpisodeMetrics",
     "metrics_from_series",
@@ -47,8 +48,9 @@ DIVERGED_RATE: float = _DIVERGED_RATE
 #: Length (s) of the final window over which the steady accuracy is judged: two dwell
 #: windows of the noisy worlds (1 s each), and a fifth of the standard 10 s horizon.
 STEADY_WINDOW_S: float = 2.0
-#: The attitude error charged to a diverged episode's final window, deg (the largest).
-_DIVERGED_ANGLE_DEG: float = 180.0
+#: The attitude error charged to a diverged episode after it stopped, deg (the largest): its
+#: final window here, the rest of its horizon in the score card's RMS error.
+DIVERGED_ANGLE_DEG: float = 180.0
 
 
 @dataclass(frozen=True)
@@ -143,7 +145,7 @@ def metrics_from_series(
             if runs.size:
                 converged, settling = True, float(t[runs[0]])
     if diverged:
-        in_band, final_angle, final_rate = 0.0, _DIVERGED_ANGLE_DEG, float("nan")
+        in_band, final_angle, final_rate = 0.0, DIVERGED_ANGLE_DEG, float("nan")
     else:
         tail = t >= t[-1] - steady_window_s - 1e-9
         in_band = float(np.mean(ok[tail]))

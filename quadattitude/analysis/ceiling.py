@@ -50,7 +50,7 @@ from numpy.typing import NDArray
 
 from .. import _validate
 from ..initial import RANDOM_RATE_MAX
-from ..model import CONTROL_DT
+from ..model import CONTROL_DT, PAPER_INERTIA
 from ..plant.scenario import Scenario
 from ..plant.scenario import scenario as as_scenario
 from .stats import wilson_interval
@@ -59,7 +59,6 @@ __all__ = ["Ceiling", "percent", "ceiling", "ceilings", "arrival_time_s", "innov
 
 #: Sample paths per ceiling: the Wilson interval of a 99 % rate is then +-0.3 points.
 PATHS: int = 4000
-_CHUNK = 200
 
 
 @dataclass(frozen=True)
@@ -110,8 +109,6 @@ def axis_authority_Nm(world: Scenario) -> NDArray[np.float64]:
 def arrival_time_s(world: Scenario, delay_s: float, inertia: NDArray[np.float64] | None = None) -> float:
     """The bound on the reference's time to rest at (I, 0) from any benchmark start (module
     docstring); inf when the disturbance leaves no authority on some axis."""
-    from ..model import PAPER_INERTIA
-
     I = np.asarray(PAPER_INERTIA if inertia is None else inertia, dtype=float)
     lag = delay_s + max(world.delay_max_s, 0.0)
     u = axis_authority_Nm(world) - np.abs(np.asarray(world.disturbance_torque_Nm)) - 4.0 * world.gust_sigma_Nm
@@ -128,8 +125,6 @@ def innovation_kernels(world: Scenario, lag_s: float, inertia: NDArray[np.float6
                        control_dt: float = CONTROL_DT) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """``(c, d)`` (3, N + 1): the rate (rad/s) and attitude (rad) responses at lag n = 0 .. N
     of a unit gust innovation, per body axis (module docstring); zeros without gusts."""
-    from ..model import PAPER_INERTIA
-
     I = np.asarray(PAPER_INERTIA if inertia is None else inertia, dtype=float)
     N = int(round(lag_s / control_dt))
     n = np.arange(N + 1, dtype=float)
@@ -182,8 +177,6 @@ def _paths(w: Scenario, N: int, L: int, wn: int, paths: int, seed: int, dt: floa
     decided as soon as it holds the band for ``wn`` samples (the dwell; ``wn`` = 1 with the
     "to the end" rule, decided by the last sample instead); the walk stops when all are.
     """
-    from ..model import PAPER_INERTIA
-
     phi = math.exp(-dt / w.gust_tau_s)
     kick = w.gust_sigma_Nm * math.sqrt(1.0 - phi * phi)
     K = dt * kick / np.asarray(PAPER_INERTIA, dtype=float)

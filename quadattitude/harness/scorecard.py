@@ -40,6 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from ..analysis.ceiling import percent
+from ..metrics import DIVERGED_ANGLE_DEG
 from ..analysis.stats import median_interval, wilson_interval
 from .ranking import Ranking, rank_entries, starts_to_separate
 
@@ -80,8 +81,6 @@ ESTIMATORS: dict[str, str] = {
 }
 #: Identifies the layout of scorecard.json.
 SCORECARD_FORMAT: str = "quadattitude-scorecard/1"
-#: The attitude error charged for the rest of the horizon after a divergence (the largest).
-DIVERGED_ANGLE_DEG: float = 180.0
 #: Success rate a delay must reach to count as handled in the summary row.
 RELIABLE_SUCCESS: float = 0.95
 
