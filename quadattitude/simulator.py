@@ -24,6 +24,7 @@ from .delay import DelayLine, JitterDelayLine, delay_generator
 from .metrics import EpisodeMetrics, episode_metrics, metrics_from_series
 from .model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0
 from .plant import BatchPlant, PlantParams
+from .plant.limits import ActuatorLimits
 from .plant.params import episode_seed
 from .plant.scenario import Scenario
 from .plant.scenario import scenario as as_scenario
@@ -132,6 +133,7 @@ def controller_groups(
     control_dt: float = CONTROL_DT,
     rank: Sequence[str] | None = None,
     row_options: Sequence[Mapping[str, Any] | None] | None = None,
+    actuator_limits: ActuatorLimits | None = None,
 ) -> tuple[list[int], list[tuple[Controller, range]]]:
     """One controller per name for a lockstep batch: the order of the rows and the groups.
 
@@ -161,7 +163,7 @@ def controller_groups(
         opts.update(extra[order[start]] or {})
         if controller_spec(name).compensates_delay and "delay_model" not in opts:
             opts["delay_model"] = np.array([d if dm is None else dm for _, d, dm in block])
-        ctrl = make_controller(name, delay=np.array([d for _, d, _ in block]), control_dt=control_dt, **opts)
+        ctrl = make_controller(name, delay=np.array([d for _, d, _ in block]), control_dt=control_dt, actuator_limits=actuator_limits, **opts)
         groups.append((ctrl, range(start, stop)))
         start = stop
     return order, groups
@@ -438,7 +440,7 @@ def simulate(
     if torque_history is not None:
         history = _validate.finite_vector(torque_history, (n_delay, 3), "torque_history")
     if isinstance(controller, str):
-        ctrl_obj = make_controller(controller, delay=delay, control_dt=control_dt, **controller_options)
+        ctrl_obj = make_controller(controller, delay=delay, control_dt=control_dt, actuator_limits=ActuatorLimits.of(plant), **controller_options)
         name = controller
     else:
         if controller_options:

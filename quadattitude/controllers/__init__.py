@@ -1,7 +1,8 @@
 """Controllers behind one interface, and their registry by name.
 
-Each controller module registers itself with its declared options (``lee.py``,
-``pd.py``, ``predictor.py``); a new controller is one new module plus its import here.
+Each controller module registers itself with its declared options (``lee.py`` with
+``lee-i``, ``pd.py`` with ``pd-i``, ``predictor.py``, ``predictor_lag.py``, ``px4.py``,
+``predictor_dob.py``); a new controller is one new module plus its import here.
 """
 
 from __future__ import annotations
@@ -25,6 +26,8 @@ from .lee import Lee
 from .pd import PD
 from .predictor import Predictor, PredictorOmega
 from .predictor_lag import PredictorLag
+from .px4 import PX4
+from .predictor_dob import PredictorDOB
 from .base import _freeze_builtins
 
 _freeze_builtins()  # the names above are built-ins: replacing one takes shadow_builtin=True
@@ -40,6 +43,8 @@ __all__ = [
     "Predictor",
     "PredictorOmega",
     "PredictorLag",
+    "PX4",
+    "PredictorDOB",
     "register",
     "make_controller",
     "controller_spec",

@@ -213,6 +213,9 @@ class ControllerSpec:
     episode. ``wants_delay`` / ``wants_control_dt``: the factory receives the true delay
     ``delay`` (s) and the control period ``control_dt`` (s) as keywords.
     ``accepts_any``: the factory takes ``**options`` beyond the declared ones.
+    ``wants_limits``: the factory receives ``actuator_limits``, the world's declared torque
+    limits (:class:`~quadattitude.plant.limits.ActuatorLimits`; unlimited where the world
+    has none), as a real controller knows its motors' range.
     """
 
     name: str
@@ -222,6 +225,7 @@ class ControllerSpec:
     wants_delay: bool = False
     wants_control_dt: bool = False
     accepts_any: bool = False
+    wants_limits: bool = False
     summary: str = ""
     #: registered over a built-in controller of the same name (``register(..., shadow_builtin=True)``)
     shadows_builtin: bool = False
@@ -261,9 +265,14 @@ class ControllerSpec:
         """Every declared option with its default (required ones omitted)."""
         return {o.name: o.default for o in self.options if not o.required}
 
-    def build(self, *, delay: Any = None, control_dt: float | None = None, **options: Any) -> Controller:
-        """Validate ``options`` and call the factory (with delay / control_dt if it wants them)."""
+    def build(self, *, delay: Any = None, control_dt: float | None = None, actuator_limits: Any = None, **options: Any) -> Controller:
+        """Validate ``options`` and call the factory (with delay / control_dt / actuator_limits
+        if it wants them; ``actuator_limits`` None: unlimited)."""
         kwargs = self.resolve(options)
+        if self.wants_limits:
+            from ..plant.limits import UNLIMITED
+
+            kwargs["actuator_limits"] = UNLIMITED if actuator_limits is None else actuator_limits
         if self.wants_delay:
             if delay is None:
                 raise ValueError(f"controller {self.name!r} needs the true delay: pass delay=... (s)")
@@ -294,13 +303,14 @@ def _infer(name: str, factory: ControllerFactory) -> ControllerSpec:
         params = {}
     wants_delay = "delay" in params
     wants_dt = "control_dt" in params
+    wants_limits = "actuator_limits" in params
     accepts_any = any(p.kind is inspect.Parameter.VAR_KEYWORD for p in params.values())
     if declared is not None:
         options = tuple(declared)
     else:
         opts = []
         for p in params.values():
-            if p.name in ("delay", "control_dt", "self") or p.kind in (p.VAR_KEYWORD, p.VAR_POSITIONAL):
+            if p.name in ("delay", "control_dt", "actuator_limits", "self") or p.kind in (p.VAR_KEYWORD, p.VAR_POSITIONAL):
                 continue
             default = _REQUIRED if p.default is inspect.Parameter.empty else p.default
             kind = "float"
@@ -320,6 +330,7 @@ def _infer(name: str, factory: ControllerFactory) -> ControllerSpec:
         compensates_delay=bool(getattr(factory, "COMPENSATES_DELAY", "delay_model" in names)),
         wants_delay=wants_delay,
         wants_control_dt=wants_dt,
+        wants_limits=wants_limits,
         accepts_any=accepts_any,
         summary=(inspect.getdoc(factory) or "").split("\n")[0],
     )
@@ -450,13 +461,14 @@ def controller_spec(name: str) -> ControllerSpec:
     return _REGISTRY[name]
 
 
-def make_controller(name: str, *, delay: Any = None, control_dt: float | None = None, **options: Any) -> Controller:
+def make_controller(name: str, *, delay: Any = None, control_dt: float | None = None, actuator_limits: Any = None, **options: Any) -> Controller:
     """Build the registered controller ``name`` with keyword ``options`` (checked against its spec).
 
-    ``delay`` (the true delay, s) and ``control_dt`` (s) reach the factory when its spec
-    wants them and are ignored otherwise.
+    ``delay`` (the true delay, s), ``control_dt`` (s) and ``actuator_limits`` (the world's
+    :class:`~quadattitude.plant.limits.ActuatorLimits`, None: unlimited) reach the factory
+    when its spec wants them and are ignored otherwise.
     """
-    return controller_spec(name).build(delay=delay, control_dt=control_dt, **options)
+    return controller_spec(name).build(delay=delay, control_dt=control_dt, actuator_limits=actuator_limits, **options)
 
 
 def uses_delay_model(name: str, control_dt: float = 0.001) -> bool:  # control_dt: kept for compatibility

@@ -6,9 +6,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .. import _validate
-from ..model import PAPER_INERTIA
+from ..model import CONTROL_DT, PAPER_INERTIA
 from . import _kernels
 from .base import DEFAULT_K_OMEGA, DEFAULT_K_R, INERTIA_MODEL_OPTION, K_OMEGA_OPTION, K_R_OPTION, as_batch, register
+from .integral import DEFAULT_I_LIMIT_NM, I_LIMIT_OPTION, K_I_OPTION, K_I_TUNABLE_OPTION, AttitudeIntegral
 
 __all__ = ["Lee"]
 
@@ -26,6 +27,12 @@ class Lee:
     inertia_model
         The controller's model inertia I_hat, principal moments in kg m^2 (default: the
         paper's).
+    k_I, i_limit_Nm
+        Integral action ``-k_I int e_R dt`` (:mod:`quadattitude.controllers.integral`), off
+        at ``k_I = 0`` (the default, the law above exactly); its clamp in N m.
+    control_dt, actuator_limits
+        The control period (s) the integral sums over, and the vehicle's declared limits its
+        anti-windup reads (passed by the harness).
     """
 
     def __init__(
@@ -33,26 +40,50 @@ class Lee:
         k_R: float = DEFAULT_K_R,
         k_Omega: float = DEFAULT_K_OMEGA,
         inertia_model: ArrayLike | None = None,
+        k_I: float = 0.0,
+        i_limit_Nm: float = DEFAULT_I_LIMIT_NM,
+        control_dt: float = CONTROL_DT,
+        actuator_limits: object = None,
     ) -> None:
+        from ..plant.limits import UNLIMITED
+
         self.k_R = _validate.gain(k_R, "k_R")
         self.k_Omega = _validate.gain(k_Omega, "k_Omega")
         self.inertia_model = _validate.inertia(PAPER_INERTIA if inertia_model is None else inertia_model, "inertia_model")
+        self.integral = AttitudeIntegral(k_I, i_limit_Nm, _validate.control_period(control_dt), actuator_limits or UNLIMITED)
 
     def reset(self, torque_history: ArrayLike | None = None) -> None:
-        """Lee has no memory: nothing to reset."""
+        """Clear the integral (Lee's law itself has no memory)."""
+        self.integral.reset()
 
     def __call__(self, R: ArrayLike, omega_body: ArrayLike) -> NDArray[np.float64]:
         """Torque (B, 3) in N m for R (B, 3, 3) and omega_body (B, 3) in rad/s."""
         R, w = as_batch(R, omega_body)
         out = np.empty((len(R), 3))
         _kernels.lee_torque(R, w, self.inertia_model, self.k_R, self.k_Omega, out)
-        return out
+        return self.integral.torque(R, out) if self.integral.active else out
 
     def __repr__(self) -> str:
-        return f"Lee(k_R={self.k_R:g}, k_Omega={self.k_Omega:g}, inertia_model={self.inertia_model.tolist()})"
+        extra = f", k_I={self.integral.k_I:g}" if self.integral.active else ""
+        return f"{type(self).__name__}(k_R={self.k_R:g}, k_Omega={self.k_Omega:g}, inertia_model={self.inertia_model.tolist()}{extra})"
 
 
 register(
-    "lee", Lee, options=[K_R_OPTION, K_OMEGA_OPTION, INERTIA_MODEL_OPTION], compensates_delay=False,
+    "lee", Lee, options=[K_R_OPTION, K_OMEGA_OPTION, INERTIA_MODEL_OPTION, K_I_OPTION, I_LIMIT_OPTION], compensates_delay=False,
     summary="Lee's geometric controller -k_R e_R - k_Omega Omega + Omega x I_hat Omega (Proposition 1); ignores the delay",
+)
+
+
+def _lee_i_factory(
+    k_R: float = DEFAULT_K_R, k_Omega: float = DEFAULT_K_OMEGA, inertia_model: ArrayLike | None = None, k_I: float = 0.5,
+    i_limit_Nm: float = DEFAULT_I_LIMIT_NM, control_dt: float = CONTROL_DT, actuator_limits: object = None,
+) -> Lee:
+    """:class:`Lee` with integral action: ``k_I`` defaults to 0.5 and is tuned."""
+    return Lee(k_R, k_Omega, inertia_model, k_I, i_limit_Nm, control_dt, actuator_limits)
+
+
+register(
+    "lee-i", _lee_i_factory, options=[K_R_OPTION, K_OMEGA_OPTION, K_I_TUNABLE_OPTION, INERTIA_MODEL_OPTION, I_LIMIT_OPTION],
+    compensates_delay=False,
+    summary="Lee's controller with integral action -k_I int e_R dt (anti-windup); ignores the delay",
 )

@@ -55,6 +55,12 @@ class Predictor:
         I_hat, principal moments in kg m^2 (default: the paper's).
     control_dt
         Control period in s (default 1 ms, the model's timestep).
+    limit_in_model
+        Predict with the torque the world's declared actuator limits let through
+        (``actuator_limits``: the box clamp or the rotors' allocation) instead of the
+        command (default False: the paper's model).
+    actuator_limits
+        The world's :class:`~quadattitude.plant.limits.ActuatorLimits` (passed by the harness).
     """
 
     _mode = _kernels._MODE_FULL
@@ -66,7 +72,13 @@ class Predictor:
         k_Omega: float = DEFAULT_K_OMEGA,
         inertia_model: ArrayLike | None = None,
         control_dt: float = CONTROL_DT,
+        limit_in_model: bool = False,
+        actuator_limits: object = None,
     ) -> None:
+        from ..plant.limits import UNLIMITED
+
+        self.limit_in_model = _validate.flag(limit_in_model, "limit_in_model")
+        self.limits = actuator_limits or UNLIMITED
         self.control_dt = _validate.control_period(control_dt)
         if np.ndim(delay_model) == 0:
             self._steps: NDArray[np.int64] | None = None
@@ -167,6 +179,9 @@ class Predictor:
             R, w, self._hist, self._k, self._steps_b, self._order, self._blocks, self.inertia_model, self.control_dt,
             self.k_R, self.k_Omega, self._mode, _kernels.LANES, out, self.R_pred, self.omega_pred, self._redo,
         )
+        if self.limit_in_model and self.limits.limited and self._hist.shape[0]:  # type: ignore[attr-defined]
+            # the model integrates what the actuators will produce (column c holds row order[c])
+            self._hist[self._k % self._hist.shape[0], :, :B] = self.limits.applied(out)[self._order].T  # type: ignore[attr-defined]
         self._k += 1
         return out
 
@@ -197,17 +212,25 @@ DELAY_MODEL_OPTION = Option(
 )
 
 
-def predictor_factory(*, delay: float, control_dt: float = CONTROL_DT, delay_model: float | None = None, **options: Any) -> Predictor:
+def predictor_factory(*, delay: float, control_dt: float = CONTROL_DT, delay_model: float | None = None,
+                      actuator_limits: object = None, **options: Any) -> Predictor:
     """:class:`Predictor` compensating ``delay_model`` (default: the true ``delay``)."""
-    return Predictor(delay_model=delay if delay_model is None else delay_model, control_dt=control_dt, **options)
+    return Predictor(delay_model=delay if delay_model is None else delay_model, control_dt=control_dt, actuator_limits=actuator_limits, **options)
 
 
-def predictor_omega_factory(*, delay: float, control_dt: float = CONTROL_DT, delay_model: float | None = None, **options: Any) -> PredictorOmega:
+def predictor_omega_factory(*, delay: float, control_dt: float = CONTROL_DT, delay_model: float | None = None,
+                            actuator_limits: object = None, **options: Any) -> PredictorOmega:
     """:class:`PredictorOmega` compensating ``delay_model`` (default: the true ``delay``)."""
-    return PredictorOmega(delay_model=delay if delay_model is None else delay_model, control_dt=control_dt, **options)
+    return PredictorOmega(delay_model=delay if delay_model is None else delay_model, control_dt=control_dt,
+                          actuator_limits=actuator_limits, **options)
 
 
-_OPTIONS = [DELAY_MODEL_OPTION, K_R_OPTION, K_OMEGA_OPTION, INERTIA_MODEL_OPTION]
+#: Actuator-aware prediction (off by default: the paper's model integrates the command).
+LIMIT_IN_MODEL_OPTION = Option(
+    "limit_in_model", "bool", False,
+    doc="predict with the torque the world's declared actuator limits let through (box clamp or rotor allocation); default off, the paper's model",
+)
+_OPTIONS = [DELAY_MODEL_OPTION, K_R_OPTION, K_OMEGA_OPTION, INERTIA_MODEL_OPTION, LIMIT_IN_MODEL_OPTION]
 register(
     "predictor", predictor_factory, options=_OPTIONS, compensates_delay=True,
     summary="predictor feedback kappa(R_p, Omega_p) on the state predicted D_hat ahead (eqs. 10-11, Proposition 5)",

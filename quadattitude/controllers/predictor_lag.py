@@ -28,7 +28,11 @@ class PredictorLag(Predictor):
     applies Lee's law to the predicted (R, Omega). In the loop with the same lag in the
     plant, the closed loop after t = D is the undelayed loop with that lag.
 
-    ``tau_model_s = 0`` is :class:`Predictor` exactly (its own kernel).
+    ``tau_model_s = 0`` is :class:`Predictor` exactly (its own kernel). With
+    ``limit_in_model`` (the default) in a world with declared actuator limits, the lag acts
+    on the torque the limits let through, as the plant's does: the model then runs on the
+    kernel of :class:`~quadattitude.controllers.predictor_dob.PredictorDOB` with the observer
+    off.
 
     Parameters
     ----------
@@ -36,6 +40,8 @@ class PredictorLag(Predictor):
         As :class:`Predictor`.
     tau_model_s
         The lag's time constant in the model, s (>= 0).
+    limit_in_model, actuator_limits
+        Model the world's declared actuator limits (default True), and those limits.
     """
 
     def __init__(
@@ -46,10 +52,17 @@ class PredictorLag(Predictor):
         inertia_model: ArrayLike | None = None,
         control_dt: float = CONTROL_DT,
         tau_model_s: float = 0.05,
+        limit_in_model: bool = True,
+        actuator_limits: object = None,
     ) -> None:
-        super().__init__(delay_model, k_R, k_Omega, inertia_model, control_dt)
+        super().__init__(delay_model, k_R, k_Omega, inertia_model, control_dt, limit_in_model, actuator_limits)
         self.tau_model_s = _validate.lag_time_constant(tau_model_s, "tau_model_s", self.control_dt)
         self._lag_state: NDArray[np.float64] | None = None
+        self._limited_model = None
+        if self.limit_in_model and self.limits.limited and self.tau_model_s > 0:  # type: ignore[attr-defined]
+            from .predictor_dob import PredictorDOB
+
+            self._limited_model = PredictorDOB(delay_model, k_R, k_Omega, inertia_model, control_dt, 0.0, self.tau_model_s, True, self.limits)
 
     def reset(self, torque_history: ArrayLike | None = None) -> None:
         """Forget the episode; the motors start at rest (zero torque)."""
@@ -57,8 +70,14 @@ class PredictorLag(Predictor):
             raise ValueError("predictor-lag starts from motors at rest; a torque_history is not supported with tau_model_s > 0")
         super().reset(torque_history)
         self._lag_state = None
+        if self._limited_model is not None:
+            self._limited_model.reset()
 
     def __call__(self, R: ArrayLike, omega_body: ArrayLike) -> NDArray[np.float64]:
+        if self._limited_model is not None:
+            out = self._limited_model(R, omega_body)
+            self.R_pred, self.omega_pred = self._limited_model.R_pred, self._limited_model.omega_pred
+            return out
         if self.tau_model_s == 0:
             return super().__call__(R, omega_body)
         R, w = as_batch(R, omega_body)
@@ -84,6 +103,8 @@ class PredictorLag(Predictor):
 
     def in_flight(self) -> NDArray[np.float64]:
         """The recorded commands still in flight, oldest first, (B, N_hat, 3); one N_hat only."""
+        if self._limited_model is not None:
+            return self._limited_model.in_flight()
         if self.tau_model_s == 0:
             return super().in_flight()
         if self._lag_state is None:
@@ -97,15 +118,19 @@ class PredictorLag(Predictor):
     @property
     def actuator_estimate(self) -> NDArray[np.float64] | None:
         """The estimated motor torque a (B, 3) at the next control step, N m."""
+        if self._limited_model is not None:
+            raise ValueError("actuator_estimate: with limit_in_model the lag state is that of the present step, not the next")
         return None if self._lag_state is None else self._lag_state.copy()
 
     def __repr__(self) -> str:
         return super().__repr__()[:-1] + f", tau_model_s={self.tau_model_s:g})"
 
 
-def predictor_lag_factory(*, delay: float, control_dt: float = CONTROL_DT, delay_model: float | None = None, **options: Any) -> PredictorLag:
+def predictor_lag_factory(*, delay: float, control_dt: float = CONTROL_DT, delay_model: float | None = None,
+                          actuator_limits: object = None, **options: Any) -> PredictorLag:
     """:class:`PredictorLag` compensating ``delay_model`` (default: the true ``delay``)."""
-    return PredictorLag(delay_model=delay if delay_model is None else delay_model, control_dt=control_dt, **options)
+    return PredictorLag(delay_model=delay if delay_model is None else delay_model, control_dt=control_dt,
+                        actuator_limits=actuator_limits, **options)
 
 
 TAU_MODEL_OPTION = Option(
@@ -114,6 +139,9 @@ TAU_MODEL_OPTION = Option(
 )
 register(
     "predictor-lag", predictor_lag_factory,
-    options=[DELAY_MODEL_OPTION, K_R_OPTION, K_OMEGA_OPTION, INERTIA_MODEL_OPTION, TAU_MODEL_OPTION], compensates_delay=True,
+    options=[DELAY_MODEL_OPTION, K_R_OPTION, K_OMEGA_OPTION, INERTIA_MODEL_OPTION, TAU_MODEL_OPTION,
+             Option("limit_in_model", "bool", True,
+                    doc="the lag acts on the torque the world's declared actuator limits let through (box clamp or rotor allocation)")],
+    compensates_delay=True,
     summary="predictor feedback whose model has a first-order actuator lag tau_model_s (predicts the motor torque too)",
 )

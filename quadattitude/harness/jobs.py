@@ -27,6 +27,7 @@ from ..controllers.base import ControllerSpec
 from ..metrics import EpisodeMetrics
 from ..model import CONTROL_DT
 from ..plant import Scenario, episode_seed
+from ..plant.limits import ActuatorLimits
 from ..simulator import controller_groups, run_batch
 from .executors import Executor, make_executor
 
@@ -69,7 +70,7 @@ def run_batch_items(batch: EpisodeBatch, tick: Callable[[int], None] | None = No
     names = sorted({it.controller for it in items})
     order, groups = controller_groups(
         [(it.controller, it.delay_s, it.delay_model_s) for it in items], batch.options, control_dt=batch.control_dt, rank=names,
-        row_options=[it.options for it in items],
+        row_options=[it.options for it in items], actuator_limits=ActuatorLimits.of(batch.world.plant_params()),
     )
     rows = [items[i] for i in order]
     w = batch.world
@@ -102,6 +103,10 @@ def prepare_worker(plugins: Sequence[str], specs: Sequence[ControllerSpec]) -> N
         plant_kernels.warm_up()
         if any(s.name == "predictor-lag" for s in specs):
             _lag_kernels.warm_up()
+        if any(s.name == "predictor-dob" for s in specs):
+            from ..controllers import _dob_kernels
+
+            _dob_kernels.warm_up()
 
 
 @dataclass(frozen=True)

@@ -31,6 +31,7 @@ from ..metrics import EpisodeMetrics
 from ..model import CONTROL_DT
 from ..plant import SCENARIOS, PlantParams, Scenario, episode_seed
 from ..plant.scenario import scenario as as_scenario
+from ..plant.limits import ActuatorLimits
 from ..simulator import controller_groups, horizon_steps, run_batch
 from .executors import Executor, make_executor
 from .grid import check_scales
@@ -345,6 +346,7 @@ def run_episodes(
     order, groups = controller_groups(
         [(e.controller, e.delay, e.delay_model) for e in batch], options, control_dt=config.control_dt, rank=config.controllers,
         row_options=[config.tuned_for(e.controller, e.delay) for e in batch] if config.tuned else None,
+        actuator_limits=ActuatorLimits.of(world.plant_params()),
     )
     eps = [batch[i] for i in order]
     plants: dict[tuple[float, float, float], PlantParams] = {}
