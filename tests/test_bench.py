@@ -108,7 +108,7 @@ def test_summary_row_reliable_delay_and_ranking():
 
 
 def test_suite_changes_are_marked_custom():
-    quick = SUITES["quick"]
+    quick = SUITES["quadattitude-bench/1-quick"]
     assert quick.with_changes(seed=None) == quick
     assert quick.with_changes(n_initial=8) == quick
     assert quick.with_changes(seed=3).suite_id == "quadattitude-bench/1-quick+custom"
@@ -121,8 +121,9 @@ def _read(path: Path) -> list[dict[str, str]]:
 
 
 def test_bench_quick_runs_scores_and_resumes(tmp_path, capsys):
+    """Suite 1 stays reproducible by its id."""
     out = tmp_path / "bench"
-    assert main(["bench", "--quick", "--out", str(out), "--jobs", "2"]) == 0
+    assert main(["bench", "--suite", "1", "--quick", "--out", str(out), "--jobs", "2"]) == 0
     printed = capsys.readouterr().out
     assert "# Score card: quadattitude-bench/1-quick" in printed
     card = json.loads((out / "scorecard.json").read_text())
@@ -143,7 +144,7 @@ def test_bench_quick_runs_scores_and_resumes(tmp_path, capsys):
     assert float(first["settling_time"]) == pytest.approx(ep.metrics().settling_time, abs=1e-9)
     # a second run on the same --out is refused, and nothing changes
     before = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
-    assert main(["bench", "--quick", "--out", str(out)]) == 2
+    assert main(["bench", "--suite", "1", "--quick", "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "already holds a bench run" in err[0] and "--resume" in err[0]
     assert {p: p.read_bytes() for p in out.rglob("*") if p.is_file()} == before
@@ -151,7 +152,7 @@ def test_bench_quick_runs_scores_and_resumes(tmp_path, capsys):
     real = out / "realistic" / "results.csv"
     lines = real.read_text().splitlines(keepends=True)
     real.write_text("".join(lines[: 1 + len(lines) // 3]))
-    assert main(["bench", "--quick", "--out", str(out), "--resume", "--quiet"]) == 0
+    assert main(["bench", "--suite", "1", "--quick", "--out", str(out), "--resume", "--quiet"]) == 0
     again = json.loads((out / "scorecard.json").read_text())
     assert again["cells"] == card["cells"]
 
@@ -171,7 +172,7 @@ def test_bench_tuned_gives_the_controller_its_options_in_its_scenario(tmp_path, 
     argv = ["bench", "--controllers", "lee", "--scenarios", "paper", "--delays", "0.1", "--initial", "random:2", "--out", str(out), "--quiet", "--jobs", "1"]
     assert main([*argv, "--tuned", str(tuned)]) == 0
     card = json.loads((out / "scorecard.json").read_text())
-    assert card["suite"]["suite_id"] == "quadattitude-bench/1+custom"
+    assert card["suite"]["suite_id"] == "quadattitude-bench/2+custom"
     (cell,) = card["cells"]
     assert cell["options"] == {"k_R": 1.0, "k_Omega": 1.0} and cell["options_source"] == f"tuned: {tuned}"
     config = json.loads((out / "paper" / "config.json").read_text())
@@ -230,7 +231,7 @@ def test_shipped_tuned_baselines_are_linearly_stable_at_their_delays(name):
     # and the standard suite accepts them
     from quadattitude.harness.bench import SUITES, bench_configs
 
-    configs = bench_configs(SUITES["standard"], [str(SHIPPED / f"{name}.json")])
+    configs = bench_configs(SUITES["quadattitude-bench/1"], [str(SHIPPED / f"{name}.json")])
     assert configs["paper"][1][data["controller"]].startswith("tuned: ")
 
 
@@ -239,7 +240,7 @@ def test_the_shipped_tuned_files_together_configure_the_standard_suite():
 
     files = sorted(str(p) for p in SHIPPED.glob("*.json"))
     assert len(files) == 8  # every entry of the suite in both its worlds, with the same budget
-    configs = bench_configs(SUITES["standard"], files)
+    configs = bench_configs(SUITES["quadattitude-bench/1"], files)
     sources = {w: cfg[1] for w, cfg in configs.items()}
     assert all(v.startswith("tuned: ") for w in ("paper", "realistic") for v in sources[w].values())
     from quadattitude.harness.tune import load_tuned
@@ -254,9 +255,9 @@ def test_a_tuned_file_matches_its_world_by_what_defines_it(tmp_path):
     data["scenario"]["band_reason"] = "reworded"  # prose: the world is the same
     same = tmp_path / "same.json"
     same.write_text(json.dumps(data))
-    assert bench_configs(SUITES["standard"], [str(same)])["realistic"][1]["lee"] == f"tuned: {same}"
+    assert bench_configs(SUITES["quadattitude-bench/1"], [str(same)])["realistic"][1]["lee"] == f"tuned: {same}"
     data["scenario"]["gust_sigma_Nm"] = 0.03  # physics: another world
     other = tmp_path / "other.json"
     other.write_text(json.dumps(data))
     with pytest.raises(ValueError, match="was tuned in a different 'realistic' world"):
-        bench_configs(SUITES["standard"], [str(other)])
+        bench_configs(SUITES["quadattitude-bench/1"], [str(other)])

@@ -71,7 +71,7 @@ CLI_CASES = [
     (["margin", "--mismatch-range", "-1,5", "--robustness", "mismatch"], ["--mismatch-range", "-1"]),
     (["margin", "--gain-pairs", "-2,1"], ["-2"]),
     (["bench", "--quick", "--initial", "random:200000"], ["--initial", "random:100000"]),
-    (["bench", "--quick", "--initial", "random:30000"], ["720000 episodes", "200000"]),
+    (["bench", "--quick", "--initial", "random:30000"], ["1620000 episodes", "200000"]),
     (["bench", "--quick", "--delays", "-0.1"], ["--delays", "-0.1"]),
     (["tune", "--controller", "lee", "--budget", "0"], ["--budget", "0"]),
     (["tune", "--controller", "lee", "--seed", "-1"], ["--seed", "-1"]),

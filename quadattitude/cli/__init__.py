@@ -1,4 +1,4 @@
-"""The ``quadattitude`` command: sweep, bench, reproduce, episode, margin, scenarios, tune (one module per command).
+"""The ``quadattitude`` command: sweep, bench, reproduce, episode, margin, scenarios, tune, tune-suite (one module per command).
 
 Every error a user can cause ends with one line on stderr and exit code 2.
 """
@@ -12,12 +12,13 @@ from collections.abc import Sequence
 from .._startup import gc_paused
 
 with gc_paused():  # the commands import the harness and the analysis (quadattitude._startup)
-    from . import bench, episode, margin, reproduce, scenarios, sweep, tune
+    from . import bench, episode, margin, reproduce, scenarios, sweep, tune, tune_suite
     from ._common import Parser, Progress, one_line
 
 __all__ = ["main", "run_command_line", "build_parser", "Progress"]
 
-_COMMANDS = {"sweep": sweep, "bench": bench, "reproduce": reproduce, "episode": episode, "margin": margin, "scenarios": scenarios, "tune": tune}
+_COMMANDS = {"sweep": sweep, "bench": bench, "reproduce": reproduce, "episode": episode, "margin": margin, "scenarios": scenarios, "tune": tune,
+             "tune-suite": tune_suite}
 
 
 def _version() -> str:

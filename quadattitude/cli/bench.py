@@ -16,19 +16,24 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     b = sub.add_parser(
         "bench",
-        help="run the benchmark suite (quadattitude-bench/1) and write its score card",
+        help="run the benchmark suite (quadattitude-bench/2) and write its score card",
         description="Run the versioned benchmark suite: every controller x scenario x delay from the same random "
         "initial conditions and noise streams, then score it (success rate with 95 % Wilson interval, median settling time with its "
         "interval, RMS error mean and CVaR0.5, steady time in band and RMS error, effort, saturation), rank the entries by "
         "paired sign tests (ties marked) and show each world's perfect-knowledge ceiling, into scorecard.md, scorecard.json "
         "and scorecard.png. "
-        "Default suite: controllers lee,pd,predictor,predictor-omega; scenarios paper,realistic; D = 0.05..0.30 s; 32 starts.",
+        "Default suite quadattitude-bench/2: controllers lee,lee-i,pd,pd-i,px4,predictor,predictor-omega,predictor-lag,predictor-dob, "
+        "each with its options tuned per ranked world and delay (shipped with the package); scenarios paper (the reproduction, not "
+        "ranked), rotors, realistic (ranked: they have actuator limits); D = 0.05..0.30 s; 64 starts.",
     )
-    b.add_argument("--quick", action="store_true", help="the reduced suite quadattitude-bench/1-quick (D = 0.1, 0.2, 0.3 s; 8 starts; about a minute)")
+    b.add_argument("--suite", default="quadattitude-bench/2",
+                   help="the suite by id: quadattitude-bench/2 (default) or quadattitude-bench/1, the first suite (short: 2, 1)")
+    b.add_argument("--quick", action="store_true", help="the suite's reduced variant, <id>-quick (suite 2: D = 0.1, 0.3 s; 8 starts; about two minutes)")
+    b.add_argument("--untuned", action="store_true", help="run every entry without a --tuned file with its defaults, not with the suite's tuned options")
     b.add_argument("--controllers", default=None, help="comma list of registered controllers instead of the suite's (id becomes +custom); see --plugin")
     b.add_argument("--scenarios", default=None, help="comma list of scenarios or TOML files instead of the suite's (id becomes +custom)")
     b.add_argument("--delays", default=None, help="delays D in s instead of the suite's: comma list and start:stop:step ranges (id becomes +custom)")
-    b.add_argument("--initial", default=None, help="'random:N' starts per cell instead of the suite's 32 (8 with --quick) (id becomes +custom)")
+    b.add_argument("--initial", default=None, help="'random:N' starts per cell instead of the suite's (suite 2: 64, 8 with --quick) (id becomes +custom)")
     b.add_argument("--seed", type=c.nonnegative_int, default=None, help="seed of the starts and the scenarios' noise (default 0; another seed makes the id +custom)")
     b.add_argument("--tuned", action="append", default=[], metavar="FILE",
                    help="tuned.json of quadattitude tune: its controller runs with the tuned options, per delay, in the scenario it was tuned for (repeatable)")
@@ -43,10 +48,10 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 def suite_from_args(a: argparse.Namespace) -> Any:
     """The suite the options ask for: --quick or the standard one, with any axes replaced."""
-    from ..harness.bench import SUITES
     from ..harness.grid import parse_initial, parse_numbers
+    from ..harness.suites import suite_by_id
 
-    suite = SUITES["quick" if a.quick else "standard"]
+    suite = suite_by_id(a.suite, quick=a.quick)
     n = None
     if a.initial is not None:
         kind, n = parse_initial(a.initial)
@@ -93,7 +98,7 @@ def _bench_and_report(a: argparse.Namespace, suite: Any, out: Path, plugins: Any
     executor, address, jobs = where
     try:
         card = run_bench(suite, out, tuned_paths=a.tuned, plugins=plugins, jobs=jobs, resume=a.resume, progress=progress,
-                         force=a.force, notify=c.notice, executor=executor, ray_address=address)
+                         force=a.force, notify=c.notice, executor=executor, ray_address=address, use_packaged=not a.untuned)
     finally:
         for bar in bars.values():
             bar.close()

@@ -9,9 +9,11 @@ rows (:mod:`quadattitude.harness.scorecard`). A tuned.json (``quadattitude tune`
 its controller its tuned options, per delay, in the scenario it was tuned for; elsewhere a
 controller runs with its documented defaults, and the card says which.
 
-``SUITES["standard"]`` is suite ``quadattitude-bench/1``; ``SUITES["quick"]`` is a reduced
-version of it for CI and for trying it out. Changing an axis makes the id
-``<id>+custom`` and the card records the axes actually run.
+The suites (:mod:`quadattitude.harness.suites`): ``quadattitude-bench/2``, the default, and
+``quadattitude-bench/1``, each with a ``-quick`` variant. A suite's own tuned files (shipped in
+the package) are used unless the run asks for defaults; a ``--tuned`` file replaces the one
+for its controller and world. Changing an axis makes the id ``<id>+custom`` and the card
+records the axes actually run.
 """
 
 from __future__ import annotations
@@ -31,76 +33,18 @@ from ..plant.scenario import defining_fields
 from ..plant.scenario import scenario as as_scenario
 from .scorecard import ScoreCard, score_card
 from .store import OutputLock, SweepRefused, _differences, _versions
-from .sweep import STANDARD_DELAYS, SweepConfig, run_sweep
+from .suites import DEFAULT_SUITE, MAX_BENCH_EPISODES, SUITES, BenchSuite, packaged_tuned
+from .sweep import SweepConfig, run_sweep
 from .tune import load_tuned
 
-__all__ = ["BenchSuite", "SUITES", "run_bench", "bench_configs", "MAX_BENCH_EPISODES"]
-
-#: The most episodes one bench run may hold (a 10 s episode is 10^4 physics steps).
-MAX_BENCH_EPISODES: int = 200_000
-
-
-@dataclass(frozen=True)
-class BenchSuite:
-    """The axes of a benchmark run; ``suite_id`` versions them."""
-
-    suite_id: str = "quadattitude-bench/1"
-    controllers: tuple[str, ...] = ("lee", "pd", "predictor", "predictor-omega")
-    scenarios: tuple[str, ...] = ("paper", "realistic")
-    delays_s: tuple[float, ...] = STANDARD_DELAYS
-    n_initial: int = 32
-    seed: int = 0
-    horizon_s: float = 10.0
-
-    def with_changes(self, **changes: Any) -> BenchSuite:
-        """This suite with some axes replaced; the id becomes ``<id>+custom`` if any differs."""
-        changes = {k: v for k, v in changes.items() if v is not None}
-        new = dataclasses.replace(self, **changes)
-        if any(getattr(new, k) != getattr(self, k) for k in changes) and not self.suite_id.endswith("+custom"):
-            new = dataclasses.replace(new, suite_id=self.suite_id + "+custom")
-        return new
-
-    @property
-    def n_episodes(self) -> int:
-        return len(self.controllers) * len(self.scenarios) * len(self.delays_s) * self.n_initial
-
-    def validate(self) -> None:
-        """Raise ``ValueError`` naming the bad axis before anything runs or is written."""
-        for axis, values in (("--controllers", self.controllers), ("--scenarios", self.scenarios), ("--delays", self.delays_s)):
-            if not values:
-                raise ValueError(f"{axis} is empty")
-            if len(set(values)) != len(values):
-                raise ValueError(f"{axis} has repeated values: {', '.join(map(str, values))}")
-        _validate.integer(self.n_initial, "--initial random:N", low=1, high=100_000)
-        _validate.integer(self.seed, "--seed", low=0)
-        if self.n_episodes > MAX_BENCH_EPISODES:
-            raise ValueError(f"the suite holds {self.n_episodes} episodes, more than {MAX_BENCH_EPISODES}; use fewer --delays or initial conditions")
-        for name in self.controllers:
-            controller_spec(name)
-        names: dict[str, str] = {}
-        for spec in self.scenarios:
-            world = as_scenario(spec).name
-            if world in names:
-                raise ValueError(f"--scenarios: {names[world]} and {spec} are both named {world!r}; a bench run scores each world once")
-            names[world] = spec
-
-    def as_dict(self) -> dict[str, Any]:
-        d = dataclasses.asdict(self)
-        d["n_episodes"] = self.n_episodes
-        return d
-
-
-SUITES: dict[str, BenchSuite] = {
-    "standard": BenchSuite(),
-    # about a minute on a 2-core machine: three delays, eight starts
-    "quick": BenchSuite(suite_id="quadattitude-bench/1-quick", delays_s=(0.1, 0.2, 0.3), n_initial=8),
-}
-
+__all__ = ["BenchSuite", "SUITES", "DEFAULT_SUITE", "run_bench", "bench_configs", "MAX_BENCH_EPISODES", "packaged_tuned"]
 
 def _tuned_by_scenario(
-    paths: Sequence[str], suite: BenchSuite,
+    paths: Sequence[str], suite: BenchSuite, packaged: Sequence[str] = (),
 ) -> dict[str, dict[str, tuple[str, tuple[tuple[float, dict[str, Any]], ...]]]]:
-    """``{scenario: {controller: (path, ((delay_s, options), ...))}}`` from tuned.json files."""
+    """``{scenario: {controller: (path, ((delay_s, options), ...))}}`` from tuned.json files:
+    the suite's ``packaged`` ones first, then ``paths`` (which replace them)."""
+    paths = list(packaged) + list(paths)
     worlds = {name: as_scenario(name) for name in suite.scenarios}
     by_name = {w.name: w for w in worlds.values()}
     out: dict[str, dict[str, tuple[str, tuple[tuple[float, dict[str, Any]], ...]]]] = {}
@@ -112,10 +56,15 @@ def _tuned_by_scenario(
             raise ValueError(f"--tuned {path} tunes {name!r}, which is not in the suite's controllers ({', '.join(suite.controllers)})")
         if sc not in by_name:
             raise ValueError(f"--tuned {path} was tuned in scenario {sc!r}, which is not in the suite's scenarios ({', '.join(by_name)})")
+        if "fingerprint" in data and data["fingerprint"] != by_name[sc].fingerprint:
+            raise ValueError(f"--tuned {path} was tuned for another definition of {sc!r} (fingerprint {data['fingerprint']}, "
+                             f"this suite's {by_name[sc].fingerprint})")
         if by_name[sc].defining() != defining_fields(world):
             raise ValueError(f"--tuned {path} was tuned in a different {sc!r} world than this suite's (its parameters differ)")
         if name in out.get(sc, {}):
-            raise ValueError(f"--tuned: {out[sc][name][0]} and {path} both tune {name} in {sc}")
+            if path in packaged or out[sc][name][0] not in packaged:
+                raise ValueError(f"--tuned: {out[sc][name][0]} and {path} both tune {name} in {sc}")
+            # the user's file replaces the suite's own
         per_delay = tuple((float(e["delay_s"]), dict(e["options"])) for e in data["delays"])
         for d in suite.delays_s:
             if not any(abs(td - d) < 1e-6 for td, _ in per_delay):
@@ -125,10 +74,12 @@ def _tuned_by_scenario(
 
 
 def bench_configs(
-    suite: BenchSuite, tuned_paths: Sequence[str] = (), plugins: Sequence[str] = (),
+    suite: BenchSuite, tuned_paths: Sequence[str] = (), plugins: Sequence[str] = (), use_packaged: bool = True,
 ) -> dict[str, tuple[SweepConfig, dict[str, str]]]:
-    """Per scenario: its sweep configuration and each controller's options source."""
-    tuned = _tuned_by_scenario(tuned_paths, suite)
+    """Per scenario: its sweep configuration and each controller's options source
+    (``use_packaged``: with the suite's own tuned files, :func:`packaged_tuned`)."""
+    packaged = packaged_tuned(suite) if use_packaged else []
+    tuned = _tuned_by_scenario(tuned_paths, suite, packaged)
     out = {}
     for spec in suite.scenarios:
         name = as_scenario(spec).name
@@ -146,7 +97,8 @@ def bench_configs(
             scenarios=(spec,),
             tuned=tuple((c, d) for c, (_, d) in per.items()),
         )
-        sources = {c: (f"tuned: {per[c][0]}" if c in per else "defaults") for c in suite.controllers}
+        sources = {c: ("defaults" if c not in per else f"tuned: {suite.tuned_dir}/{Path(per[c][0]).name} (the suite's)"
+                       if per[c][0] in packaged else f"tuned: {per[c][0]}") for c in suite.controllers}
         out[name] = (config, sources)
     return out
 
@@ -165,6 +117,7 @@ def run_bench(
     notify: Callable[[str], None] | None = None,
     executor: str = "local",
     ray_address: str | None = None,
+    use_packaged: bool = True,
 ) -> ScoreCard:
     """Run ``suite`` into ``out_dir`` (``bench.json`` and one sweep directory per scenario).
 
@@ -173,13 +126,14 @@ def run_bench(
     unless ``resume`` and the same suite, or ``force`` (which replaces it). One run owns
     ``out_dir`` at a time. ``executor`` (``"local"`` or ``"ray"``, with ``ray_address``)
     runs every scenario's sweep as :func:`~quadattitude.harness.sweep.sweep_into` says, Ray
-    through one connection for the whole run.
+    through one connection for the whole run. ``use_packaged``: the suite's own tuned files
+    (False: every entry without a ``--tuned`` file runs with its defaults).
     """
     suite.validate()
     out = Path(out_dir)
     if resume and force:
         raise ValueError("--resume and --force contradict each other: finish the bench run in --out, or replace it")
-    configs = bench_configs(suite, tuned_paths, plugins)
+    configs = bench_configs(suite, tuned_paths, plugins, use_packaged)
     for config, _ in configs.values():
         config.validate()
     with contextlib.ExitStack() as locks:
@@ -192,15 +146,18 @@ def run_bench(
         elif ray_address is not None:
             raise ValueError("--ray-address is for --executor ray")
         where = (executor, None if executor == "ray" else ray_address)
-        return _run_locked(suite, out, configs, tuned_paths, plugins, jobs, resume, progress, start_method, force, notify, locks, where)
+        return _run_locked(suite, out, configs, tuned_paths, plugins, jobs, resume, progress, start_method, force, notify, locks, where,
+                           use_packaged)
 
 
 def _run_locked(
     suite: BenchSuite, out: Path, configs: dict[str, tuple[SweepConfig, dict[str, str]]], tuned_paths: Sequence[str],
     plugins: Sequence[str], jobs: int | None, resume: bool, progress: Callable[[str, int, int], None] | None, start_method: str,
     force: bool, notify: Callable[[str], None] | None, locks: contextlib.ExitStack, where: tuple[str, str | None] = ("local", None),
+    use_packaged: bool = True,
 ) -> ScoreCard:
-    record = json.loads(json.dumps({"suite": suite.as_dict(), "tuned": list(tuned_paths), "plugins": list(plugins)}))
+    record = json.loads(json.dumps({"suite": suite.as_dict(), "tuned": list(tuned_paths), "plugins": list(plugins),
+                                    "suite_tuned": use_packaged}))
     marker = out / "bench.json"
     if resume:
         if not marker.is_file():
@@ -242,6 +199,10 @@ def _run_locked(
                 options[(c, name, round(d, 9))] = (opts, sources[c])
     from ..analysis.ceiling import ceiling
 
-    ceilings = {name: {d: ceiling(config.worlds()[name], d, horizon_s=suite.horizon_s).as_dict() for d in suite.delays_s}
-                for name, (config, _) in configs.items()}
-    return score_card(rows, suite.as_dict(), options=options, versions=_versions(), ceilings=ceilings)
+    from ..plant.limits import ActuatorLimits
+
+    worlds = {name: config.worlds()[name] for name, (config, _) in configs.items()}
+    ceilings = {name: {d: ceiling(w, d, horizon_s=suite.horizon_s).as_dict() for d in suite.delays_s} for name, w in worlds.items()}
+    authority = {name: ActuatorLimits.of(w.plant_params()).max_torque_norm_Nm for name, w in worlds.items()}
+    ranked = [name for name, w in worlds.items() if suite.ranked(w)]
+    return score_card(rows, suite.as_dict(), options=options, versions=_versions(), ceilings=ceilings, ranked=ranked, authority=authority)

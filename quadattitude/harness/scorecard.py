@@ -78,6 +78,10 @@ ESTIMATORS: dict[str, str] = {
     "rank": "1 + the number of entries that beat it in a paired comparison (exact sign test on success, then on the horizon "
             "RMS error, over the episodes both ran from the same start and noise; Holm-corrected, family-wise 5 %); equal ranks are ties",
     "ceiling": "success rate of the perfect-knowledge reference controller in the world at that delay (quadattitude.analysis.ceiling)",
+    "peak_torque_median_Nm": "median over episodes of the episode's peak |U_applied| (N m)",
+    "peak_torque_max_Nm": "largest peak |U_applied| of any episode (N m)",
+    "authority_Nm": "the largest |tau| the world's declared actuators produce in any direction (N m; null: unlimited)",
+    "ranked": "whether the suite ranks the world (suite 2: only worlds with declared actuator limits)",
 }
 #: Identifies the layout of scorecard.json.
 SCORECARD_FORMAT: str = "quadattitude-scorecard/1"
@@ -155,6 +159,9 @@ class ScoreCell:
     #: steady accuracy over the final window: mean time in band, mean RMS error (deg)
     time_in_band_mean: float = math.nan
     rms_final_mean_deg: float = math.nan
+    #: the episodes' peak |U_applied|: median and largest, N m
+    peak_torque_median_Nm: float = math.nan
+    peak_torque_max_Nm: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -169,6 +176,9 @@ class ScoreSummary:
     options_source: str = "defaults"
     #: mean over the delays of the cells' RMS-error CVaR0.5, deg (the tie-breaker of the ranking)
     rms_cvar50_mean_deg: float = math.nan
+    #: peak |U_applied| over all the entry's episodes in the world: median and largest, N m
+    peak_torque_median_Nm: float = math.nan
+    peak_torque_max_Nm: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -186,6 +196,10 @@ class ScoreCard:
     ceilings: dict[str, dict[float, dict[str, Any]]] = field(default_factory=dict)
     #: per scenario: the settling rule's dwell (s), None for "to the end"
     dwells: dict[str, float | None] = field(default_factory=dict)
+    #: scenarios scored but not ranked (suite 2: no declared actuator limits)
+    unranked: tuple[str, ...] = ()
+    #: per scenario: the largest |tau| its actuators produce, N m (inf: unlimited)
+    authority: dict[str, float] = field(default_factory=dict)
 
     def cell(self, controller: str, scenario: str, delay_s: float) -> ScoreCell:
         for c in self.cells:
@@ -208,7 +222,9 @@ class ScoreCard:
         ))
 
     def rank_label(self, controller: str, scenario: str) -> str:
-        """The rank as the card prints it: ``"2="`` when tied."""
+        """The rank as the card prints it: ``"2="`` when tied, ``"-"`` in an unranked world."""
+        if scenario in self.unranked:
+            return "-"
         ranking = self.rankings.get(scenario)
         r = self.rank(controller, scenario)
         return f"{r}=" if ranking is not None and ranking.tied(controller) else str(r)
@@ -241,8 +257,10 @@ class ScoreCard:
             "versions": self.versions,
             "success_bands": {k: {"angle_deg": a, "rate_rad_s": r, "dwell_s": self.dwells.get(k)} for k, (a, r) in self.bands.items()},
             "estimators": ESTIMATORS,
-            "summary": [{**asdict(s), "rank": self.rank(s.controller, s.scenario), "tied": self.rank_label(s.controller, s.scenario).endswith("=")}
+            "summary": [{**asdict(s), "rank": None if s.scenario in self.unranked else self.rank(s.controller, s.scenario),
+                         "tied": self.rank_label(s.controller, s.scenario).endswith("=")}
                         for s in self.summary],
+            "worlds": {k: {"ranked": k not in self.unranked, "authority_Nm": self.authority.get(k)} for k in self.bands},
             "cells": [asdict(c) for c in self.cells],
             "ceilings": {k: [v[d] for d in sorted(v)] for k, v in self.ceilings.items()},
             "comparisons": {k: [asdict(c) for c in r.comparisons] for k, r in self.rankings.items()},
@@ -273,8 +291,8 @@ class ScoreCard:
             "",
             "## Summary",
             "",
-            "| scenario | rank | controller | options | mean success | ceiling, mean over D | success >= 95 % up to D (s) | RMS error CVaR0.5, mean over D (deg) |",
-            "|---|---|---|---|---|---|---|---|",
+            "| scenario | rank | controller | options | mean success | ceiling, mean over D | success >= 95 % up to D (s) | RMS error CVaR0.5, mean over D (deg) | peak \\|U\\| median / max (N m) |",
+            "|---|---|---|---|---|---|---|---|---|",
         ]
         scenarios = list(dict.fromkeys(c.scenario for c in self.cells))
         for sc in scenarios:
@@ -283,20 +301,27 @@ class ScoreCard:
             for row in self.ranked(sc):
                 up = "-" if row.reliable_up_to_s is None else f"{row.reliable_up_to_s:g}"
                 lines.append(f"| {sc} | {self.rank_label(row.controller, sc)} | {row.controller} | {row.options_source} | "
-                             f"{100 * row.mean_success:.1f} % | {ceil_mean} | {up} | {row.rms_cvar50_mean_deg:.2f} |")
+                             f"{100 * row.mean_success:.1f} % | {ceil_mean} | {up} | {row.rms_cvar50_mean_deg:.2f} | "
+                             f"{_num(row.peak_torque_median_Nm)} / {_num(row.peak_torque_max_Nm)} |")
         for sc in scenarios:
             ceil = self.ceilings.get(sc, {})
             lines += ["", f"## {sc}", ""]
-            sep = self.separation(sc)
+            auth = self.authority.get(sc)
+            if auth is not None:
+                lines += [("Actuators: unlimited (no vehicle gives this; the x500's rotors give 2.99 N m)." if math.isinf(auth)
+                           else f"Actuators: |tau| <= {auth:.3g} N m.") + (" Not ranked: no declared actuator limits, so it is the "
+                           "paper's reproduction, scored beside the ranked worlds." if sc in self.unranked else ""), ""]
+            sep = "" if sc in self.unranked else self.separation(sc)
             if sep:
                 lines += [sep, ""]
             if ceil:
                 lines.append("Ceiling (perfect knowledge): " + ", ".join(
                     f"D = {d:g} s: {percent(v['success_rate'])}" for d, v in sorted(ceil.items())) + ".")
                 lines.append("")
+                lines += self._best_against_ceiling(sc, ceil)
             lines += [
-                "| controller | D (s) | success [95 % CI] | ceiling | median settling (s) [95 % CI] | RMS error mean / CVaR0.5 (deg) | steady: in band, RMS (deg) | effort | saturation |",
-                "|---|---|---|---|---|---|---|---|---|",
+                "| controller | D (s) | success [95 % CI] | ceiling | median settling (s) [95 % CI] | RMS error mean / CVaR0.5 (deg) | steady: in band, RMS (deg) | effort | saturation | peak \\|U\\| median / max (N m) |",
+                "|---|---|---|---|---|---|---|---|---|---|",
             ]
             for c in (c for c in self.cells if c.scenario == sc):
                 cv = ceil.get(round(c.delay_s, 9))
@@ -308,9 +333,26 @@ class ScoreCard:
                     + f" | {cv_text}"
                     + f" | {_time(c.settling_median_s, horizon)} [{_time(c.settling_ci_s[0], horizon)}, {_time(c.settling_ci_s[1], horizon)}]"
                     f" | {c.rms_mean_deg:.2f} / {c.rms_cvar50_deg:.2f} | {_pct(c.time_in_band_mean)}, {_num(c.rms_final_mean_deg)}"
-                    f" | {_num(c.effort_mean)} | {100 * c.saturation_mean:.1f} % |"
+                    f" | {_num(c.effort_mean)} | {100 * c.saturation_mean:.1f} % | {_num(c.peak_torque_median_Nm)} / {_num(c.peak_torque_max_Nm)} |"
                 )
         return "\n".join(lines)
+
+    def best_at(self, scenario: str, delay_s: float) -> ScoreCell:
+        """The cell of ``scenario`` at ``delay_s`` with the highest success rate (then the lower RMS-error CVaR0.5)."""
+        cells = [c for c in self.cells if c.scenario == scenario and abs(c.delay_s - delay_s) < 1e-9]
+        return min(cells, key=lambda c: (-c.success_rate, c.rms_cvar50_deg))
+
+    def _best_against_ceiling(self, sc: str, ceil: Mapping[float, Mapping[str, Any]]) -> list[str]:
+        lines = ["| D (s) | ceiling | best entry | its success [95 % CI] | below the ceiling (points) |", "|---|---|---|---|---|"]
+        for d, v in sorted(ceil.items()):
+            try:
+                best = self.best_at(sc, d)
+            except ValueError:
+                continue
+            lines.append(f"| {d:g} | {percent(v['success_rate'])} | {best.controller} | {100 * best.success_rate:.0f} % "
+                         f"[{100 * best.success_ci[0]:.0f}, {100 * best.success_ci[1]:.0f}] | "
+                         f"{100 * (v['success_rate'] - best.success_rate):.1f} |")
+        return lines + [""]
 
 
 def _pct(x: float) -> str:
@@ -376,7 +418,15 @@ def score_cell(
         options_source=options_source,
         time_in_band_mean=_mean_of(rows, "time_in_band"),
         rms_final_mean_deg=_mean_of(rows, "rms_final_angle_deg"),
+        peak_torque_median_Nm=_peak(rows, np.median),
+        peak_torque_max_Nm=_peak(rows, np.max),
     )
+
+
+def _peak(rows: Sequence[Mapping[str, str]], how: Any) -> float:
+    values = [float(r["peak_torque"]) for r in rows if r.get("peak_torque")]
+    values = [v for v in values if math.isfinite(v)]
+    return float(how(values)) if values else math.nan
 
 
 def _mean_of(rows: Sequence[Mapping[str, str]], column: str) -> float:
@@ -384,8 +434,9 @@ def _mean_of(rows: Sequence[Mapping[str, str]], column: str) -> float:
     return float(np.mean(values)) if values else math.nan
 
 
-def summarise(cells: Sequence[ScoreCell]) -> list[ScoreSummary]:
-    """One summary row per controller x scenario, over its cells' delays."""
+def summarise(cells: Sequence[ScoreCell], peaks: Mapping[tuple[str, str], Sequence[float]] | None = None) -> list[ScoreSummary]:
+    """One summary row per controller x scenario, over its cells' delays (``peaks``: every
+    episode's peak |U| per (controller, scenario), for the row's median and maximum)."""
     groups: dict[tuple[str, str], list[ScoreCell]] = {}
     for c in cells:
         groups.setdefault((c.controller, c.scenario), []).append(c)
@@ -398,8 +449,10 @@ def summarise(cells: Sequence[ScoreCell]) -> list[ScoreSummary]:
                 break
             reliable = c.delay_s
         sources = sorted({c.options_source for c in cs})
+        p = [v for v in (peaks or {}).get((name, sc), ()) if math.isfinite(v)]
         out.append(ScoreSummary(name, sc, float(np.mean([c.success_rate for c in cs])), reliable, "; ".join(sources),
-                                float(np.mean([c.rms_cvar50_deg for c in cs]))))
+                                float(np.mean([c.rms_cvar50_deg for c in cs])),
+                                float(np.median(p)) if p else math.nan, float(np.max(p)) if p else math.nan))
     return out
 
 
@@ -410,13 +463,17 @@ def score_card(
     options: Mapping[tuple[str, str, float], tuple[Mapping[str, Any], str]] | None = None,
     versions: Mapping[str, str] | None = None,
     ceilings: Mapping[str, Mapping[float, Mapping[str, Any]]] | None = None,
+    ranked: Sequence[str] | None = None,
+    authority: Mapping[str, float] | None = None,
 ) -> ScoreCard:
     """The score card of ``rows`` (CSV rows of any number of controllers, scenarios, delays).
 
     ``suite`` describes the run (``suite_id``, ``n_initial``, ``seed``, ``horizon_s``, ...);
     ``options`` maps (controller, scenario, delay) to (the options it ran with, their source);
-    ``ceilings`` maps scenario -> delay -> the ceiling's record. Cells keep the order in
-    which their first rows appear. Entries are paired on (delay, start, noise seed).
+    ``ceilings`` maps scenario -> delay -> the ceiling's record; ``ranked`` names the
+    scenarios whose entries are ranked (None: all); ``authority`` the largest |tau| of each
+    world's actuators (N m). Cells keep the order in which their first rows appear. Entries
+    are paired on (delay, start, noise seed).
     """
     horizon = float(suite["horizon_s"])
     cells_rows: dict[tuple[str, str, float], list[Mapping[str, str]]] = {}
@@ -436,6 +493,12 @@ def score_card(
     for key, rs in cells_rows.items():
         opts, source = (options or {}).get(key, ({}, "defaults"))
         cells.append(score_cell(rs, horizon, opts, source))
-    rankings = {sc: rank_entries(entries) for sc, entries in paired.items()}
+    unranked = tuple(sc for sc in paired if ranked is not None and sc not in ranked)
+    rankings = {sc: rank_entries(entries) for sc, entries in paired.items() if sc not in unranked}
     ceil = {sc: {round(float(d), 9): dict(v) for d, v in per.items()} for sc, per in (ceilings or {}).items()}
-    return ScoreCard(dict(suite), cells, summarise(cells), dict(versions or {}), bands, rankings, ceil, dwells)
+    peaks: dict[tuple[str, str], list[float]] = {}
+    for r in rows:
+        if r.get("peak_torque"):
+            peaks.setdefault((r["controller"], r["scenario"]), []).append(float(r["peak_torque"]))
+    return ScoreCard(dict(suite), cells, summarise(cells, peaks), dict(versions or {}), bands, rankings, ceil, dwells,
+                     unranked, {k: float(v) for k, v in (authority or {}).items()})

@@ -98,6 +98,8 @@ class TuneResult:
     fixed_options: dict[str, Any] = field(default_factory=dict)
     robust_delay: float = 0.0
     robust_inertia: float = 0.0
+    #: the bench suite this was tuned for (``quadattitude tune-suite``), None for a lone tune
+    suite_id: str | None = None
 
     def options_for(self, delay_s: float) -> dict[str, Any]:
         """The tuned options at ``delay_s`` (a delay that was tuned, to 1 us)."""
@@ -111,6 +113,8 @@ class TuneResult:
             "format": TUNED_FORMAT,
             "controller": self.controller,
             "scenario": self.scenario.as_dict(),
+            "fingerprint": self.scenario.fingerprint,
+            **({"suite": self.suite_id} if self.suite_id is not None else {}),
             "objective": f"mean over {self.n_initial} initial conditions (random, seed {self.seed}, the tuning stream) of the settling time; "
                          f"not settled = horizon {self.horizon_s:g} s + {self.penalty_s:g} s x RMS attitude error over the horizon / 180 deg "
                          "(diverged: 180 deg after it stopped); start i runs robust condition i mod K (true delay factor, plant inertia scale) "
@@ -188,7 +192,7 @@ def tune(
     ``budget`` caps the candidate evaluations per delay (each is ``n_initial`` episodes);
     ``fixed_options`` are set and not searched. CMA-ES starts, at the smallest delay, at the
     options' defaults, and at each further delay at the previous delay's best, with a step
-    of a quarter of the (log) search range; ``seed`` seeds it, the initial conditions
+    of a quarter of each option's (log) search range; ``seed`` seeds it, the initial conditions
     and the episodes' noise. ``progress(done, total)`` counts evaluations. ``executor``
     (:func:`~quadattitude.harness.jobs.episode_executor`) runs each generation's episodes on
     worker processes or Ray; the result does not depend on it. ``robust_delay`` and
@@ -223,7 +227,11 @@ def tune(
     lo = [math.log(o.search[0]) if o.log else o.search[0] for o in opts]  # type: ignore[index]
     hi = [math.log(o.search[1]) if o.log else o.search[1] for o in opts]  # type: ignore[index]
     x0 = [min(max(v, a), b) for v, a, b in zip(_encode(opts, {o.name: o.default for o in opts}), lo, hi)]
-    sigma0 = 0.25 * float(np.min(np.subtract(hi, lo)))
+    # a step of a quarter of each option's own (log) search range: CMA-ES's global sigma times
+    # per-coordinate scales, so that a linear range of 0.2 s beside a log range of 7 does not
+    # shrink the search of the other options to the narrow one's
+    widths = [float(b - a) for a, b in zip(lo, hi)]
+    sigma0 = 0.25
     total = budget * len(delays)
     done = 0
     known: dict[tuple[float, tuple[float, ...]], tuple[float, int]] = {} if log is None else log.known()
@@ -234,7 +242,8 @@ def tune(
             x0 = [min(max(v, a), b) for v, a, b in zip(_encode(opts, per_delay[prev]["options"]), lo, hi)]
         prev = d
         es = cma.CMAEvolutionStrategy(
-            x0, sigma0, {"bounds": [lo, hi], "seed": seed + 1, "popsize": popsize or 4 + int(3 * math.log(len(opts))), "verbose": -9},
+            x0, sigma0, {"bounds": [lo, hi], "CMA_stds": widths, "seed": seed + 1, "popsize": popsize or 4 + int(3 * math.log(len(opts))),
+                         "verbose": -9},
         )
         best: tuple[float, dict[str, float], int] | None = None
         used = 0
@@ -378,6 +387,11 @@ def _layout_problem(data: Mapping[str, Any]) -> str | None:
         return "no 'controller' name"
     if not isinstance(data.get("scenario"), dict) or not isinstance(data["scenario"].get("name"), str):
         return "no 'scenario' record with a 'name'"
+    if "fingerprint" in data:
+        from ..plant.scenario import defining_fields, fingerprint_of
+
+        if data["fingerprint"] != fingerprint_of(defining_fields(data["scenario"])):
+            return f"its fingerprint {data['fingerprint']!r} is not that of its own scenario record (edited by hand?)"
     delays = data.get("delays")
     if not isinstance(delays, list) or not delays:
         return "no 'delays' list"
@@ -408,6 +422,9 @@ def check_tuned_world(data: Mapping[str, Any], path: str, world: Scenario) -> No
     name = tuned.get("name")
     if name != world.name:
         raise ValueError(f"--tuned {path} was tuned in scenario {name!r}, not this run's {world.name!r}")
+    if "fingerprint" in data:
+        raise ValueError(f"--tuned {path} was tuned for another definition of {name!r} (fingerprint {data['fingerprint']}, "
+                         f"this run's {world.fingerprint})")
     differ = sorted(k for k in set(tuned) | set(here) if tuned.get(k) != here.get(k))
     raise ValueError(f"--tuned {path} was tuned in another {name!r} world than this run's (it differs in {', '.join(differ)})")
 

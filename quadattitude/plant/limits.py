@@ -88,7 +88,7 @@ class ActuatorLimits:
     @functools.cached_property
     def max_torque_norm_Nm(self) -> float:
         """The largest |tau| the actuators produce in any direction, N m (inf: unlimited):
-        over 2,000 directions (a Fibonacci sphere), to 0.5 %."""
+        over the body axes and 2,000 directions of a Fibonacci sphere (to 0.5 %)."""
         if self.kind == "none":
             return math.inf
         n = 2000
@@ -96,7 +96,7 @@ class ActuatorLimits:
         z = 1.0 - 2.0 * i / n
         r = np.sqrt(1.0 - z * z)
         phi = math.pi * (1.0 + math.sqrt(5.0)) * i
-        dirs = np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+        dirs = np.vstack([np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1), np.eye(3), -np.eye(3)])
         return float(np.max(np.linalg.norm(self.applied(1e6 * dirs), axis=1)))
 
     def describe(self) -> str:

@@ -120,6 +120,12 @@ class Scenario:
         rewording a reason does not invalidate a tuning."""
         return defining_fields(self.as_dict())
 
+    @property
+    def fingerprint(self) -> str:
+        """16 hex digits of the SHA-256 of :meth:`defining` as canonical JSON: what a tuned file
+        records of the world it was tuned for (``bench`` refuses it for another definition)."""
+        return fingerprint_of(self.defining())
+
     def as_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
         d["disturbance_torque_Nm"] = list(self.disturbance_torque_Nm)
@@ -247,6 +253,14 @@ PROSE_FIELDS: tuple[str, ...] = ("description", "band_reason", "sources")
 def defining_fields(record: dict[str, Any]) -> dict[str, Any]:
     """A scenario record (``Scenario.as_dict()``, or one read from a file) without its prose."""
     return {k: v for k, v in record.items() if k not in PROSE_FIELDS}
+
+
+def fingerprint_of(defining: dict[str, Any]) -> str:
+    """The fingerprint of a world's defining fields (:attr:`Scenario.fingerprint`)."""
+    import hashlib
+    import json
+
+    return hashlib.sha256(json.dumps(defining, sort_keys=True, separators=(",", ":")).encode()).hexdigest()[:16]
 
 
 def scenario_names() -> list[str]:

@@ -1,0 +1,118 @@
+"""``quadattitude tune-suite``: every entry of a bench suite tuned for every ranked world, alike.
+
+One :func:`~quadattitude.harness.tune.tune` run per (ranked world, entry), all with the same
+budget, starts, seed, horizon and robust spread, each into ``OUT/runs/<entry>-<world>/``
+(``tuned.json``, ``tuned.md``, ``evaluations.jsonl``), its result copied to
+``OUT/<entry>-<world>.json``: the files a suite ships (``quadattitude/tuned/<dir>``). Every
+file records the suite id and the fingerprint of its world. ``OUT/tune-suite.json`` records
+what was run and how long each run took.
+
+Resumable: a run whose ``tuned.json`` exists is kept; a run killed mid-way goes on from its
+evaluation log (CMA-ES, seeded, asks for the same candidates again), so a resumed suite ends
+at the same files as an uninterrupted one. One executor (worker pool or Ray) serves all runs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import time
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
+
+from .. import _validate
+from .._atomic import write_text_atomic
+from ..plant.scenario import scenario as as_scenario
+from .suites import BenchSuite
+from .tune import ROBUST_DELAY, ROBUST_INERTIA, EvaluationLog, tune
+
+__all__ = ["tune_suite", "SUITE_BUDGET", "SUITE_STARTS", "suite_runs"]
+
+#: The budget every entry gets per world and delay (candidate evaluations), and the starts each
+#: evaluation runs: the same for all, so that no entry wins by being tuned harder.
+SUITE_BUDGET: int = 30
+SUITE_STARTS: int = 16
+
+
+def suite_runs(suite: BenchSuite, only: Sequence[str] | None = None) -> list[tuple[str, str]]:
+    """``(entry, world)`` of every run, world by world in suite order (``only``: these entries)."""
+    entries = [c for c in suite.controllers if only is None or c in only]
+    return [(c, as_scenario(w).name) for w in suite.ranked_worlds() for c in entries]
+
+
+def tune_suite(
+    suite: BenchSuite,
+    out_dir: str | Path,
+    *,
+    budget: int = SUITE_BUDGET,
+    n_initial: int = SUITE_STARTS,
+    seed: int = 0,
+    resume: bool = False,
+    executor: Any = None,
+    only: Sequence[str] | None = None,
+    progress: Callable[[str, int, int], None] | None = None,
+    notify: Callable[[str], None] | None = None,
+) -> dict[str, Any]:
+    """Tune every (ranked world, entry) of ``suite`` into ``out_dir``; the run record.
+
+    ``progress(run, done, total)`` counts one run's evaluations; ``notify`` gets one line per
+    finished or kept run. Refuses (``ValueError``) a directory holding another suite's runs.
+    """
+    out = Path(out_dir)
+    budget = _validate.integer(budget, "--budget", low=1, high=100_000)
+    runs = suite_runs(suite, only)
+    if not runs:
+        raise ValueError(f"suite {suite.suite_id} has no ranked world or no entry to tune" + (f" among {', '.join(only)}" if only else ""))
+    delays = [round(float(d), 9) for d in suite.delays_s]
+    plan = {"suite": suite.suite_id, "delays_s": delays, "budget": budget, "n_initial": n_initial, "seed": seed,
+            "horizon_s": suite.horizon_s, "robust_delay": ROBUST_DELAY, "robust_inertia": ROBUST_INERTIA}
+    record_path = out / "tune-suite.json"
+    record: dict[str, Any] = {"plan": plan, "runs": {}}
+    if record_path.is_file():
+        try:
+            old = json.loads(record_path.read_text())
+        except (OSError, ValueError) as exc:
+            raise ValueError(f"--out {out}: cannot read {record_path}: {exc}") from None
+        if old.get("plan") != plan:
+            differ = sorted(k for k in set(plan) | set(old.get("plan", {})) if plan.get(k) != old.get("plan", {}).get(k))
+            raise ValueError(f"--out {out} holds another tune-suite run (it differs in {', '.join(differ)}); use another --out")
+        if not resume:
+            raise ValueError(f"--out {out} already holds a tune-suite run; use --resume to finish it or another --out")
+        record = old
+    _validate.writable_dir(out, "--out")
+    write_text_atomic(record_path, json.dumps(record, indent=1) + "\n")
+    t_all = time.perf_counter()
+    for controller, world_name in runs:
+        key = f"{controller}-{world_name}"
+        run_dir = out / "runs" / key
+        target = run_dir / "tuned.json"
+        if target.is_file() and key in record["runs"]:
+            if notify:
+                notify(f"{key}: kept (tuned in {record['runs'][key]['wall_s']:.0f} s)")
+            continue
+        world = as_scenario(world_name)
+        header = {"controller": controller, "scenario": world.as_dict(), "delays_s": delays, "n_initial": n_initial, "seed": seed,
+                  "budget": budget, "horizon_s": suite.horizon_s, "fixed_options": {}, "robust_delay": ROBUST_DELAY,
+                  "robust_inertia": ROBUST_INERTIA, "stream": "tune"}
+        run_dir.mkdir(parents=True, exist_ok=True)
+        log_path = run_dir / "evaluations.jsonl"
+        log = EvaluationLog.open(log_path, header, resume=log_path.is_file())
+        t0 = time.perf_counter()
+        tick = None if progress is None else (lambda d, t, _k=key: progress(_k, d, t))
+        result = tune(controller, suite.delays_s, scenario=world, n_initial=n_initial, seed=seed, budget=budget,
+                      horizon_s=suite.horizon_s, progress=tick, executor=executor, log=log)
+        result = dataclasses.replace(result, suite_id=suite.suite_id)
+        text = json.dumps(result.as_dict(), indent=1) + "\n"
+        write_text_atomic(run_dir / "tuned.md", f"# {controller} tuned for {world_name} ({suite.suite_id})\n\n{result.as_dict()['objective']}\n\n{result.markdown()}\n")
+        write_text_atomic(target, text)
+        write_text_atomic(out / f"{key}.json", text)
+        wall = time.perf_counter() - t0
+        record["runs"][key] = {"wall_s": round(wall, 1), "evaluations": sum(e["evaluations"] for e in result.per_delay.values())}
+        write_text_atomic(record_path, json.dumps(record, indent=1) + "\n")
+        if notify:
+            notify(f"{key}: tuned in {wall:.0f} s")
+    record["last_session_wall_s"] = round(time.perf_counter() - t_all, 1)
+    record["total_wall_s"] = round(sum(r["wall_s"] for r in record["runs"].values()), 1)
+    write_text_atomic(record_path, json.dumps(record, indent=1) + "\n")
+    return record
