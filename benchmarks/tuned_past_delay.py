@@ -21,6 +21,7 @@ import numpy as np
 from quadattitude.controllers import controller_spec
 from quadattitude.initial import initial_conditions
 from quadattitude.plant import episode_seed
+from quadattitude.plant.limits import ActuatorLimits
 from quadattitude.plant.scenario import scenario as as_scenario
 from quadattitude.simulator import controller_groups, run_batch
 
@@ -43,7 +44,8 @@ def main() -> int:
             D = float(entry["delay_s"])
             for factor in (1.0, a.factor):
                 true = round(factor * D * 1000) / 1000
-                order, groups = controller_groups([(name, true, D if compensates else None)] * a.starts, {name: entry["options"]})
+                order, groups = controller_groups([(name, true, D if compensates else None)] * a.starts, {name: entry["options"]},
+                                                  actuator_limits=ActuatorLimits.of(world.plant_params()))
                 res = run_batch(groups, true, 10.0, R0[order], w0[order], [world.plant_params()] * a.starts,
                                 seeds=[episode_seed(0, i) for i in order], success_band=(world.success_angle_deg, world.success_rate_rad_s),
                                 delay_process=world.delay_process, success_dwell_s=world.success_dwell_s)

@@ -40,7 +40,10 @@ KERNEL_MODULES = (
     "quadattitude.plant._kernels",
     "quadattitude.controllers._kernels",
     "quadattitude.controllers._lag_kernels",
+    "quadattitude.controllers._dob_kernels",
 )
+#: Kernels of the controllers that only some runs use (``predictor-lag``, ``predictor-dob``).
+_OPTIONAL = ("_lag_kernels", "_dob_kernels")
 
 _PACKAGE_DIR = os.path.dirname(os.path.abspath(__file__))
 
@@ -164,11 +167,11 @@ def _dispatchers(module: ModuleType) -> list[object]:
     ]
 
 
-def kernels_cached(lag: bool = False) -> bool | None:
+def kernels_cached(lag: bool = False) -> bool | None:  # lag: also the optional controllers' kernels
     """True if every kernel has an entry in numba's cache that matches its source and this
     machine's CPU, False if one has none (it will be compiled: a wheel built with another
     numba or on another CPU), None if numba's cache cannot be read."""
-    modules = [importlib.import_module(m) for m in KERNEL_MODULES if lag or not m.endswith("_lag_kernels")]
+    modules = [importlib.import_module(m) for m in KERNEL_MODULES if lag or not m.endswith(_OPTIONAL)]
     try:
         from numba.core.registry import cpu_target
 

@@ -78,7 +78,7 @@ def shipped_files() -> list[str]:
 
 def test_compile_kernels_lists_an_index_and_data_for_every_kernel(shipped_files):
     index = [Path(f).name for f in shipped_files if f.endswith(".nbi")]
-    for name in ("sense", "actuate", "record", "quat_to_matrix", "lee_torque", "predictor_step", "predictor_lag_step"):
+    for name in ("sense", "actuate", "record", "quat_to_matrix", "lee_torque", "predictor_step", "predictor_lag_step", "dob_predictor_step"):
         assert any(f".{name}-" in i for i in index), name
     # every index names data files that exist (two layouts of sense and actuate)
     assert sum(f.endswith(".nbc") for f in shipped_files) >= len(index) + 2
