@@ -190,5 +190,5 @@ def test_pd_is_its_law_and_lee_minus_the_gyroscopic_term():
     lee = qa.Lee(k_R=1.7, k_Omega=0.6)
     np.testing.assert_allclose(lee(R, w) - pd(R, w), np.cross(w, qa.PAPER_INERTIA * w), rtol=0, atol=1e-13)
     spec = qa.controller_spec("pd")
-    assert [o.name for o in spec.options] == ["k_R", "k_Omega", "k_I", "i_limit_Nm"] and not spec.compensates_delay
+    assert [o.name for o in spec.options] == ["k_R", "k_Omega", "k_I", "i_limit_Nm", "i_zone"] and not spec.compensates_delay
     assert spec.option("k_I").default == 0.0 and not spec.option("k_I").tunable  # the paper's law unless asked

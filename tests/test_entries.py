@@ -75,17 +75,28 @@ def test_the_integrator_holds_while_the_command_saturates_and_is_clamped():
     box = ActuatorLimits("box", 0.1)
     R = exp_so3(np.array([[0.5, 0.0, 0.0], [0.01, 0.0, 0.0]]))
     w = np.zeros((2, 3))
-    lee = qa.Lee(k_I=2.0, i_limit_Nm=0.5, actuator_limits=box)
-    lee(R, w)
     e = qa.so3.attitude_error_vector(R)
-    # row 0 asks 1 N m (saturated: frozen); row 1 asks 0.02 N m (integrates dt e_R)
+    fade = 1 - np.sum(e * e, axis=1) / 10.0**2  # a zone of 10: the fade barely acts
+    lee = qa.Lee(k_I=2.0, i_limit_Nm=0.5, actuator_limits=box, i_zone=10.0)
+    lee(R, w)
+    # row 0 asks 0.96 N m (saturated: frozen); row 1 asks 0.02 N m (integrates dt f e_R)
     np.testing.assert_array_equal(lee.integral.z[0], 0.0)
-    np.testing.assert_allclose(lee.integral.z[1], 1e-3 * e[1], rtol=0, atol=1e-18)
-    free = qa.Lee(k_I=2.0, i_limit_Nm=0.5)
+    np.testing.assert_allclose(lee.integral.z[1], 1e-3 * fade[1] * e[1], rtol=0, atol=1e-18)
+    free = qa.Lee(k_I=2.0, i_limit_Nm=0.5, i_zone=10.0)
     for _ in range(2000):
         free(R, w)
     assert np.max(np.abs(2.0 * free.integral.z)) == pytest.approx(0.5, abs=1e-12)  # clamped at i_limit_Nm
-    np.testing.assert_allclose(free.integral.z[1], 2000 * 1e-3 * e[1], rtol=1e-12)  # below the clamp: the plain sum
+    np.testing.assert_allclose(free.integral.z[1], 2000 * 1e-3 * fade[1] * e[1], rtol=1e-12)  # below the clamp: the plain sum
+
+
+def test_the_integrator_fades_out_of_its_zone():
+    R = exp_so3(np.array([[0.5, 0.0, 0.0], [0.0, 0.1, 0.0]]))
+    lee = qa.Lee(k_I=1.0)  # the default zone: |e_R| < sin 15 deg
+    lee(R, np.zeros((2, 3)))
+    e = qa.so3.attitude_error_vector(R)
+    np.testing.assert_array_equal(lee.integral.z[0], 0.0)  # 28.6 deg: outside, nothing charged
+    f = 1 - (math.sin(0.1) / math.sin(math.radians(15))) ** 2
+    np.testing.assert_allclose(lee.integral.z[1], 1e-3 * f * e[1], rtol=1e-12)
 
 
 def test_the_observer_error_decays_at_its_bandwidth():

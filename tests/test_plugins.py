@@ -151,7 +151,7 @@ def test_plugin_module_reaches_spawned_workers(tmp_path):
 
 def test_declared_options_and_capabilities_of_the_built_ins():
     lee, pred = qa.controller_spec("lee"), qa.controller_spec("predictor")
-    assert [o.name for o in lee.options] == ["k_R", "k_Omega", "inertia_model", "k_I", "i_limit_Nm"]
+    assert [o.name for o in lee.options] == ["k_R", "k_Omega", "inertia_model", "k_I", "i_limit_Nm", "i_zone"]
     assert not lee.compensates_delay and not lee.wants_delay and lee.wants_limits
     assert pred.compensates_delay and pred.wants_delay and pred.wants_control_dt
     assert {o.name for o in pred.tunable()} == {"k_R", "k_Omega"}

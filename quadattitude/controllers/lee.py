@@ -9,7 +9,7 @@ from .. import _validate
 from ..model import CONTROL_DT, PAPER_INERTIA
 from . import _kernels
 from .base import DEFAULT_K_OMEGA, DEFAULT_K_R, INERTIA_MODEL_OPTION, K_OMEGA_OPTION, K_R_OPTION, as_batch, register
-from .integral import DEFAULT_I_LIMIT_NM, I_LIMIT_OPTION, K_I_OPTION, K_I_TUNABLE_OPTION, AttitudeIntegral
+from .integral import DEFAULT_I_LIMIT_NM, DEFAULT_I_ZONE, I_LIMIT_OPTION, I_ZONE_OPTION, I_ZONE_TUNABLE_OPTION, K_I_OPTION, K_I_TUNABLE_OPTION, AttitudeIntegral
 
 __all__ = ["Lee"]
 
@@ -27,9 +27,9 @@ class Lee:
     inertia_model
         The controller's model inertia I_hat, principal moments in kg m^2 (default: the
         paper's).
-    k_I, i_limit_Nm
-        Integral action ``-k_I int e_R dt`` (:mod:`quadattitude.controllers.integral`), off
-        at ``k_I = 0`` (the default, the law above exactly); its clamp in N m.
+    k_I, i_limit_Nm, i_zone
+        Integral action ``-k_I int f e_R dt`` (:mod:`quadattitude.controllers.integral`), off
+        at ``k_I = 0`` (the default, the law above exactly); its clamp in N m and its zone.
     control_dt, actuator_limits
         The control period (s) the integral sums over, and the vehicle's declared limits its
         anti-windup reads (passed by the harness).
@@ -44,13 +44,14 @@ class Lee:
         i_limit_Nm: float = DEFAULT_I_LIMIT_NM,
         control_dt: float = CONTROL_DT,
         actuator_limits: object = None,
+        i_zone: float = DEFAULT_I_ZONE,
     ) -> None:
         from ..plant.limits import UNLIMITED
 
         self.k_R = _validate.gain(k_R, "k_R")
         self.k_Omega = _validate.gain(k_Omega, "k_Omega")
         self.inertia_model = _validate.inertia(PAPER_INERTIA if inertia_model is None else inertia_model, "inertia_model")
-        self.integral = AttitudeIntegral(k_I, i_limit_Nm, _validate.control_period(control_dt), actuator_limits or UNLIMITED)
+        self.integral = AttitudeIntegral(k_I, i_limit_Nm, _validate.control_period(control_dt), actuator_limits or UNLIMITED, i_zone)
 
     def reset(self, torque_history: ArrayLike | None = None) -> None:
         """Clear the integral (Lee's law itself has no memory)."""
@@ -69,7 +70,7 @@ class Lee:
 
 
 register(
-    "lee", Lee, options=[K_R_OPTION, K_OMEGA_OPTION, INERTIA_MODEL_OPTION, K_I_OPTION, I_LIMIT_OPTION], compensates_delay=False,
+    "lee", Lee, options=[K_R_OPTION, K_OMEGA_OPTION, INERTIA_MODEL_OPTION, K_I_OPTION, I_LIMIT_OPTION, I_ZONE_OPTION], compensates_delay=False,
     summary="Lee's geometric controller -k_R e_R - k_Omega Omega + Omega x I_hat Omega (Proposition 1); ignores the delay",
 )
 
@@ -77,13 +78,14 @@ register(
 def _lee_i_factory(
     k_R: float = DEFAULT_K_R, k_Omega: float = DEFAULT_K_OMEGA, inertia_model: ArrayLike | None = None, k_I: float = 0.5,
     i_limit_Nm: float = DEFAULT_I_LIMIT_NM, control_dt: float = CONTROL_DT, actuator_limits: object = None,
+    i_zone: float = DEFAULT_I_ZONE,
 ) -> Lee:
-    """:class:`Lee` with integral action: ``k_I`` defaults to 0.5 and is tuned."""
-    return Lee(k_R, k_Omega, inertia_model, k_I, i_limit_Nm, control_dt, actuator_limits)
+    """:class:`Lee` with integral action: ``k_I`` defaults to 0.5; it and ``i_zone`` are tuned."""
+    return Lee(k_R, k_Omega, inertia_model, k_I, i_limit_Nm, control_dt, actuator_limits, i_zone)
 
 
 register(
-    "lee-i", _lee_i_factory, options=[K_R_OPTION, K_OMEGA_OPTION, K_I_TUNABLE_OPTION, INERTIA_MODEL_OPTION, I_LIMIT_OPTION],
+    "lee-i", _lee_i_factory, options=[K_R_OPTION, K_OMEGA_OPTION, K_I_TUNABLE_OPTION, I_ZONE_TUNABLE_OPTION, INERTIA_MODEL_OPTION, I_LIMIT_OPTION],
     compensates_delay=False,
     summary="Lee's controller with integral action -k_I int e_R dt (anti-windup); ignores the delay",
 )

@@ -9,7 +9,7 @@ from .. import _validate
 from ..model import CONTROL_DT
 from ..so3 import attitude_error_vector
 from .base import DEFAULT_K_OMEGA, DEFAULT_K_R, K_OMEGA_OPTION, K_R_OPTION, as_batch, register
-from .integral import DEFAULT_I_LIMIT_NM, I_LIMIT_OPTION, K_I_OPTION, K_I_TUNABLE_OPTION, AttitudeIntegral
+from .integral import DEFAULT_I_LIMIT_NM, DEFAULT_I_ZONE, I_LIMIT_OPTION, I_ZONE_OPTION, I_ZONE_TUNABLE_OPTION, K_I_OPTION, K_I_TUNABLE_OPTION, AttitudeIntegral
 
 __all__ = ["PD"]
 
@@ -25,19 +25,19 @@ class PD:
     ----------
     k_R, k_Omega
         Positive attitude and rate gains (N m, N m s/rad).
-    k_I, i_limit_Nm, control_dt, actuator_limits
+    k_I, i_limit_Nm, i_zone, control_dt, actuator_limits
         Integral action, as :class:`~quadattitude.controllers.lee.Lee`'s (off at k_I = 0).
     """
 
     def __init__(
         self, k_R: float = DEFAULT_K_R, k_Omega: float = DEFAULT_K_OMEGA, k_I: float = 0.0, i_limit_Nm: float = DEFAULT_I_LIMIT_NM,
-        control_dt: float = CONTROL_DT, actuator_limits: object = None,
+        control_dt: float = CONTROL_DT, actuator_limits: object = None, i_zone: float = DEFAULT_I_ZONE,
     ) -> None:
         from ..plant.limits import UNLIMITED
 
         self.k_R = _validate.gain(k_R, "k_R")
         self.k_Omega = _validate.gain(k_Omega, "k_Omega")
-        self.integral = AttitudeIntegral(k_I, i_limit_Nm, _validate.control_period(control_dt), actuator_limits or UNLIMITED)
+        self.integral = AttitudeIntegral(k_I, i_limit_Nm, _validate.control_period(control_dt), actuator_limits or UNLIMITED, i_zone)
 
     def reset(self, torque_history: ArrayLike | None = None) -> None:
         """Clear the integral (the PD law itself has no memory)."""
@@ -55,20 +55,20 @@ class PD:
 
 
 register(
-    "pd", PD, options=[K_R_OPTION, K_OMEGA_OPTION, K_I_OPTION, I_LIMIT_OPTION], compensates_delay=False,
+    "pd", PD, options=[K_R_OPTION, K_OMEGA_OPTION, K_I_OPTION, I_LIMIT_OPTION, I_ZONE_OPTION], compensates_delay=False,
     summary="linear PD -k_R e_R - k_Omega Omega (Lee without the gyroscopic term); ignores the delay",
 )
 
 
 def _pd_i_factory(
     k_R: float = DEFAULT_K_R, k_Omega: float = DEFAULT_K_OMEGA, k_I: float = 0.5, i_limit_Nm: float = DEFAULT_I_LIMIT_NM,
-    control_dt: float = CONTROL_DT, actuator_limits: object = None,
+    control_dt: float = CONTROL_DT, actuator_limits: object = None, i_zone: float = DEFAULT_I_ZONE,
 ) -> PD:
-    """:class:`PD` with integral action: ``k_I`` defaults to 0.5 and is tuned."""
-    return PD(k_R, k_Omega, k_I, i_limit_Nm, control_dt, actuator_limits)
+    """:class:`PD` with integral action: ``k_I`` defaults to 0.5; it and ``i_zone`` are tuned."""
+    return PD(k_R, k_Omega, k_I, i_limit_Nm, control_dt, actuator_limits, i_zone)
 
 
 register(
-    "pd-i", _pd_i_factory, options=[K_R_OPTION, K_OMEGA_OPTION, K_I_TUNABLE_OPTION, I_LIMIT_OPTION], compensates_delay=False,
+    "pd-i", _pd_i_factory, options=[K_R_OPTION, K_OMEGA_OPTION, K_I_TUNABLE_OPTION, I_ZONE_TUNABLE_OPTION, I_LIMIT_OPTION], compensates_delay=False,
     summary="linear PD with integral action -k_I int e_R dt (anti-windup); ignores the delay",
 )
