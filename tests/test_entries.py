@@ -201,3 +201,9 @@ def test_px4_rate_loop_by_hand():
 def test_px4_settles_without_delay_and_stays_inside_the_rotors_authority():
     m = qa.simulate("px4", delay=0.0, scenario="rotors").metrics()
     assert m["converged"] and m["settling_time"] < 5.0 and m["peak_torque"] <= 2.9921 + 1e-9
+
+
+def test_px4_holds_a_constant_torque_with_no_attitude_error():
+    """At rest the rate integrator holds U_I = d, so the rate error, the rate setpoint and eq are 0."""
+    m = qa.simulate("px4", delay=0.0, scenario=CONST, horizon=15.0).metrics()
+    assert m["converged"] and m["final_angle_deg"] < 0.01  # Lee's loop would rest at asin(0.05 / 2) = 1.43 deg
