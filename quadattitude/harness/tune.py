@@ -26,8 +26,12 @@ axis), the controller always told the nominal D and the model inertia. A candida
 loses the loop 10 % past its delay thus pays for it, in the same batch and at the same cost.
 
 Delays are tuned in increasing order, each search starting from the best options of the
-delay before it (the first from the declared defaults): the optimum moves continuously with
-D. The same seed gives the same ``tuned.json``.
+delay before it: the optimum moves continuously with D. The first starts from the declared
+defaults, unless they settle none of the tuning starts there and the centre of the search box
+(the midpoint of every (log) range) settles some: from a start where nothing settles, the
+objective is nearly flat (PX4's defaults, made for a vehicle without a delay, are unstable at
+D = 0.05 s). The two probes are outside the budget; every entry gets them. The same seed
+gives the same ``tuned.json``.
 """
 
 from __future__ import annotations
@@ -236,6 +240,25 @@ def tune(
     done = 0
     known: dict[tuple[float, tuple[float, ...]], tuple[float, int]] = {} if log is None else log.known()
     per_delay: dict[float, dict[str, Any]] = {}
+
+    def probe(d: float, x: Sequence[float]) -> tuple[float, int]:
+        """One point's objective and settled count at ``d`` (from the log when it holds it)."""
+        key = (round(d, 9), tuple(float(v) for v in x))
+        if key not in known:
+            (j,), (k,) = _evaluate(controller, [_decode(opts, x)], fixed, d, world, R0, w0, horizon_s, penalty, seed, executor, conditions)
+            known[key] = (j, k)
+            if log is not None:
+                log.append([{"delay_s": key[0], "x": list(key[1]), "objective": j, "converged": k, "probe": True}])
+        return known[key]
+
+    # the first search starts from the declared defaults, unless they settle none of the
+    # starts and the centre of the search box does: a start from which nothing settles gives
+    # CMA-ES a flat objective to climb out of (two probes, outside the budget)
+    start = "defaults"
+    if probe(delays[0], x0)[1] == 0:
+        centre = [0.5 * (a + b) for a, b in zip(lo, hi)]
+        if probe(delays[0], centre)[1] > 0:
+            x0, start = centre, "centre of the search box"
     prev: float | None = None
     for d in delays:
         if prev is not None:  # continuation: start from the best options of the previous delay
@@ -273,7 +296,8 @@ def tune(
                 break
             es.tell(X, J)
         assert best is not None
-        per_delay[d] = {"options": {**fixed, **best[1]}, "objective": best[0], "converged": best[2], "evaluations": used}
+        per_delay[d] = {"options": {**fixed, **best[1]}, "objective": best[0], "converged": best[2], "evaluations": used,
+                        "start": start if prev == delays[0] else "the previous delay's best"}
     return TuneResult(controller, world, per_delay, n_initial, seed, budget, horizon_s, penalty, dict(fixed),
                       float(robust_delay), float(robust_inertia))
 
