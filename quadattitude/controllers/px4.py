@@ -39,9 +39,10 @@ I_x500 (3.78, 3.90, 3.44), which keeps the x500's loop bandwidths:
     K_P = (2.402, 2.476, 0.377) N m s/rad,  K_I = (3.203, 3.301, 0.188) N m/rad,
     K_D = (0.0481, 0.0495, 0) N m s^2/rad,  |U_I| <= 0.3 x (4.232, 4.232, 0.547) = (1.27, 1.27, 0.164) N m.
 
-The tunable options scale these as PX4's own ``MC_*RATE_K`` does (``rate_k`` on K_P, K_I, K_D)
-and set the attitude P of roll and pitch (``att_p``; yaw keeps PX4's ratio 2.8 / 6.5) and the
-integrator (``rate_i_k``).
+The tunable options scale these as PX4's own ``MC_*RATE_K`` do (``rate_k`` on roll and pitch's
+K_P, K_I, K_D, ``yaw_rate_k`` on yaw's, which PX4 also tunes apart: at the defaults yaw's rate
+loop closes at K_P / I = 2.7 rad/s, below its attitude P of 2.8 1/s) and set the attitude P
+of roll and pitch (``att_p``; yaw keeps PX4's ratio 2.8 / 6.5) and the integrator (``rate_i_k``).
 """
 
 from __future__ import annotations
@@ -159,9 +160,9 @@ class PX4:
     att_p
         Attitude P of roll and pitch, 1/s (MC_ROLL_P = MC_PITCH_P = 6.5); yaw's is
         ``att_p x 2.8 / 6.5``.
-    rate_k
-        Multiplier of the rate loop's K_P, K_I and K_D (PX4's MC_*RATE_K; 1: the defaults of
-        the module docstring).
+    rate_k, yaw_rate_k
+        Multipliers of the roll-pitch and the yaw rate loop's K_P, K_I and K_D (PX4's
+        MC_ROLLRATE_K = MC_PITCHRATE_K and MC_YAWRATE_K; 1: the defaults of the module docstring).
     rate_i_k
         Further multiplier of K_I.
     control_dt
@@ -172,17 +173,19 @@ class PX4:
     """
 
     def __init__(self, att_p: float = ATT_P_DEFAULT, rate_k: float = 1.0, rate_i_k: float = 1.0,
-                 control_dt: float = CONTROL_DT, actuator_limits: object = None) -> None:
+                 control_dt: float = CONTROL_DT, actuator_limits: object = None, yaw_rate_k: float = 1.0) -> None:
         from ..plant.limits import UNLIMITED
 
         self.att_p = _validate.gain(att_p, "att_p")
         self.rate_k = _validate.gain(rate_k, "rate_k")
+        self.yaw_rate_k = _validate.gain(yaw_rate_k, "yaw_rate_k")
         self.rate_i_k = _validate.gain(rate_i_k, "rate_i_k")
         self.control_dt = _validate.control_period(control_dt)
         self.limits = actuator_limits or UNLIMITED
-        self.k_p = self.rate_k * PX4_RATE_P
-        self.k_i = self.rate_k * self.rate_i_k * PX4_RATE_I
-        self.k_d = self.rate_k * PX4_RATE_D
+        k = np.array([self.rate_k, self.rate_k, self.yaw_rate_k])  # MC_ROLLRATE_K = MC_PITCHRATE_K, MC_YAWRATE_K
+        self.k_p = k * PX4_RATE_P
+        self.k_i = k * self.rate_i_k * PX4_RATE_I
+        self.k_d = k * PX4_RATE_D
         self.authority = np.array(self.limits.authority_Nm)  # type: ignore[attr-defined]
         self._lpf = _butterworth2(GYRO_CUTOFF_HZ, 1.0 / self.control_dt)
         self._alpha = self.control_dt / (self.control_dt + 1.0 / (2.0 * math.pi * DGYRO_CUTOFF_HZ))
@@ -224,7 +227,7 @@ class PX4:
         return u
 
     def __repr__(self) -> str:
-        return f"PX4(att_p={self.att_p:g}, rate_k={self.rate_k:g}, rate_i_k={self.rate_i_k:g})"
+        return f"PX4(att_p={self.att_p:g}, rate_k={self.rate_k:g}, yaw_rate_k={self.yaw_rate_k:g}, rate_i_k={self.rate_i_k:g})"
 
 
 register(
@@ -233,7 +236,9 @@ register(
         Option("att_p", "float", ATT_P_DEFAULT, low=0.0, low_open=True, high=1e6, tunable=True, search=(0.5, 30.0), log=True,
                doc="attitude P of roll and pitch, 1/s (PX4 MC_ROLL_P = 6.5; yaw keeps MC_YAW_P / MC_ROLL_P = 2.8 / 6.5)"),
         Option("rate_k", "float", 1.0, low=0.0, low_open=True, high=1e6, tunable=True, search=(0.05, 5.0), log=True,
-               doc="multiplier of the rate PID's K_P, K_I, K_D (PX4 MC_*RATE_K; 1: PX4's defaults scaled to this inertia)"),
+               doc="multiplier of the roll and pitch rate PID's K_P, K_I, K_D (PX4 MC_ROLLRATE_K = MC_PITCHRATE_K; 1: PX4's defaults scaled to this inertia)"),
+        Option("yaw_rate_k", "float", 1.0, low=0.0, low_open=True, high=1e6, tunable=True, search=(0.05, 20.0), log=True,
+               doc="multiplier of the yaw rate PID's gains (PX4 MC_YAWRATE_K; yaw's rate loop is PX4's slowest: 2.7 rad/s at 1)"),
         Option("rate_i_k", "float", 1.0, low=0.0, low_open=True, high=1e6, tunable=True, search=(0.05, 20.0), log=True,
                doc="further multiplier of the rate integrator's K_I"),
     ],
