@@ -153,6 +153,9 @@ def test_the_wheel_ships_the_compiled_kernels(tmp_path):
         package, stem = module.rsplit(".", 1)
         prefix = package.replace(".", "/") + f"/__pycache__/{stem}."
         assert any(n.startswith(prefix) and n.endswith(".nbi") for n in names), module
+    # and suite 2's tuned files: a plain install runs every entry with its tuned options
+    tuned = {n for n in names if n.startswith("quadattitude/tuned/bench-2/") and n.endswith(".json")}
+    assert len(tuned) == 9 * 2, sorted(tuned)
     home = tmp_path / "home"
     home.mkdir()
     result = _probe([site, home], cwd=tmp_path, PYTHONPATH=str(site), HOME=str(home), MPLCONFIGDIR=str(home / "mpl"))

@@ -47,6 +47,10 @@ def test_a_constant_torque_holds_lee_and_the_predictor_at_their_closed_forms():
     pred = qa.simulate("predictor", delay=D, scenario=CONST, horizon=20.0).metrics()["final_angle_deg"]
     theta = math.asin((d / k_R) * (1 + k_O * D / I)) + d * D**2 / (2 * I)
     assert pred == pytest.approx(math.degrees(theta), abs=2e-3)  # 10.907 deg
+    # the lag-aware predictor in a lagged world: at rest the motors produce the command, the same closed form
+    lagged = Scenario(name="const-lag", motor_tau_s=0.05, disturbance_torque_Nm=(d, 0.0, 0.0))
+    lag = qa.simulate("predictor-lag", delay=D, scenario=lagged, horizon=20.0).metrics()["final_angle_deg"]
+    assert lag == pytest.approx(math.degrees(theta), abs=2e-3)
 
 
 def test_predictor_dob_has_no_steady_error_under_a_constant_torque():

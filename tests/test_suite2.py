@@ -123,3 +123,30 @@ def test_bench_suite_2_quick_ranks_the_physical_worlds(tmp_path, capsys):
     peaks = sorted(float(r["peak_torque"]) for r in rows)
     assert cell["peak_torque_max_Nm"] == peaks[-1] and cell["peak_torque_median_Nm"] == pytest.approx(0.5 * (peaks[3] + peaks[4]))
     assert math.isfinite(cell["peak_torque_median_Nm"])
+
+
+def test_the_suite_ships_its_tuned_files_every_entry_tuned_alike():
+    from quadattitude.harness.tune_suite import SUITE_BUDGET, SUITE_STARTS
+
+    files = packaged_tuned(SUITE2)
+    assert len(files) == len(ENTRIES) * 2  # every entry in rotors and realistic
+    seen = set()
+    for path in files:
+        data = load_tuned(path)
+        world = SCENARIOS[data["scenario"]["name"]]
+        seen.add((data["controller"], world.name))
+        assert data["suite"] == "quadattitude-bench/2" and data["fingerprint"] == world.fingerprint
+        assert data["budget"] == SUITE_BUDGET and data["n_initial"] == SUITE_STARTS and data["seed"] == 0
+        assert [e["delay_s"] for e in data["delays"]] == pytest.approx(list(SUITE2.delays_s))
+        assert all(e["evaluations"] == SUITE_BUDGET for e in data["delays"])
+    assert seen == {(c, w) for c in ENTRIES for w in ("rotors", "realistic")}
+    sources = bench_configs(SUITE2)
+    assert all(v.startswith("tuned: bench-2/") for w in ("rotors", "realistic") for v in sources[w][1].values())
+    assert set(sources["paper"][1].values()) == {"defaults"}  # the reproduction runs every entry with its defaults
+
+
+def test_the_suite_files_step_aside_at_delays_they_were_not_tuned_for():
+    custom = SUITE2.with_changes(delays_s=(0.12,))
+    sources = bench_configs(custom)
+    assert set(sources["rotors"][1].values()) == {"defaults"}  # the suite's files cover 0.05..0.3 s in steps of 0.05
+    assert all(v.startswith("tuned: bench-2/") for v in bench_configs(SUITE2.with_changes(delays_s=(0.1,)))["rotors"][1].values())

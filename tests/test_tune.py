@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 
@@ -29,7 +30,11 @@ def test_tuned_lee_at_the_paper_delay_has_margin_and_converges(monkeypatch):
     # the default gains' margin is 0.082 s < 0.1 s; the tuned ones clear the paper's delay
     assert qa.lee_delay_margin(gains["k_R"], gains["k_Omega"], qa.PAPER_INERTIA).min() > 0.1
     assert qa.simulate("lee", 0.1, **gains).metrics().converged
-    assert len(seen) == 24 and result.per_delay[0.1]["evaluations"] == 24
+    # the defaults settle none of the 3 starts at 0.1 s, the centre of the box (log midpoints) does:
+    # two probes outside the budget, and the search starts at the centre
+    assert seen[0] == {"k_R": 2.0, "k_Omega": 1.5} and seen[1] == pytest.approx({"k_R": math.sqrt(0.05 * 50), "k_Omega": 1.0})
+    assert result.per_delay[0.1]["start"] == "centre of the search box"
+    assert len(seen) == 2 + 24 and result.per_delay[0.1]["evaluations"] == 24
     spec = qa.controller_spec("lee")
     for cand in seen:  # never outside the declared search ranges
         for name, value in cand.items():
@@ -100,10 +105,11 @@ def test_tune_resume_after_a_kill_ends_at_the_uninterrupted_result(tmp_path):
     whole = tmp_path / "whole"
     assert tune(out=whole).returncode == 0
     lines = (whole / "evaluations.jsonl").read_text().splitlines(keepends=True)
-    assert len(lines) == 1 + 16  # the header, then every evaluation
+    # the header, the two start probes (the defaults settle none of the 2 starts at 0.1 s), then every evaluation
+    assert len(lines) == 1 + 2 + 16 and all(json.loads(x).get("probe") for x in lines[1:3])
     killed = tmp_path / "killed"
     killed.mkdir()
-    # a kill during the first delay's second generation: six evaluations kept, a seventh torn
+    # a kill during the first delay's search: the probes and four evaluations kept, a fifth torn
     (killed / "evaluations.jsonl").write_text("".join(lines[:7]) + lines[7][:25])
     res = tune("--resume", out=killed)
     assert res.returncode == 0, res.stderr

@@ -66,9 +66,11 @@ def _tuned_by_scenario(
                 raise ValueError(f"--tuned: {out[sc][name][0]} and {path} both tune {name} in {sc}")
             # the user's file replaces the suite's own
         per_delay = tuple((float(e["delay_s"]), dict(e["options"])) for e in data["delays"])
-        for d in suite.delays_s:
-            if not any(abs(td - d) < 1e-6 for td, _ in per_delay):
-                raise ValueError(f"--tuned {path}: {name} was not tuned at D = {d:g} s (tuned: {', '.join(f'{td:g}' for td, _ in per_delay)})")
+        missing = [d for d in suite.delays_s if not any(abs(td - d) < 1e-6 for td, _ in per_delay)]
+        if missing and path in packaged:
+            continue  # a run at other delays than the suite's own: the entry runs with its defaults there
+        if missing:
+            raise ValueError(f"--tuned {path}: {name} was not tuned at D = {missing[0]:g} s (tuned: {', '.join(f'{td:g}' for td, _ in per_delay)})")
         out.setdefault(sc, {})[name] = (path, per_delay)
     return out
 
