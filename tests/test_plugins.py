@@ -219,3 +219,22 @@ def test_a_broken_entry_point_or_plugin_is_one_line_and_hides_nothing(tmp_path):
     assert not (tmp_path / "x").exists()
     seed = _cli(["sweep", "--seed", "-1", "--out", str(tmp_path / "y")], tmp_path, env)
     assert seed.returncode == 2 and "argument --seed: must be an integer >= 0, got -1" in seed.stderr and not (tmp_path / "y").exists()
+
+
+def test_a_path_like_controller_name_gives_a_flat_default_plot_name(tmp_path):
+    """``episode --controller sb3:/abs/dir`` (any name with ``/`` or ``:``) writes its default
+    figure straight into ``results/``, named from the controller with the path characters
+    replaced, and creates no directory named after the path."""
+    (tmp_path / "slashname.py").write_text(
+        "import numpy as np\nimport quadattitude as qa\n\n"
+        "class Damp:\n"
+        "    def reset(self, torque_history=None):\n        pass\n"
+        "    def __call__(self, R, omega_body):\n        return -0.5 * np.asarray(omega_body)\n\n"
+        "qa.register('pol:/abs/dir', Damp, options=[])\n"
+    )
+    done = _cli(["episode", "--plugin", "slashname", "--controller", "pol:/abs/dir", "--delay", "0.05", "--horizon", "1"],
+                tmp_path, _env(tmp_path))
+    assert done.returncode == 0, done.stderr
+    made = sorted(p.relative_to(tmp_path).as_posix() for p in (tmp_path / "results").rglob("*"))
+    assert len(made) == 1 and re.fullmatch(r"results/episode-pol_abs_dir-0\.05-\d{8}-\d{6}\.png", made[0]), made
+    assert not (tmp_path / "abs").exists()
