@@ -119,7 +119,7 @@ def test_ray_sweep_gives_the_local_rows(cluster, reference, tmp_path):
 
 def _ray_tasks() -> list[int]:
     """PIDs of the Ray worker processes now running a batch (process title ray::_ray_batch)."""
-    out = subprocess.run(["ps", "-eo", "pid=,args="], capture_output=True, text=True).stdout
+    out = subprocess.run(["ps", "-ww", "-eo", "pid=,args="], capture_output=True, text=True).stdout
     return [int(line.split(None, 1)[0]) for line in out.splitlines() if "ray::_ray_batch" in line and "ps -eo" not in line]
 
 
@@ -160,7 +160,7 @@ from quadattitude.harness.sweep import SweepConfig, sweep_into
 
 def kill_one():
     while True:
-        out = subprocess.run(["ps", "-eo", "pid=,args="], capture_output=True, text=True).stdout
+        out = subprocess.run(["ps", "-ww", "-eo", "pid=,args="], capture_output=True, text=True).stdout
         pids = [int(l.split(None, 1)[0]) for l in out.splitlines() if "ray::_ray_batch" in l and "ps -eo" not in l]
         if pids:
             time.sleep(0.3)
@@ -355,3 +355,73 @@ def test_an_address_that_is_not_ray_is_refused_at_once(tmp_path):
         server.shutdown()
     assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1 and "is not Ray (no gRPC / HTTP/2 handshake)" in res.stderr
     assert not (tmp_path / "s").exists()
+
+
+def _own_head(temp: Path, env: dict[str, str]) -> str:
+    """A 1-CPU Ray head of this test's own on 127.0.0.1 (its processes carry ``temp`` in their
+    command lines, so the test can kill this head and no other)."""
+    port = _free_port()
+    started = subprocess.run(
+        ["ray", "start", "--head", "--num-cpus=1", "--include-dashboard=false", "--node-ip-address=127.0.0.1", f"--port={port}",
+         f"--temp-dir={temp}", "--disable-usage-stats"], capture_output=True, text=True, timeout=120, env=env)
+    assert started.returncode == 0, started.stderr[-2000:]
+    return f"127.0.0.1:{port}"
+
+
+def _kill_head(temp: Path) -> None:
+    """SIGKILL the GCS server of the head started with ``--temp-dir temp`` (the head's loss, as
+    a crash of its node)."""
+    out = subprocess.run(["ps", "-ww", "-eo", "pid=,args="], capture_output=True, text=True).stdout
+    pids = [int(line.split(None, 1)[0]) for line in out.splitlines() if "gcs/gcs_server" in line and f"={temp}/" in line]
+    assert pids, "the head's gcs_server was not found: " + " / ".join(line[:200] for line in out.splitlines() if "gcs" in line)
+    for pid in pids:
+        os.kill(pid, signal.SIGKILL)
+
+
+@needs_ray
+@pytest.mark.slow
+def test_a_head_lost_mid_sweep_ends_in_bounded_time_with_one_line_and_resume_finishes(cluster, tmp_path):
+    """The head (its GCS) dies mid-sweep: the command ends within HEAD_LOST_AFTER_S plus a few
+    seconds (Ray alone waits 60 s and exits 1), exit 2, its last stderr line the one error that
+    names the head and ``--resume``; the rows written are kept and a local ``--resume``
+    finishes the sweep to the rows of a local run."""
+    from quadattitude.harness.ray_executor import HEAD_LOST_AFTER_S
+
+    # the cluster fixture set the token every Ray process of these tests shares; this head's
+    # temp dir is short (a Unix socket path has at most 107 bytes)
+    import tempfile
+
+    env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0", **LOOPBACK)
+    temp = Path(tempfile.mkdtemp(prefix="qa-ray-"))
+    address = _own_head(temp, env)
+    port = address.rsplit(":", 1)[1]
+    args = ["--controllers", "lee,predictor", "--delays", "0.1,0.2,0.3", "--inertia-scales", "1", "--initial", "random:16", "--horizon", "4"]
+    out = tmp_path / "s"
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "quadattitude.cli", "sweep", *args, "--executor", "ray", "--ray-address", address,
+                                 "--jobs", "1", "--out", str(out), "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+        deadline = time.monotonic() + 180
+        while proc.poll() is None and time.monotonic() < deadline and len(_rows(out / "results.csv") if (out / "results.csv").is_file() else []) == 0:
+            time.sleep(0.1)
+        assert proc.poll() is None, "the sweep ended before the head could be killed"
+        _kill_head(temp)
+        killed_at = time.monotonic()
+        _, err = proc.communicate(timeout=120)
+        took = time.monotonic() - killed_at
+    finally:
+        out_ps = subprocess.run(["ps", "-ww", "-eo", "pid=,args="], capture_output=True, text=True).stdout
+        for line in out_ps.splitlines():
+            if f"{temp}/" in line or f"--gcs-address=127.0.0.1:{port}" in line:
+                with __import__("contextlib").suppress(OSError):
+                    os.kill(int(line.split(None, 1)[0]), signal.SIGKILL)
+        shutil.rmtree(temp, ignore_errors=True)
+    assert proc.returncode == 2, err[-3000:]
+    assert took < HEAD_LOST_AFTER_S + 15, took
+    last = err.strip().splitlines()[-1]
+    assert last.startswith("quadattitude sweep: error: the Ray head at") and "--resume" in last, err[-3000:]
+    kept = _rows(out / "results.csv")
+    assert 0 < len(kept) < 96
+    done = _cli("sweep", *args, "--jobs", "1", "--out", str(out), "--resume", "--quiet")
+    assert done.returncode == 0, done.stderr[-2000:]
+    local = _cli("sweep", *args, "--jobs", "1", "--out", str(tmp_path / "local"), "--quiet")
+    assert local.returncode == 0 and _rows(out / "results.csv") == _rows(tmp_path / "local" / "results.csv")

@@ -7,7 +7,10 @@ At most ``workers`` tasks are in flight (``--jobs N``: N at once; default: the c
 CPUs) and results are taken as tasks finish, so the driver's memory does not grow with
 the grid. A task whose worker process dies (killed, out
 of memory, its node lost) is re-run by Ray (``max_retries``); its rows reach the driver once,
-when it succeeds, so no row is lost or doubled. Rows do not depend on the executor: every
+when it succeeds, so no row is lost or doubled. A head lost mid-run (its GCS refusing
+connections for :data:`HEAD_LOST_AFTER_S`) ends the run with an ``OSError`` naming the head
+and ``--resume`` (the command: one line, exit 2) instead of Ray's 60 s wait and exit 1; Ray's
+own C++ core worker may log a line of its own before it. Rows do not depend on the executor: every
 episode's random streams come from ``episode_seed(seed, index of its initial condition)``.
 
 Where it connects (``address``, the CLI's ``--ray-address``):
@@ -46,6 +49,11 @@ __all__ = ["RayExecutor", "connect", "ray_session", "require_ray", "RAY_INSTALL_
 RAY_INSTALL_HINT = '--executor ray needs Ray: pip install "quadattitude[ray]"'
 #: How often (s) a worker reports its progress to the driver at most.
 _TICK_PERIOD_S = 0.25
+#: How long (s) the head's GCS may refuse connections mid-run before the run ends with one
+#: line (Ray itself waits ``gcs_rpc_server_reconnect_timeout_s``, 60 s, then kills the
+#: driver with exit 1); and how often (s) the driver checks it.
+HEAD_LOST_AFTER_S = 5.0
+_HEAD_CHECK_PERIOD_S = 1.0
 
 
 def require_ray() -> Any:
@@ -245,6 +253,8 @@ class RayExecutor:
         self._counter: Any = None
         self._remote: Any = None
         self._pending: list[Any] = []
+        self._gcs: tuple[str, int] | None = None
+        self._lost = False
         #: known once started: ``workers`` if given, else the cluster's CPUs (at most ``max_workers``)
         self.workers = self._requested or 1
         self.cluster_cpus = 0
@@ -261,6 +271,40 @@ class RayExecutor:
         self._job_ref = ray.put(job)
         self._counter = ray.remote(num_cpus=0)(_Counter).remote()
         self._remote = ray.remote(_ray_batch).options(num_cpus=1, max_retries=self.max_retries, retry_exceptions=False)
+        try:
+            host, _, port = str(ray.get_runtime_context().gcs_address).rpartition(":")
+            self._gcs = (host.strip("[]"), int(port))
+        except (AttributeError, ValueError):  # Ray Client (ray://) has no GCS address of its own to watch
+            self._gcs = None
+
+    def _head_answers(self) -> bool:
+        """Whether the head's GCS accepts a TCP connection (True when there is none to watch)."""
+        if self._gcs is None:
+            return True
+        try:
+            with socket.create_connection(self._gcs, timeout=_HEAD_CHECK_PERIOD_S):
+                return True
+        except OSError:
+            return False
+
+    def _check_head(self, state: dict[str, float | None], now_too: bool = False) -> None:
+        """``OSError`` once the head has refused connections for :data:`HEAD_LOST_AFTER_S`;
+        checked at most every :data:`_HEAD_CHECK_PERIOD_S` (``state`` keeps the times),
+        or now (``now_too``)."""
+        now = time.monotonic()
+        if not now_too and now - float(state["checked"] or 0.0) < _HEAD_CHECK_PERIOD_S:
+            return
+        state["checked"] = now
+        if self._head_answers():
+            state["down_since"] = None
+            return
+        if state["down_since"] is None:
+            state["down_since"] = now
+        elif now - float(state["down_since"]) >= HEAD_LOST_AFTER_S:
+            self._lost = True
+            host, port = self._gcs or ("?", 0)
+            raise OSError(f"the Ray head at {host}:{port} stopped answering ({HEAD_LOST_AFTER_S:g} s without its GCS); "
+                          "the rows finished so far are kept: run again with --resume once the cluster is back")
 
     def run(
         self,
@@ -284,8 +328,11 @@ class RayExecutor:
         if idle is not None:
             idle()
         base = ray.get(self._counter.read.remote())
+        head: dict[str, float | None] = {"checked": time.monotonic(), "down_since": None}
         while pending:
             ready, _ = ray.wait(pending, num_returns=1, timeout=0.2)
+            if not ready:
+                self._check_head(head)
             for ref in ready:
                 pending.remove(ref)
                 try:
@@ -303,7 +350,12 @@ class RayExecutor:
                     reading = self._counter.read.remote()
                 done, _ = ray.wait([reading], timeout=0)
                 if done:
-                    now = ray.get(reading) - base
+                    try:
+                        now = ray.get(reading) - base
+                    except ray.exceptions.RayError:  # the counter's node is gone: the head check says whether the run is
+                        reading = None
+                        self._check_head(head, now_too=True)
+                        continue
                     reading = None
                     if now > reported:
                         progress(now - reported)
@@ -313,6 +365,10 @@ class RayExecutor:
         """Cancel the tasks still pending, drop the progress actor, and shut down a Ray
         instance started for this run (a cluster it connected to keeps running)."""
         ray = self.ray
+        if self._lost:  # nothing to cancel or kill on a cluster that is gone, and Ray would wait for it
+            self._pending = []
+            self._counter = self._remote = self._job_ref = None
+            return
         for ref in self._pending:
             try:
                 ray.cancel(ref, force=True)
