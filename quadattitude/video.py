@@ -18,6 +18,7 @@ when there is no display, no ``MUJOCO_GL`` and mujoco is not imported yet (else 
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
@@ -198,7 +199,8 @@ def write_video(paths: str | Path | Sequence[str | Path], frames: Iterable[NDArr
                     writers.append(iio.get_writer(tmp, mode="I", duration=1000.0 / fps, loop=0))
                 else:
                     # H.264 wants even sizes; imageio pads to a macro block of 2
-                    writers.append(iio.get_writer(tmp, fps=fps, codec="libx264", quality=7, pixelformat="yuv420p", macro_block_size=2))
+                    writers.append(iio.get_writer(tmp, fps=fps, codec="libx264", quality=7, pixelformat="yuv420p", macro_block_size=2,
+                                                  ffmpeg_log_level="quiet"))
             n = 0
             for frame in frames:
                 for out, w in zip(targets, writers):
@@ -207,15 +209,64 @@ def write_video(paths: str | Path | Sequence[str | Path], frames: Iterable[NDArr
                 n += 1
             while writers:  # closing finishes the file (the MP4's index): it can fail too
                 current = targets[len(targets) - len(writers)]
-                writers.pop(0).close()
+                writers[0].close()
+                writers.pop(0)
+                if current.suffix.lower() == ".mp4":
+                    _check_mp4(tmps[targets.index(current)])
         except (OSError, RuntimeError, ValueError) as exc:
             for w in writers:
-                with contextlib.suppress(Exception):
-                    w.close()
+                _abandon(w)
             raise OSError(f"writing {current}: {' '.join(str(exc).split())[:200]}") from None
         except BaseException:
             for w in writers:
-                with contextlib.suppress(Exception):
-                    w.close()
+                _abandon(w)
             raise
     return n
+
+
+def _check_mp4(path: str | Path) -> None:
+    """``OSError`` unless ``path`` is a whole MP4: its top-level boxes (ISO/IEC 14496-12,
+    section 4.2: a 32-bit size, a type, a 64-bit size when the first is 1) tile the file and
+    include the index, ``moov``. imageio does not check ffmpeg's exit status, and an ffmpeg that
+    could not write its trailer (a full disk) leaves frames without the index: no player opens
+    that file."""
+    import struct
+
+    size = os.path.getsize(path)
+    kinds = []
+    with open(path, "rb") as fh:
+        at = 0
+        while at < size:
+            fh.seek(at)
+            head = fh.read(8)
+            if len(head) < 8:
+                break
+            n, kind = struct.unpack(">I4s", head)
+            if n == 1:
+                large = fh.read(8)
+                n = struct.unpack(">Q", large)[0] if len(large) == 8 else 0
+            elif n == 0:
+                n = size - at
+            if n < 8 or at + n > size:
+                break
+            kinds.append(kind)
+            at += n
+    if b"moov" not in kinds or at != size:
+        raise OSError("ffmpeg could not finish the MP4 (no complete index box, moov): is the disk full?")
+
+
+def _abandon(writer: Any) -> None:
+    """Close a writer whose file failed, once: imageio's writers close again when collected
+    (Pillow's GIF writer then re-encodes every frame into the full disk and prints its
+    tracebacks as "Exception ignored"), so a failed close is not retried."""
+    import contextlib
+
+    with contextlib.suppress(Exception):
+        writer.close()
+    for obj in (writer, getattr(writer, "instance", None)):
+        if obj is not None:
+            with contextlib.suppress(Exception):
+                obj.close = lambda: None
+    request = getattr(getattr(writer, "instance", None), "_request", None) or getattr(writer, "request", None)
+    with contextlib.suppress(Exception):
+        request.finish()

@@ -83,3 +83,46 @@ def test_render_fps_is_the_rate_of_the_frames_the_env_makes():
     assert gymnasium.make(ENV_ID).metadata["render_fps"] == 1000  # one frame per 1 ms step
     assert gymnasium.make(TRAIN_ENV_ID).metadata["render_fps"] == 100  # one per 10 ms decision
     assert gymnasium.make(ENV_ID, control_period_s=0.04).metadata["render_fps"] == 25
+
+
+def test_an_mp4_without_its_index_is_refused_and_a_whole_one_passes(tmp_path):
+    """The check behind a full disk's MP4: a file cut before ffmpeg wrote ``moov`` (or cut
+    mid-box) is an ``OSError``; the whole file passes."""
+    from quadattitude.video import _check_mp4, write_video
+
+    frames = [np.full((32, 48, 3), 40 * i, dtype=np.uint8) for i in range(5)]
+    whole = tmp_path / "whole.mp4"
+    assert write_video(whole, frames, fps=10) == 5
+    _check_mp4(whole)
+    data = whole.read_bytes()
+    at = data.find(b"moov") - 4  # the box starts at its 32-bit size, before its type
+    assert at > 0
+    for cut in (at, at + 20, len(data) - 1):
+        part = tmp_path / f"cut{cut}.mp4"
+        part.write_bytes(data[:cut])
+        with pytest.raises(OSError, match="moov"):
+            _check_mp4(part)
+
+
+def _small_tmpfs(path: Path) -> bool:
+    path.mkdir()
+    return subprocess.run(["mount", "-t", "tmpfs", "-o", "size=16k", "tmpfs", str(path)], capture_output=True).returncode == 0
+
+
+def test_a_full_disk_gives_one_line_exit_2_and_no_file(tmp_path, backend):
+    """A 16 KiB tmpfs (needs mount rights; skipped without them) is too small for either file:
+    one line naming the file, exit 2, nothing left under the name or a temporary one, no
+    "Exception ignored" from Pillow's or imageio's collectors, no ffmpeg lines."""
+    disk = tmp_path / "full"
+    if not _small_tmpfs(disk):
+        pytest.skip("cannot mount a small tmpfs here (no mount rights)")
+    try:
+        for name in ("a.gif", "a.mp4"):
+            flag = "--gif" if name.endswith(".gif") else "--video"
+            res = _episode(tmp_path, "--controller", "lee", flag, str(disk / name), backend=backend)
+            assert res.returncode == 2, (name, res.stderr)
+            lines = res.stderr.strip().splitlines()
+            assert len(lines) == 1 and lines[0].startswith(f"quadattitude episode: error: writing {disk / name}"), (name, res.stderr)
+            assert list(disk.iterdir()) == []
+    finally:
+        subprocess.run(["umount", str(disk)], capture_output=True)
