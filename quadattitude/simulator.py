@@ -276,6 +276,7 @@ def run_batch(
 
     covered = np.zeros(B, dtype=int)
     group_rows: list[tuple[Controller, slice | NDArray[np.int64]]] = []
+    reset_failed: dict[int, str] = {}
     for controller, rows in groups:
         r = np.asarray(rows, dtype=np.int64)
         covered[r] += 1
@@ -284,10 +285,13 @@ def run_batch(
             group_rows.append((controller, slice(int(r[0]), int(r[0]) + r.size)))
         else:
             group_rows.append((controller, r))
-        if torque_history is None:
-            controller.reset()
-        else:
-            controller.reset(np.asarray(torque_history, dtype=float)[r])
+        try:
+            if torque_history is None:
+                controller.reset()
+            else:
+                controller.reset(np.asarray(torque_history, dtype=float)[r])
+        except Exception as exc:  # the controller's bug ends its episodes at t = 0, with the reason, not the batch
+            reset_failed[len(group_rows) - 1] = f"controller reset() raised {type(exc).__name__}: {' '.join(str(exc).split())[:200]}"
     if np.any(covered != 1):
         raise ValueError("every episode must belong to exactly one controller group")
 
@@ -317,6 +321,9 @@ def run_batch(
         mask = np.zeros(B, dtype=bool)
         mask[r] = True
         calls.append((controller, r, R_view, w_view, int(mask.sum()), mask))
+    for i in sorted(reset_failed, reverse=True):
+        plant.stop(calls[i][5], reset_failed[i])
+        del calls[i]
     for k in range(n + 1):
         R, w = plant.sense()
         failed = None
@@ -326,10 +333,15 @@ def run_batch(
             except Exception as exc:  # the controller's bug ends its episodes, with the reason, not the batch
                 why = f"controller raised {type(exc).__name__}: {' '.join(str(exc).split())[:200]}"
             else:
-                if np.shape(out) == (size, 3):
-                    u_cmd[r] = out
-                    continue
-                why = f"controller returned shape {np.shape(out)} for {size} vehicles, not ({size}, 3)"
+                try:
+                    out = np.asarray(out, dtype=np.float64)  # no copy for a float64 array
+                except (TypeError, ValueError) as exc:
+                    why = f"controller returned a non-numeric command ({' '.join(str(exc).split())[:120]})"
+                else:
+                    if out.shape == (size, 3):
+                        u_cmd[r] = out
+                        continue
+                    why = f"controller returned shape {out.shape} for {size} vehicles, not ({size}, 3)"
             plant.stop(mask, why)
             u_cmd[r] = 0.0
             failed = (failed or []) + [i]

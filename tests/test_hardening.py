@@ -565,6 +565,101 @@ def test_a_buggy_controller_ends_its_own_episodes_with_the_reason():
     assert late.diverged and late.reason == "controller raised RuntimeError: boom at step 101" and late.t[-1] == pytest.approx(0.1)
 
 
+class _Strings:
+    def reset(self, torque_history=None):
+        pass
+
+    def __call__(self, R, omega_body):
+        return np.full((len(R), 3), "a")
+
+
+class _ResetRaises:
+    def reset(self, torque_history=None):
+        raise RuntimeError("reset failed")
+
+    def __call__(self, R, omega_body):
+        return np.zeros((len(R), 3))
+
+
+def test_a_controller_whose_command_is_not_numbers_or_whose_reset_raises_ends_only_its_episodes():
+    """A non-numeric command and an exception in reset() are the buggy group's diverged rows
+    with the reason (at t = 0 for reset), and the other group's episodes run on."""
+    import quadattitude as qa
+    from quadattitude.model import PAPER_OMEGA0
+
+    R0 = np.tile(np.eye(3), (4, 1, 1))
+    w0 = np.tile(PAPER_OMEGA0, (4, 1))
+    for bad, reason in ((_Strings(), "controller returned a non-numeric command (could not convert string to float"),
+                        (_ResetRaises(), "controller reset() raised RuntimeError: reset failed")):
+        res = qa.run_batch([(bad, [0, 1]), (qa.Lee(), [2, 3])], 0.0, 1.0, R0, w0, qa.plant.PlantParams())
+        assert res.diverged.tolist() == [True, True, False, False]
+        assert res.reason[0].startswith(reason) and res.end[0] == 0, res.reason[0]
+        assert res.end[2] == 100 and np.isfinite(res.angle_rad[2, -1])
+
+
+def test_a_controller_whose_constructor_raises_is_one_line_naming_it(tmp_path):
+    (tmp_path / "nohw.py").write_text(
+        "import quadattitude as qa\n\n"
+        "class NoHardware:\n"
+        "    def __init__(self):\n        raise RuntimeError('no hardware found')\n"
+        "    def reset(self, torque_history=None):\n        pass\n"
+        "    def __call__(self, R, omega_body):\n        return None\n\n"
+        "qa.register('nohw', NoHardware, options=[])\n")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(tmp_path), os.environ.get("PYTHONPATH", "")])}
+    for args in (["sweep", *SMALL, "--controllers", "lee,nohw", "--out", str(tmp_path / "s")],
+                 ["episode", "--controller", "nohw", "--delay", "0.1", "--no-plot"]):
+        res = subprocess.run([sys.executable, "-m", "quadattitude.cli", args[0], "--plugin", "nohw", *args[1:]], capture_output=True,
+                             text=True, timeout=120, env=env, cwd=tmp_path)
+        lines = res.stderr.strip().splitlines()
+        assert res.returncode == 2 and len(lines) == 1, (args, res.stderr)
+        assert "controller 'nohw' could not be built: its factory raised RuntimeError: no hardware found" in lines[0]
+    assert not (tmp_path / "s").exists()
+
+
+def test_a_tuned_file_with_an_option_its_controller_lacks_is_refused_before_anything_is_written(tmp_path, capsys):
+    import json
+
+    from quadattitude.harness.tune import TUNED_FORMAT
+    from quadattitude.plant import SCENARIOS
+
+    path = tmp_path / "bogus.json"
+    path.write_text(json.dumps({"format": TUNED_FORMAT, "controller": "predictor", "scenario": SCENARIOS["paper"].as_dict(),
+                                "delays": [{"delay_s": 0.1, "options": {"k_R": 2.0, "bogus": 1.0}}]}))
+    for argv in (["sweep", *SMALL, "--controllers", "predictor", "--out", str(tmp_path / "s")],
+                 ["bench", "--quick", "--controllers", "predictor", "--scenarios", "paper", "--out", str(tmp_path / "b")],
+                 ["episode", "--controller", "predictor", "--delay", "0.1", "--no-plot"]):
+        rc, err = run_cli([*argv, "--tuned", str(path)], capsys)
+        assert rc == 2 and len(err) == 1 and "sets 'bogus', which controller 'predictor' does not have" in err[0], (argv, err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bogus.json"]
+
+
+def test_json_nested_too_deep_is_one_line_everywhere_it_is_read(tmp_path, capsys):
+    """A JSON file nested 100,000 levels (Python's decoder raises RecursionError, which is no
+    ValueError) is refused in one line by every reader: --tuned, a policy.json, sweep's and
+    bench's --resume records and tune's evaluation log."""
+    deep = "[" * 100_000 + "]" * 100_000
+    tuned = tmp_path / "deep.json"
+    tuned.write_text(deep)
+    rc, err = run_cli(["episode", "--controller", "lee", "--delay", "0.1", "--no-plot", "--tuned", str(tuned)], capsys)
+    assert rc == 2 and len(err) == 1 and "nested too deep" in err[0], err
+    policy = tmp_path / "pol"
+    policy.mkdir()
+    (policy / "policy.json").write_text(deep)
+    rc, err = run_cli(["episode", "--controller", f"sb3:{policy}", "--delay", "0.1", "--no-plot"], capsys)
+    assert rc == 2 and len(err) == 1 and "policy.json does not parse" in err[0], err
+    out = tmp_path / "s"
+    assert run_cli(["sweep", *SMALL, "--controllers", "lee", "--out", str(out), "--quiet"], capsys)[0] == 0
+    (out / "config.json").write_text(deep)
+    rc, err = run_cli(["sweep", *SMALL, "--controllers", "lee", "--out", str(out), "--resume", "--quiet"], capsys)
+    assert rc == 0 and (out / "config.json.damaged").is_file(), err  # set aside and rebuilt, as any unreadable config
+    log = tmp_path / "t" / "evaluations.jsonl"
+    log.parent.mkdir()
+    log.write_text(deep + "\n")
+    rc, err = run_cli(["tune", "--controller", "lee", "--delays", "0.05", "--budget", "2", "--initial", "random:2",
+                       "--out", str(log.parent), "--resume"], capsys)
+    assert rc == 2 and len(err) == 1 and "is not a tune evaluation log" in err[0], err
+
+
 def test_a_plugin_that_exits_on_import_is_an_error(tmp_path):
     import subprocess
     import sys
@@ -711,3 +806,19 @@ def test_an_interrupted_video_leaves_no_file(tmp_path):
     assert list(tmp_path.iterdir()) == []
     assert write_video(tmp_path / "b.gif", (np.zeros((16, 16, 3), dtype=np.uint8) for _ in range(3)), fps=10) == 3
     assert [p.name for p in tmp_path.iterdir()] == ["b.gif"]
+
+
+def test_episode_json_is_strict_json_for_a_diverged_episode():
+    """A metric without a value for the episode (NaN, infinity) prints as null, not NaN."""
+    import json
+
+    res = subprocess.run([sys.executable, "-m", "quadattitude.cli", "episode", "--controller", "lee", "--delay", "0.3",
+                          "--set", "lee.k_R=40", "--horizon", "3", "--no-plot", "--json"], capture_output=True, text=True, timeout=120)
+    assert res.returncode == 0, res.stderr
+
+    def strict(token):
+        raise AssertionError(f"non-standard JSON token {token}")
+
+    data = json.loads(res.stdout, parse_constant=strict)
+    assert data["diverged"] is True and data["settling_time"] is None
+    assert any(v is None for k, v in data.items() if k != "settling_time")

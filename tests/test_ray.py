@@ -357,6 +357,46 @@ def test_an_address_that_is_not_ray_is_refused_at_once(tmp_path):
     assert not (tmp_path / "s").exists()
 
 
+@needs_ray
+def test_a_grpc_server_that_is_not_ray_is_refused_in_bounded_time(tmp_path):
+    """A server that completes the HTTP/2 handshake (as any gRPC service does) but is no Ray
+    head: the GCS probe gets no reply and the command ends in one line, exit 2, in about
+    15 s, writing nothing (Ray's own client retried past 240 s)."""
+    import threading
+
+    srv = socket.socket()
+    srv.bind(("127.0.0.1", 0))
+    srv.listen(16)
+
+    def serve(conn: socket.socket) -> None:
+        try:
+            conn.recv(4096)
+            conn.sendall(b"\x00\x00\x00\x04\x00\x00\x00\x00\x00")  # an empty HTTP/2 SETTINGS frame, then silence
+            while conn.recv(4096):
+                pass
+        except OSError:
+            pass
+
+    def accept() -> None:
+        while True:
+            try:
+                conn, _ = srv.accept()
+            except OSError:
+                return
+            threading.Thread(target=serve, args=(conn,), daemon=True).start()
+
+    threading.Thread(target=accept, daemon=True).start()
+    try:
+        t0 = time.monotonic()
+        res = _cli("sweep", "--executor", "ray", "--ray-address", f"127.0.0.1:{srv.getsockname()[1]}", "--out", str(tmp_path / "s"), timeout=120)
+        took = time.monotonic() - t0
+    finally:
+        srv.close()
+    assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1 and "not as a Ray head (no GCS reply" in res.stderr, res.stderr
+    assert took < 40, took
+    assert not (tmp_path / "s").exists()
+
+
 def _own_head(temp: Path, env: dict[str, str]) -> str:
     """A 1-CPU Ray head of this test's own on 127.0.0.1 (its processes carry ``temp`` in their
     command lines, so the test can kill this head and no other)."""

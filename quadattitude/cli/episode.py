@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import re
 from pathlib import Path
 from typing import Any
@@ -157,7 +158,8 @@ def run(a: argparse.Namespace) -> int:
             wrote[str(path)] = f"{n} frames at {a.fps} fps ({n / a.fps:.2f} s), written in {time.perf_counter() - t0:.1f} s"
     metrics = {name: tr.metrics().as_dict() for name, tr in trajs.items()}
     if a.json:
-        print(json.dumps(metrics[names[0]] if a.compare is None else metrics))
+        # strict JSON: a metric that does not exist for this episode (NaN, an infinite time) is null
+        print(json.dumps(_finite_or_null(metrics[names[0]] if a.compare is None else metrics), allow_nan=False))
     elif not a.quiet:
         for name in names:
             if a.compare is not None:
@@ -169,3 +171,14 @@ def run(a: argparse.Namespace) -> int:
         for path, what in wrote.items():
             print(f"{'video':>16}: {path}: {what}")
     return 0
+
+
+def _finite_or_null(obj: Any) -> Any:
+    """``obj`` with every non-finite float replaced by None (JSON has no NaN or Infinity)."""
+    if isinstance(obj, dict):
+        return {k: _finite_or_null(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite_or_null(v) for v in obj]
+    if isinstance(obj, float) and not math.isfinite(obj):
+        return None
+    return obj

@@ -51,16 +51,14 @@ def run(a: argparse.Namespace) -> int:
         raise ValueError(f"--initial {a.initial}: tuning runs from random:N initial conditions")
     fixed = parse_set(a.set_options, (a.controller,)).get(a.controller, {})
     delays = parse_numbers(a.delays, "--delays")
-    from ..harness.tune import robust_conditions
+    from ..harness.tune import robust_conditions, searched_options
 
     robust_conditions(a.robust_delay, a.robust_inertia)  # refused before anything is written
     from ..plant.scenario import scenario as as_scenario
 
     world = as_scenario(a.scenario)
     _validate.integer(a.budget, "--budget", low=1, high=100_000)
-    fixed = spec.resolve(fixed)
-    if not [o for o in spec.tunable() if o.name not in fixed]:
-        raise ValueError(f"controller {spec.name!r} has no tunable options left to tune (declared: {', '.join(o.name for o in spec.options) or 'none'})")
+    fixed, _ = searched_options(spec, fixed)
     if a.resume and a.force:
         raise ValueError("--resume and --force contradict each other: finish the tune run in --out, or replace it")
     if a.resume and a.out is None:

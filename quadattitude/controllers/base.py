@@ -285,6 +285,11 @@ class ControllerSpec:
             controller = self.factory(**kwargs)
         except TypeError as exc:
             raise ValueError(f"controller {self.name!r} rejected its options {sorted(kwargs)}: {exc}") from None
+        except ValueError:
+            raise  # the factory's own refusal of a value, already a message for the user
+        except Exception as exc:  # a plugin's bug in its constructor: one line naming it, not a traceback
+            raise ValueError(f"controller {self.name!r} could not be built: its factory raised {type(exc).__name__}: "
+                             f"{' '.join(str(exc).split())[:200]}") from None
         if not isinstance(controller, Controller):
             raise ValueError(f"factory for {self.name!r} returned {type(controller).__name__}, which lacks reset() or __call__()")
         return controller
@@ -348,7 +353,8 @@ def register(
 ) -> Any:
     """Register a controller factory under ``name``; usable as a decorator.
 
-    ``options`` declares the factory's keyword options; without it they are read from its
+    ``options`` declares the factory's keyword options (then the only ones it is given, even
+    if it takes ``**options``); without it they are read from its
     signature. The factory receives ``delay`` (true delay, s) and ``control_dt`` (s) only
     if its signature names them. ``compensates_delay`` marks controllers with a model
     delay ``delay_model`` (default: whether such an option exists). ``overwrite`` replaces a
@@ -375,8 +381,9 @@ def register(
             raise ValueError(f"{name!r} is a built-in controller; replacing it takes register(..., overwrite=True, shadow_builtin=True)")
         spec = _infer(name, f)
         changes: dict[str, Any] = {"shadows_builtin": name in _BUILTINS}
-        if options is not None:
+        if options is not None:  # the declaration is the contract: a factory's **options take no undeclared ones
             changes["options"] = tuple(options)
+            changes["accepts_any"] = False
             if compensates_delay is None:
                 changes["compensates_delay"] = any(o.name == "delay_model" for o in options)
         if compensates_delay is not None:

@@ -81,7 +81,7 @@ def _read(path: Path) -> tuple[dict[str, Any], dict[str, NDArray[Any]]]:
         raise ValueError(f"controller sb3:{path}: no policy.json there (train with benchmarks/train_sb3.py)")
     try:
         meta = json.loads(meta_file.read_text())
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as exc:  # RecursionError: nested too deep
         raise ValueError(f"controller sb3:{path}: policy.json does not parse: {exc}") from None
     if not isinstance(meta, dict):
         raise ValueError(f"controller sb3:{path}: policy.json is not a record")

@@ -166,7 +166,7 @@ def _run_locked(
             raise SweepRefused(f"--resume: {marker} does not exist; nothing to resume")
         try:
             old = json.loads(marker.read_text())
-        except (OSError, json.JSONDecodeError) as exc:
+        except (OSError, json.JSONDecodeError, UnicodeDecodeError, RecursionError) as exc:
             raise SweepRefused(f"--resume: cannot read {marker}: {exc}") from None
         diff = _differences(old, record) if isinstance(old, dict) else ["not a bench record"]
         if diff:

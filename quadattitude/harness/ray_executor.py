@@ -185,6 +185,39 @@ def _check_reachable(address: str, timeout_s: float = 10.0) -> None:
                          "give the address of a Ray head")
 
 
+#: Run in a child process (its C++ client's retries and log lines stay there, and it can be
+#: killed): the Ray handshake, the GCS's cluster id and one key-value read.
+_GCS_PROBE = """
+import sys
+from ray._raylet import GcsClient
+client = GcsClient(address=sys.argv[1])
+client.cluster_id
+client.internal_kv_get(b"quadattitude-probe", None, timeout=5)
+print("ray")
+"""
+
+
+def _check_is_ray(address: str, timeout_s: float = 15.0) -> None:
+    """``ValueError`` naming ``address`` unless a Ray GCS answers there (its cluster id and a
+    key-value read) within ``timeout_s``: a gRPC server that is not Ray's passes the HTTP/2
+    check, and Ray's own client then retries for minutes. A Ray Client address (``ray://``)
+    is Ray Client's to check."""
+    import subprocess
+
+    if address == "auto" or "://" in address:
+        return
+    try:
+        done = subprocess.run([sys.executable, "-c", _GCS_PROBE, address], capture_output=True, text=True, timeout=timeout_s)
+    except subprocess.TimeoutExpired:
+        raise ValueError(f"--ray-address {address}: something answers there but not as a Ray head (no GCS reply within "
+                         f"{timeout_s:g} s); give the address of a Ray head") from None
+    if done.returncode == 0 and done.stdout.strip().endswith("ray"):
+        return
+    last = [line for line in done.stderr.strip().splitlines() if line.strip()]
+    why = last[-1] if last else f"exit {done.returncode}"
+    raise ValueError(f"--ray-address {address}: the Ray head refused this client: {why[:300]}")
+
+
 def connect(address: str | None = None, cpus: int | None = None, py_modules: Sequence[str] = ()) -> bool:
     """Connect this process to Ray as the module docstring says; return True when it started
     a local instance (the caller shuts it down). Already connected: that connection is used.
@@ -197,6 +230,7 @@ def connect(address: str | None = None, cpus: int | None = None, py_modules: Seq
         quiet["runtime_env"] = {"py_modules": list(py_modules)}
     if address not in (None, "local"):
         _check_reachable(address)
+        _check_is_ray(address)
         ray.init(address=address, **quiet)
         return False
     if address is None:

@@ -315,7 +315,7 @@ def prepare_output(
         if cfg_path.is_file():
             try:
                 old = json.loads(cfg_path.read_text())
-            except (OSError, json.JSONDecodeError, UnicodeDecodeError) as exc:
+            except (OSError, json.JSONDecodeError, UnicodeDecodeError, RecursionError) as exc:
                 aside = cfg_path.with_name("config.json.damaged")
                 os.replace(cfg_path, aside)
                 tell(f"--resume: {cfg_path} was unreadable ({' '.join(str(exc).split())[:80]}); moved to {aside.name} and rebuilt from this run's options")

@@ -208,12 +208,7 @@ def tune(
     """
     cma = _require_cma()
     spec = controller_spec(controller)
-    fixed = spec.resolve(dict(fixed_options or {}))
-    if spec.compensates_delay and "delay_model" in fixed:
-        raise ValueError(f"--set {controller}.delay_model: tuning tells the controller the nominal D (the robust spread varies the true one)")
-    opts = [o for o in spec.tunable() if o.name not in fixed]
-    if not opts:
-        raise ValueError(f"controller {controller!r} has no tunable options left to tune (declared: {', '.join(o.name for o in spec.options) or 'none'})")
+    fixed, opts = searched_options(spec, fixed_options)
     world = as_scenario(scenario)
     n_initial = _validate.positive_int(n_initial, "--initial random:N")
     seed = _validate.integer(seed, "--seed", low=0)
@@ -302,6 +297,20 @@ def tune(
                       float(robust_delay), float(robust_inertia))
 
 
+def searched_options(spec: Any, fixed_options: Mapping[str, Any] | None) -> tuple[dict[str, Any], list[Option]]:
+    """The fixed options (parsed) and the options left to search, for ``spec``; ``ValueError``
+    for a fixed ``delay_model`` (tuning tells the controller the nominal D) or nothing left."""
+    fixed = spec.resolve(dict(fixed_options or {}))
+    if spec.compensates_delay and "delay_model" in fixed:
+        raise ValueError(f"--set {spec.name}.delay_model={_validate.show(fixed['delay_model'])}: tuning tells the controller the "
+                         "nominal D (the robust spread varies the true one)")
+    opts = [o for o in spec.tunable() if o.name not in fixed]
+    if not opts:
+        raise ValueError(f"controller {spec.name!r} has no tunable options left to tune "
+                         f"(declared: {', '.join(o.name for o in spec.options) or 'none'})")
+    return fixed, opts
+
+
 def _evaluate(
     controller: str, cands: list[dict[str, float]], fixed: Mapping[str, Any], delay: float, world: Scenario,
     R0: np.ndarray, w0: np.ndarray, horizon_s: float, penalty_s: float, seed: int, executor: Executor | None = None,
@@ -359,7 +368,7 @@ class EvaluationLog:
             raise ValueError(f"--resume: cannot read {log.path}: {exc.strerror or exc}") from None
         try:
             first = json.loads(lines[0])["header"]
-        except (ValueError, KeyError, TypeError, IndexError):
+        except (ValueError, KeyError, TypeError, IndexError, RecursionError):
             raise ValueError(f"--resume: {log.path} is not a tune evaluation log") from None
         if first != log.header:
             differ = sorted(k for k in set(first) | set(log.header) if first.get(k) != log.header.get(k))
@@ -368,7 +377,7 @@ class EvaluationLog:
             try:
                 e = json.loads(raw)
                 log._known[(float(e["delay_s"]), tuple(float(v) for v in e["x"]))] = (float(e["objective"]), int(e["converged"]))
-            except (ValueError, KeyError, TypeError):
+            except (ValueError, KeyError, TypeError, RecursionError):
                 continue
         with open(log.path, "wb") as fh:  # drop a torn last line before appending
             fh.write(b"\n".join(lines[:-1]) + b"\n")
@@ -397,12 +406,36 @@ def load_tuned(path: str) -> dict[str, Any]:
         raise ValueError(f"--tuned {path}: {exc.strerror or exc}") from None
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ValueError(f"--tuned {path} is not JSON: {exc}") from None
+    except RecursionError:
+        raise ValueError(f"--tuned {path}: nested too deep to be a tuned file") from None
     if not isinstance(data, dict) or data.get("format") != TUNED_FORMAT:
         raise ValueError(f"--tuned {path} is not a tuned.json written by quadattitude tune (format {TUNED_FORMAT})")
     problem = _layout_problem(data)
     if problem:
         raise ValueError(f"--tuned {path} is damaged: {problem}")
+    _check_tuned_options(data, path)
     return data
+
+
+def _check_tuned_options(data: Mapping[str, Any], path: str) -> None:
+    """Refuse, before anything runs or is written, a tuned option its (registered) controller
+    does not declare or whose value it refuses; an unregistered controller is left to the
+    run, which names it."""
+    try:
+        spec = controller_spec(data["controller"])
+    except ValueError:
+        return
+    for entry in data["delays"]:
+        for key, value in entry["options"].items():
+            if not spec.has_option(key):
+                if spec.accepts_any:
+                    continue
+                raise ValueError(f"--tuned {path}: D = {float(entry['delay_s']):g} s sets {key!r}, which controller "
+                                 f"{spec.name!r} does not have (its options: {', '.join(o.name for o in spec.options) or 'none'})")
+            try:
+                spec.option(key).parse(value, spec.name)
+            except ValueError as exc:
+                raise ValueError(f"--tuned {path}: D = {float(entry['delay_s']):g} s: {exc}") from None
 
 
 def _layout_problem(data: Mapping[str, Any]) -> str | None:

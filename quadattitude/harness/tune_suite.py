@@ -72,7 +72,7 @@ def tune_suite(
     if record_path.is_file():
         try:
             old = json.loads(record_path.read_text())
-        except (OSError, ValueError) as exc:
+        except (OSError, ValueError, RecursionError) as exc:
             raise ValueError(f"--out {out}: cannot read {record_path}: {exc}") from None
         if old.get("plan") != plan:
             differ = sorted(k for k in set(plan) | set(old.get("plan", {})) if plan.get(k) != old.get("plan", {}).get(k))
