@@ -594,7 +594,7 @@ def test_a_controller_whose_command_is_not_numbers_or_whose_reset_raises_ends_on
         res = qa.run_batch([(bad, [0, 1]), (qa.Lee(), [2, 3])], 0.0, 1.0, R0, w0, qa.plant.PlantParams())
         assert res.diverged.tolist() == [True, True, False, False]
         assert res.reason[0].startswith(reason) and res.end[0] == 0, res.reason[0]
-        assert res.end[2] == 100 and np.isfinite(res.angle_rad[2, -1])
+        assert res.end[2] == round(1.0 / res.control_dt) and np.isfinite(res.angle_rad[2, -1])  # Lee ran to the horizon
 
 
 def test_a_controller_whose_constructor_raises_is_one_line_naming_it(tmp_path):

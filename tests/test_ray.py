@@ -435,7 +435,9 @@ def test_a_head_lost_mid_sweep_ends_in_bounded_time_with_one_line_and_resume_fin
     temp = Path(tempfile.mkdtemp(prefix="qa-ray-"))
     address = _own_head(temp, env)
     port = address.rsplit(":", 1)[1]
-    args = ["--controllers", "lee,predictor", "--delays", "0.1,0.2,0.3", "--inertia-scales", "1", "--initial", "random:16", "--horizon", "4"]
+    # three batches of 64 episodes of 10 s on the head's one CPU: the kill after the first batch's rows lands
+    # while the second runs, and no batch ends within the 5 s the driver waits for the head
+    args = ["--controllers", "lee,predictor", "--delays", "0.1,0.2,0.3", "--inertia-scales", "1", "--initial", "random:32", "--horizon", "10"]
     out = tmp_path / "s"
     try:
         proc = subprocess.Popen([sys.executable, "-m", "quadattitude.cli", "sweep", *args, "--executor", "ray", "--ray-address", address,
@@ -460,7 +462,7 @@ def test_a_head_lost_mid_sweep_ends_in_bounded_time_with_one_line_and_resume_fin
     last = err.strip().splitlines()[-1]
     assert last.startswith("quadattitude sweep: error: the Ray head at") and "--resume" in last, err[-3000:]
     kept = _rows(out / "results.csv")
-    assert 0 < len(kept) < 96
+    assert 0 < len(kept) < 192
     done = _cli("sweep", *args, "--jobs", "1", "--out", str(out), "--resume", "--quiet")
     assert done.returncode == 0, done.stderr[-2000:]
     local = _cli("sweep", *args, "--jobs", "1", "--out", str(tmp_path / "local"), "--quiet")
