@@ -38,7 +38,7 @@ def run(a: argparse.Namespace) -> int:
     from ..harness.jobs import episode_executor
     from ..harness.store import OutputLock
     from ..harness.suites import suite_by_id
-    from ..harness.tune import _require_cma
+    from ..harness.tune import require_cma
     from ..harness.tune_suite import SUITE_BUDGET, suite_runs, tune_suite
 
     suite = suite_by_id(a.suite)
@@ -50,7 +50,7 @@ def run(a: argparse.Namespace) -> int:
         unknown = [x for x in only if x not in suite.controllers]
         if unknown:
             raise ValueError(f"--controllers: {', '.join(unknown)} not in suite {suite.suite_id} ({', '.join(suite.controllers)})")
-    _require_cma()
+    require_cma()
     runs = suite_runs(suite, only)
     if a.resume and a.out is None:
         raise ValueError("--resume needs --out DIR, the directory of the tune-suite run to finish")

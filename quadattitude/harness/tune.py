@@ -58,7 +58,7 @@ from .executors import Executor
 from .jobs import EpisodeItem, run_items
 from .scorecard import DIVERGED_ANGLE_DEG, charged_rms_deg
 
-__all__ = ["TuneResult", "EvaluationLog", "tune", "objective", "load_tuned", "check_tuned_world", "robust_conditions", "TUNED_FORMAT", "ROBUST_DELAY", "ROBUST_INERTIA"]
+__all__ = ["TuneResult", "EvaluationLog", "tune", "require_cma", "objective", "load_tuned", "check_tuned_world", "robust_conditions", "TUNED_FORMAT", "ROBUST_DELAY", "ROBUST_INERTIA"]
 
 #: Identifies the file format of tuned.json.
 TUNED_FORMAT: str = "quadattitude-tuned/1"
@@ -79,7 +79,7 @@ def robust_conditions(robust_delay: float, robust_inertia: float) -> list[tuple[
     return [(f, s) for f in delays for s in scales]
 
 
-def _require_cma() -> Any:
+def require_cma() -> Any:
     try:
         import cma
     except ImportError:
@@ -206,7 +206,7 @@ def tune(
     candidates again, so a run resumed from a killed one's log replays it without simulating
     and ends at the same result as one never interrupted.
     """
-    cma = _require_cma()
+    cma = require_cma()
     spec = controller_spec(controller)
     fixed, opts = searched_options(spec, fixed_options)
     world = as_scenario(scenario)
