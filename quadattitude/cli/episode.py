@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import re
 from pathlib import Path
 from typing import Any
@@ -12,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from .. import _validate
+from .._json import jsonable
 from . import _common as c
 
 __all__ = ["add_parser", "run"]
@@ -159,7 +159,7 @@ def run(a: argparse.Namespace) -> int:
     metrics = {name: tr.metrics().as_dict() for name, tr in trajs.items()}
     if a.json:
         # strict JSON: a metric that does not exist for this episode (NaN, an infinite time) is null
-        print(json.dumps(_finite_or_null(metrics[names[0]] if a.compare is None else metrics), allow_nan=False))
+        print(json.dumps(jsonable(metrics[names[0]] if a.compare is None else metrics), allow_nan=False))
     elif not a.quiet:
         for name in names:
             if a.compare is not None:
@@ -172,13 +172,3 @@ def run(a: argparse.Namespace) -> int:
             print(f"{'video':>16}: {path}: {what}")
     return 0
 
-
-def _finite_or_null(obj: Any) -> Any:
-    """``obj`` with every non-finite float replaced by None (JSON has no NaN or Infinity)."""
-    if isinstance(obj, dict):
-        return {k: _finite_or_null(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite_or_null(v) for v in obj]
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj

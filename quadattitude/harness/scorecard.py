@@ -41,6 +41,7 @@ from numpy.typing import ArrayLike
 
 from ..analysis.ceiling import percent
 from ..metrics import DIVERGED_ANGLE_DEG
+from .._json import jsonable
 from ..analysis.stats import median_interval, wilson_interval
 from .ranking import Ranking, rank_entries, starts_to_separate
 
@@ -251,7 +252,7 @@ class ScoreCard:
 
     def as_dict(self) -> dict[str, Any]:
         """JSON data: infinities (not settled) and NaNs (no value) are ``null``."""
-        return _jsonable({
+        return jsonable({
             "format": SCORECARD_FORMAT,
             "suite": self.suite,
             "versions": self.versions,
@@ -365,20 +366,6 @@ def _time(t: float, horizon: float) -> str:
 
 def _num(x: float) -> str:
     return "-" if not math.isfinite(x) else f"{x:.3g}"
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, dict):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_jsonable(v) for v in obj]
-    if isinstance(obj, (float, np.floating)):
-        return float(obj) if math.isfinite(obj) else None
-    if isinstance(obj, np.integer):
-        return int(obj)
-    if isinstance(obj, np.ndarray):
-        return _jsonable(obj.tolist())
-    return obj
 
 
 def score_cell(
