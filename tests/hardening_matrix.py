@@ -1165,25 +1165,20 @@ def cases() -> list[Case]:
         argv=["reproduce", "--out", "r"], check=refused("--out", "claims.md", "--force"))
 
     # -- 7: hangs ---------------------------------------------------------------------------
-    add(7, "sweep ray at a plain http.server", ONE_LINE + " within ~15 s",
-        runner=with_http_server(["sweep", "--executor", "ray", "--ray-address", "127.0.0.1:{port}", *SWEEP_SMALL, "--out", "s"]),
-        check=within(fast, refused("--ray-address", "127.0.0.1:", no_new_dirs=True)))
-    add(7, "bench ray at a plain http.server", ONE_LINE + " within ~15 s",
-        runner=with_http_server(["bench", "--executor", "ray", "--ray-address", "127.0.0.1:{port}", "--controllers", "lee", "--scenarios", "rotors",
-                                 *BENCH_SMALL, "--out", "b"]),
-        check=within(fast, refused("--ray-address", "127.0.0.1:", no_new_dirs=True)))
-    add(7, "tune ray at a plain http.server", ONE_LINE + " within ~15 s",
-        runner=with_http_server(["tune", "--controller", "lee", *TUNE_SMALL, "--executor", "ray", "--ray-address", "127.0.0.1:{port}", "--out", "t"]),
-        check=within(fast, refused("--ray-address", "127.0.0.1:", no_new_dirs=True)))
-    add(7, "sweep ray://host at a plain http.server", ONE_LINE + " within ~15 s",
-        runner=with_http_server(["sweep", "--executor", "ray", "--ray-address", "ray://127.0.0.1:{port}", *SWEEP_SMALL, "--out", "s"]),
-        check=within(fast, refused("--ray-address", "127.0.0.1:", no_new_dirs=True)))
-    add(7, "sweep ray, nothing listening", ONE_LINE + " within ~15 s",
-        runner=with_closed_port(["sweep", "--executor", "ray", "--ray-address", "127.0.0.1:{port}", *SWEEP_SMALL, "--out", "s"]),
-        check=within(fast, refused("--ray-address", "127.0.0.1:", no_new_dirs=True)))
-    add(7, "sweep ray at a socket that never answers", ONE_LINE + " within ~15 s",
-        runner=with_silent_listener(["sweep", "--executor", "ray", "--ray-address", "127.0.0.1:{port}", *SWEEP_SMALL, "--out", "s"]),
-        check=within(fast, refused("--ray-address", "127.0.0.1:", no_new_dirs=True)))
+    # an address that is no Ray head, refused in one line within the handshake's timeout
+    ray_sweep = ["sweep", "--executor", "ray", "--ray-address", "127.0.0.1:{port}", *SWEEP_SMALL, "--out", "s"]
+    for name, runner in [
+        ("sweep ray at a plain http.server", with_http_server(ray_sweep)),
+        ("bench ray at a plain http.server", with_http_server(["bench", "--executor", "ray", "--ray-address", "127.0.0.1:{port}", "--controllers",
+                                                               "lee", "--scenarios", "rotors", *BENCH_SMALL, "--out", "b"])),
+        ("tune ray at a plain http.server", with_http_server(["tune", "--controller", "lee", *TUNE_SMALL, "--executor", "ray", "--ray-address",
+                                                              "127.0.0.1:{port}", "--out", "t"])),
+        ("sweep ray://host at a plain http.server", with_http_server(["sweep", "--executor", "ray", "--ray-address", "ray://127.0.0.1:{port}",
+                                                                      *SWEEP_SMALL, "--out", "s"])),
+        ("sweep ray, nothing listening", with_closed_port(ray_sweep)),
+        ("sweep ray at a socket that never answers", with_silent_listener(ray_sweep)),
+    ]:
+        add(7, name, ONE_LINE + " within ~15 s", runner=runner, check=within(fast, refused("--ray-address", "127.0.0.1:", no_new_dirs=True)))
     add(7, "sweep ray at a gRPC-like server that is not Ray", ONE_LINE + " within 60 s (no hang)",
         runner=with_fake_h2_server(["sweep", "--executor", "ray", "--ray-address", "127.0.0.1:{port}", *SWEEP_SMALL, "--out", "s"]),
         check=refused("--ray-address", "127.0.0.1:", no_new_dirs=True))
