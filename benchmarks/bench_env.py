@@ -15,6 +15,15 @@ Prints, each the median [min, max] of ``--repeat`` runs, in one process, alterna
 5. where one step's time goes: microseconds per call of each layer (bare ``mj_step``,
    MuJoCo's batch of one, the plant's kernels, the unwrapped env, the wrapped stack).
 
+``--vector`` instead measures the native vector env (``make_vec(id, num_envs=N)``, every
+sub-env in one MuJoCo batch) for N = 1, 16, 256, 1024: sub-env steps per second against the
+engine floor (``mujoco.rollout`` of the same model, the same steps, all cores), one env,
+and ``make_vec(..., "sync")`` with N sub-envs, each the median [min, max] of ``--repeat``
+runs alternating in one process; then the memory of the vector env for N = 256, 1024, 4096,
+each in a fresh interpreter (resident set after a reset and 10 steps, less the interpreter's
+before it). Targets: >= 0.7x the floor at N = 256, no worse at 1024; >= 20x sync at 256;
+memory linear in N and <= 2 GB at 4096.
+
 ``--against DIR`` instead times the benchmark id's single env in fresh interpreters,
 alternating this checkout with the one in DIR (``PYTHONPATH=DIR``, e.g. a ``git worktree``
 of an earlier commit), ``--repeat`` times each: a before/after on the same load.
@@ -74,6 +83,97 @@ def vec_rate(num_envs: int, mode: str, n: int) -> float:
     rate = (n // num_envs) * num_envs / (time.perf_counter() - t0)
     envs.close()
     return rate
+
+
+def native_rate(num_envs: int, steps: int) -> float:
+    """Sub-env steps/s of the native vector env of the benchmark id, zero actions."""
+    envs = gymnasium.make_vec(ENV_ID, num_envs=num_envs, vectorization_mode="vector_entry_point")
+    envs.reset(seed=0)
+    a = np.zeros((num_envs, 3))
+    for _ in range(5):
+        envs.step(a)
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        envs.step(a)
+    rate = num_envs * steps / (time.perf_counter() - t0)
+    envs.close()
+    return rate
+
+
+def engine_floor(num_envs: int, steps: int) -> float:
+    """Steps/s of ``mujoco.rollout`` on the env's model: ``num_envs`` states rolled ``steps``
+    steps with zero control on all cores, the engine's own batch without Python in the loop."""
+    from mujoco import rollout
+
+    model = qa.load_model()
+    nthread = os.cpu_count() or 1
+    datas = [mujoco.MjData(model) for _ in range(nthread)]
+    x0 = np.zeros((num_envs, mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS)))
+    x0[:, 1] = 1.0  # qpos = the identity quaternion (the state starts with the time)
+    ctrl = np.zeros((num_envs, steps, model.nu))
+    with rollout.Rollout(nthread=nthread) as r:
+        r.rollout(model, datas, x0, ctrl)  # threads up, memory touched
+        t0 = time.perf_counter()
+        r.rollout(model, datas, x0, ctrl)
+        return num_envs * steps / (time.perf_counter() - t0)
+
+
+MEMORY = """
+import sys, numpy as np, gymnasium, quadattitude
+def rss():
+    for line in open("/proc/self/status"):
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) * 1024
+gymnasium.make_vec(quadattitude.env.ENV_ID, num_envs=2).reset(seed=0)  # kernels and model loaded
+before = rss()
+n = int(sys.argv[1])
+envs = gymnasium.make_vec(quadattitude.env.ENV_ID, num_envs=n)
+envs.reset(seed=0)
+for _ in range(10):
+    envs.step(np.zeros((n, 3)))
+print(rss() - before)
+"""
+
+
+def vector_table(repeat: int) -> int:
+    sizes = (1, 16, 256, 1024)
+    steps = {n: max(100, 100_000 // n) for n in sizes}
+    native_rate(16, 50)  # compile and warm up
+    runs: dict[str, list[float]] = {}
+    for _ in range(repeat):
+        for n in sizes:
+            runs.setdefault(f"native {n}", []).append(native_rate(n, steps[n]))
+            runs.setdefault(f"floor {n}", []).append(engine_floor(n, steps[n]))
+        runs.setdefault("single", []).append(env_rate(ENV_ID, 20_000))
+        runs.setdefault("sync 256", []).append(vec_rate(256, "sync", 256 * 40))
+
+    def fmt(v: list[float]) -> str:
+        return f"{statistics.median(v) / 1e3:.1f}k [{min(v) / 1e3:.1f}k, {max(v) / 1e3:.1f}k]"
+
+    def ratio(a: list[float], b: list[float]) -> str:
+        r = [x / y for x, y in zip(a, b)]
+        return f"{statistics.median(r):.2f} [{min(r):.2f}, {max(r):.2f}]"
+
+    print(f"sub-env steps/s, median [min, max] of {repeat} runs; the floor is mujoco.rollout on {os.cpu_count()} threads\n")
+    print("| N | native vector env | engine floor | native / floor |")
+    print("|---|---|---|---|")
+    for n in sizes:
+        target = " (target >= 0.7)" if n in (256, 1024) else ""
+        print(f"| {n} | {fmt(runs[f'native {n}'])} | {fmt(runs[f'floor {n}'])} | {ratio(runs[f'native {n}'], runs[f'floor {n}'])}{target} |")
+    print(f"\none env ({ENV_ID}, gymnasium.make): {fmt(runs['single'])} steps/s")
+    print(f"make_vec(..., 'sync'), 256 sub-envs: {fmt(runs['sync 256'])} sub-env steps/s; native / sync at 256: "
+          f"{ratio(runs['native 256'], runs['sync 256'])} (target >= 20)")
+    print("\nmemory of the vector env, one fresh interpreter each (resident set after reset and 10 steps, less before):")
+    per = []
+    for n in (256, 1024, 4096):
+        out = subprocess.run([sys.executable, "-c", MEMORY, str(n)], capture_output=True, text=True)
+        if out.returncode != 0:
+            raise SystemExit(f"bench_env: memory at N = {n}: {out.stderr.strip().splitlines()[-1:]}")
+        used = int(out.stdout.strip().splitlines()[-1])
+        per.append(used / n)
+        print(f"  N = {n}: {used / 2**20:.0f} MB, {used / n / 1024:.0f} KB per sub-env" + (" (target <= 2048 MB)" if n == 4096 else ""))
+    print(f"  per sub-env, largest / smallest of the three: {max(per) / min(per):.2f} (1 for memory linear in N)")
+    return 0
 
 
 def step_costs(n: int) -> dict[str, float]:
@@ -141,8 +241,11 @@ def main() -> int:
     p.add_argument("--repeat", type=int, default=5)
     p.add_argument("--steps", type=int, default=20_000)
     p.add_argument("--against", default=None, metavar="DIR", help="a checkout to time the single env against, alternating")
+    p.add_argument("--vector", action="store_true", help="the native vector env against the engine floor, one env and sync")
     a = p.parse_args()
     n = a.steps
+    if a.vector:
+        return vector_table(a.repeat)
     if a.against:
         return against(a.against, a.repeat, n)
     env_rate(ENV_ID, 200)  # compile and warm up

@@ -1,7 +1,7 @@
 """Train a Stable-Baselines3 policy on ``quadattitude/AttitudeTrain-v0`` and score it.
 
     pip install ".[rl]"        # stable-baselines3 (and PyTorch, which it pulls in)
-    python benchmarks/train_sb3.py [--algo ppo|sac] [--steps 400000] [--envs 4] [--seed 0] [--out results/sb3]
+    python benchmarks/train_sb3.py [--algo ppo|sac] [--steps 400000] [--envs 64] [--seed 0] [--out results/sb3]
     python benchmarks/train_sb3.py --export DIR    # add policy.json/.npz to an older directory you trust
 
 The training env (:data:`quadattitude.env.TRAIN_KWARGS`): D = 0.1 s, a decision every 10 ms
@@ -9,6 +9,15 @@ The training env (:data:`quadattitude.env.TRAIN_KWARGS`): D = 0.1 s, a decision 
 episodes, starts within 60 deg of the identity at <= 0.5 rad/s, reward the mean of
 -(Psi + 0.1 |Omega|^2 + 0.01 |u|^2) over the 10 ms. Observations and rewards are normalised
 (``VecNormalize``) while training.
+
+The sub-envs are the native vector env (:class:`quadattitude.env.vector.AttitudeVectorEnv`,
+every vehicle in one MuJoCo batch) behind its Stable-Baselines3 adapter
+(:func:`quadattitude.env.sb3_vec.make_sb3_vec_env`). PPO collects ``--rollout`` decisions
+per update (default 8192: 128 steps of each of 64 sub-envs) in minibatches of
+``--batch-size`` (default 1024), 10 epochs: 8 minibatches per epoch. The rest of the
+hyperparameters (a 128x128 MLP, learning rate 3e-4, gamma 0.98, GAE lambda 0.95, clip 0.2)
+are those of the 4-env version of this example, which took 2048 decisions per rollout in
+minibatches of 256.
 
 Written to ``--out``: ``policy.json`` and ``policy.npz`` (the network and its observation
 statistics as plain data: what ``--controllers sb3:DIR`` loads, executing nothing),
@@ -27,6 +36,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from pathlib import Path
@@ -38,6 +48,11 @@ import numpy as np
 import quadattitude as qa
 from quadattitude.controllers.sb3 import save_policy
 from quadattitude.env import TRAIN_ENV_ID, TRAIN_KWARGS, ControllerPolicy
+
+#: Decisions PPO collects per update: 64 sub-envs x 128 steps, in minibatches of BATCH_SIZE, so
+#: 8 minibatches per epoch and 10 epochs.
+ROLLOUT: int = 8192
+BATCH_SIZE: int = 1024
 
 
 def _require_sb3() -> Any:
@@ -154,7 +169,9 @@ def main() -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--algo", choices=("ppo", "sac"), default="ppo")
     p.add_argument("--steps", type=int, default=400_000, help="training decisions in all (default 400,000)")
-    p.add_argument("--envs", type=int, default=4, help="parallel envs (PPO; default 4)")
+    p.add_argument("--envs", type=int, default=64, help=f"sub-envs of the vector env (PPO; default 64; must divide {ROLLOUT})")
+    p.add_argument("--rollout", type=int, default=ROLLOUT, help=f"decisions PPO collects per update, over all sub-envs (default {ROLLOUT})")
+    p.add_argument("--batch-size", type=int, default=None, help=f"the minibatch (default {BATCH_SIZE} for PPO, 256 for SAC)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--eval-starts", type=int, default=50, help="starts of the final comparison (default 50)")
     p.add_argument("--out", default="results/sb3")
@@ -168,24 +185,48 @@ def main() -> int:
         return 0
     if a.export is not None:
         return export_trusted(Path(a.export))
+    n_envs = a.envs if a.algo == "ppo" else 1
+    if a.algo == "ppo" and (n_envs < 1 or a.rollout < n_envs or a.rollout % n_envs):
+        p.error(f"--envs {a.envs}: must divide the {a.rollout} decisions of a PPO rollout (--rollout)")
+    if a.batch_size is None:
+        a.batch_size = BATCH_SIZE if a.algo == "ppo" else 256
+    if a.batch_size < 1:
+        p.error(f"--batch-size {a.batch_size}: must be at least 1")
     sb3 = _require_sb3()
-    from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import VecNormalize
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+
+    from quadattitude.env.sb3_vec import make_sb3_vec_env
 
     out = Path(a.out)
     out.mkdir(parents=True, exist_ok=True)
     torch = sys.modules.get("torch") or __import__("torch")
-    torch.set_num_threads(1)
-    venv = make_vec_env(TRAIN_ENV_ID, n_envs=a.envs if a.algo == "ppo" else 1, seed=a.seed, monitor_dir=str(out / "monitor"))
+    # the env steps on MuJoCo's threads, then the updates run on torch's: one torch thread
+    # while collecting (the policy's small forward passes beside MuJoCo's threads), all cores
+    # for the updates
+    cores = max(1, os.cpu_count() or 1)
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Threads(BaseCallback):
+        def _on_rollout_start(self) -> None:
+            torch.set_num_threads(1)
+
+        def _on_rollout_end(self) -> None:
+            torch.set_num_threads(cores)
+
+        def _on_step(self) -> bool:
+            return True
+
+    (out / "monitor").mkdir(exist_ok=True)
+    venv = VecMonitor(make_sb3_vec_env(TRAIN_ENV_ID, num_envs=n_envs, seed=a.seed), filename=str(out / "monitor" / "vector"))
     venv = VecNormalize(venv, norm_obs=True, norm_reward=True, gamma=0.98)
     if a.algo == "ppo":
-        model = sb3.PPO("MlpPolicy", venv, n_steps=512, batch_size=256, gamma=0.98, gae_lambda=0.95, learning_rate=3e-4,
+        model = sb3.PPO("MlpPolicy", venv, n_steps=a.rollout // n_envs, batch_size=a.batch_size, gamma=0.98, gae_lambda=0.95, learning_rate=3e-4,
                         ent_coef=0.0, clip_range=0.2, n_epochs=10, seed=a.seed, verbose=0,
                         policy_kwargs={"net_arch": [128, 128], "log_std_init": -1.0})
     else:
-        model = sb3.SAC("MlpPolicy", venv, gamma=0.98, learning_rate=3e-4, buffer_size=300_000, batch_size=256, seed=a.seed, verbose=0)
+        model = sb3.SAC("MlpPolicy", venv, gamma=0.98, learning_rate=3e-4, buffer_size=300_000, batch_size=a.batch_size, seed=a.seed, verbose=0)
     t0 = time.perf_counter()
-    model.learn(total_timesteps=a.steps)
+    model.learn(total_timesteps=a.steps, callback=Threads())
     train_s = time.perf_counter() - t0
     model.save(out / "model.zip")
     venv.save(str(out / "vecnormalize.pkl"))
@@ -228,7 +269,7 @@ def main() -> int:
     eval_s = time.perf_counter() - t1
     lines = [
         f"{a.algo.upper()} on {TRAIN_ENV_ID}: {a.steps:,} decisions ({a.steps / 100 / 3600:.2f} h of simulated flight), "
-        f"{a.envs if a.algo == 'ppo' else 1} env(s), seed {a.seed}; trained in {train_s / 60:.1f} min, evaluated in {eval_s:.0f} s",
+        f"{n_envs} sub-env(s) of the native vector env" + (f", rollout {a.rollout}, minibatch {a.batch_size}" if a.algo == "ppo" else "") + f", seed {a.seed}; trained in {train_s / 60:.1f} min, evaluated in {eval_s:.0f} s",
         "",
         f"From the same {len(seeds)} starts (mean start error {results['zero action']['start_error_deg_mean']:.1f} deg), after 3 s:",
         "",

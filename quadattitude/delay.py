@@ -141,6 +141,28 @@ class DelayLine:
                 slots = np.arange(-n, 0) % self._L
                 self._buf[b, slots] = h
 
+    def reset_rows(self, rows: ArrayLike, history: ArrayLike | None = None) -> None:
+        """Empty the streams of the boolean mask ``rows`` (B,), the others going on: from the
+        next :meth:`push` on, a reset stream delivers its pre-history (zeros, or ``history``
+        (n, N, n_inputs) for its n rows, oldest first), then its own commands, exactly as
+        after :meth:`reset` (the vector env's autoreset of one sub-env). Needs one delay."""
+        mask = np.asarray(rows, dtype=bool)
+        if mask.shape != (self.batch_size,):
+            raise ValueError(f"rows must be a boolean mask of shape ({self.batch_size},), got {mask.shape}")
+        # the next push at step k reads slot (k - N) % L, which only a push after the
+        # reset can have filled: the N slots before k hold the pre-history
+        self._buf[mask] = 0.0
+        if history is not None:
+            n = self.delay_steps
+            if not isinstance(n, int):
+                raise ValueError("reset_rows with a history needs one delay for every stream")
+            h = np.asarray(history, dtype=float)
+            if h.shape != (int(mask.sum()), n, self.n_inputs):
+                raise ValueError(f"history must have shape ({int(mask.sum())}, {n}, {self.n_inputs}), got {h.shape}")
+            if n:
+                slots = (self._k + np.arange(-n, 0)) % self._L
+                self._buf[np.ix_(np.flatnonzero(mask), slots)] = h
+
     def push(self, command: ArrayLike) -> NDArray[np.float64]:
         """Issue this step's command and return the command applied during this step.
 
@@ -242,17 +264,43 @@ class JitterDelayLine:
         self._buf[:] = 0.0
         self._k = 0
         self._u = np.empty((self.batch_size, self.CHUNK, 2))
-        self._at = self.CHUNK
+        self._at = np.full(self.batch_size, self.CHUNK, dtype=np.int64)  # each row's next uniform
+        self._start = np.zeros(self.batch_size, dtype=np.int64)  # the step each row was reset at
         self.lag = self._draw(self._next()[:, 1])
         self._applied = np.full(self.batch_size, np.iinfo(np.int64).min // 2, dtype=np.int64)
 
-    def _next(self) -> NDArray[np.float64]:
-        if self._at == self.CHUNK:
-            for b, g in enumerate(self._rngs):
-                self._u[b] = g.random((self.CHUNK, 2))
-            self._at = 0
-        u = self._u[:, self._at]
-        self._at += 1
+    def reset_rows(self, rows: ArrayLike, rngs: Sequence[np.random.Generator]) -> None:
+        """Restart the rows of the boolean mask ``rows`` (B,), one generator each (in row
+        order), the others going on: each restarted row then applies what a line
+        :meth:`reset` with that generator would (its first lag drawn now, zeros until its
+        first command gets through)."""
+        mask = np.asarray(rows, dtype=bool)
+        ids = np.flatnonzero(mask)
+        if mask.shape != (self.batch_size,) or len(rngs) != len(ids):
+            raise ValueError(f"reset_rows needs a mask of shape ({self.batch_size},) and one generator per row it sets, "
+                             f"got {mask.shape} and {len(rngs)}")
+        for b, g in zip(ids.tolist(), rngs):
+            self._rngs[b] = g
+        self._buf[mask] = 0.0
+        self._at[mask] = self.CHUNK
+        self._start[mask] = self._k
+        self.lag = np.where(mask, self._draw(self._next(mask)[:, 1]), self.lag)
+        self._applied[mask] = np.iinfo(np.int64).min // 2
+
+    def _next(self, rows: NDArray[np.bool_] | None = None) -> NDArray[np.float64]:
+        """The next (hold, lag) uniforms of every row, advancing only ``rows`` (all when None);
+        the entries of the other rows are not theirs to use."""
+        at = self._at
+        need = at == self.CHUNK if rows is None else (at == self.CHUNK) & rows
+        if need.any():
+            for b in np.flatnonzero(need).tolist():
+                self._u[b] = self._rngs[b].random((self.CHUNK, 2))
+            at[need] = 0
+        u = self._u[self._rows, np.minimum(at, self.CHUNK - 1)]
+        if rows is None:
+            at += 1
+        else:
+            at[rows] += 1
         return u
 
     def _draw(self, u: NDArray[np.float64]) -> NDArray[np.int64]:
@@ -264,15 +312,20 @@ class JitterDelayLine:
         if u.shape != (self.batch_size, self.n_inputs):
             raise ValueError(f"command must have shape {(self.batch_size, self.n_inputs)}, got {u.shape}")
         k = self._k
-        if k:
-            z = self._next()
+        live = self._start < k  # rows past the first step since their reset: they may redraw
+        if live.any():
+            every = bool(live.all())
+            z = self._next(None if every else live)
             redraw = z[:, 0] >= self.hold_prob
+            if not every:
+                redraw &= live
             if redraw.any():
                 self.lag = np.where(redraw, self._draw(z[:, 1]), self.lag)
         self._buf[:, k % self._L] = u
         a = np.maximum(self._applied, k - self.lag)
         self._applied = a
-        out = np.where((a >= 0)[:, None], self._buf[self._rows, a % self._L], 0.0)
+        # commands issued before a row's reset are not its own: its pre-history is zeros
+        out = np.where((a >= self._start)[:, None], self._buf[self._rows, a % self._L], 0.0)
         self._k += 1
         return out
 

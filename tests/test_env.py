@@ -370,9 +370,9 @@ def test_step_mujoco_rejects_ends_the_episode(tmp_path, monkeypatch):
     np.testing.assert_array_equal(obs, obs0)  # the last state MuJoCo accepted
 
 
-def test_vector_envs_sync_and_async_agree():
+def test_vector_envs_sync_async_and_native_agree():
     results = {}
-    for mode in ("sync", "async"):
+    for mode in ("sync", "async", "vector_entry_point"):
         envs = gymnasium.make_vec(ENV_ID, num_envs=2, vectorization_mode=mode, delay=0.05)
         policy = ControllerPolicy(Predictor(delay_model=0.05))
         obs, _ = envs.reset(seed=[1, 2])
@@ -388,6 +388,7 @@ def test_vector_envs_sync_and_async_agree():
         envs.close()
         results[mode] = np.array(trace)
     np.testing.assert_array_equal(results["sync"], results["async"])
+    np.testing.assert_array_equal(results["sync"], results["vector_entry_point"])
     assert not np.array_equal(results["sync"][:, 0], results["sync"][:, 1])
 
 

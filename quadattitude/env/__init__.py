@@ -5,8 +5,10 @@
 :class:`~quadattitude.plant.BatchPlant` of one) behind
 :class:`~quadattitude.env.wrappers.InputDelay` (the core's FIFO delay line). Modules:
 ``attitude`` (the env), ``wrappers`` (the delay), ``policy`` (controllers as policies),
-``registration`` (the ids; ``import quadattitude`` registers them). ``quadattitude/AttitudeTrain-v0``
-is the same env set up for learning: 10 ms decisions, 3 s episodes, bounded starts.
+``registration`` (the ids; ``import quadattitude`` registers them), ``vector`` (the native vector env
+that ``gymnasium.make_vec`` returns: every sub-env in one MuJoCo batch), ``sb3_vec`` (it as a
+Stable-Baselines3 ``VecEnv``). ``quadattitude/AttitudeTrain-v0`` is the same env set up for
+learning: 10 ms decisions, 3 s episodes, bounded starts.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ from .attitude import (
 )
 from .policy import ControllerPolicy, state_from_observation
 from .registration import ENV_ID, TRAIN_ENV_ID, TRAIN_KWARGS, make_attitude_env, register_envs
+from .vector import AttitudeVectorEnv
 from .wrappers import ControlPeriod, InputDelay
 
 __all__ = [
@@ -31,6 +34,7 @@ __all__ = [
     "TRAIN_KWARGS",
     "ControlPeriod",
     "AttitudeEnv",
+    "AttitudeVectorEnv",
     "ControllerPolicy",
     "InputDelay",
     "make_attitude_env",

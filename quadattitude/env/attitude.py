@@ -40,6 +40,7 @@ __all__ = [
     "DEFAULT_RATE_WEIGHT",
     "DEFAULT_TORQUE_WEIGHT",
     "DEFAULT_INIT_MAX_RATE",
+    "initial_state",
 ]
 
 #: Default input delay D in s: the paper's headline case (section 5).
@@ -301,7 +302,9 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         # |u| that takes |Omega| from 0 to the observation bound in one step about the
         # lightest axis: no finite controller needs more, so the torque cost is capped there
         self._torque_cost_cap = float(_OMEGA_OBS_BOUND * np.min(moments) / CONTROL_DT)
-        self._scalars = np.empty(3)  # env_readout's tr R, |Omega|, capped |u|
+        self._scalars = np.empty((1, 6))  # env_readout's tr R, |Omega|, capped |u|, the reward's terms, the reward
+        self._one = np.ones(1, dtype=bool)  # env_readout's rows: the batch of one
+        self._total = np.zeros(1)  # env_readout's running sum (unused here)
         self._zero_torque = np.zeros(3)
         self._torque_cmd = np.zeros((1, 3))  # the plant's command, N m, (batch of one, 3)
         self.action_space = spaces.Box(low=-1.0, high=1.0, shape=(3,), dtype=self.dtype)
@@ -392,13 +395,9 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         diverged = self.plant.done  # the batch of one has stopped: its row diverged
 
         # the time of the new state (time_s's rule, which only a diverged step needs)
-        obs, info, torque_norm = self._readout(torque_applied, self.time_s if diverged else self._steps * CONTROL_DT)
         # the costs of a diverged step are capped at the observation bound (rate) and at
         # the torque that bound takes one step to reach (torque), so every reward is finite
-        rate = min(info["rate_norm_rad_s"], _OMEGA_OBS_BOUND) if math.isfinite(info["rate_norm_rad_s"]) else _OMEGA_OBS_BOUND
-        cost_rate = self.rate_weight * rate * rate
-        cost_torque = self.torque_weight * min(torque_norm, self._torque_cost_cap) ** 2
-        reward = -(min(info["psi"], 2.0) + cost_rate + cost_torque)
+        obs, info, (cost_rate, cost_torque, reward) = self._readout(torque_applied, self.time_s if diverged else self._steps * CONTROL_DT)
         self._terminated = diverged
         info.update(cost_rate=cost_rate, cost_torque=cost_torque, torque_applied_Nm=torque_applied, diverged=diverged)
         if diverged:
@@ -435,9 +434,10 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
 
     # -- internals ------------------------------------------------------------------------
 
-    def _readout(self, torque_applied: NDArray[np.float64], t_s: float) -> tuple[NDArray[np.float64], dict[str, Any], float]:
-        """The observation, the state's info and |min(|u|, cap)| of the applied torque, from
-        one kernel call (:func:`quadattitude.plant._kernels.env_readout`).
+    def _readout(self, torque_applied: NDArray[np.float64], t_s: float) -> tuple[NDArray[np.float64], dict[str, Any], list[float]]:
+        """The observation, the state's info and the reward's (cost_rate, cost_torque, reward)
+        for the applied torque, from one kernel call (:func:`quadattitude.plant._kernels.env_readout`,
+        the vector env's too).
 
         The observation is what the controller of ``quadattitude.simulate`` sees: the
         measured state (the true one with perfect sensors), bit for bit. Only the terminal
@@ -446,10 +446,12 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         reward and termination use the true state, never the measured one.
         """
         p = self.plant
-        obs = np.empty(12)
-        _plant_kernels.env_readout(p.R_measured, p.omega_measured, p.R, p.omega_body, torque_applied, self._obs_high,
-                                   self._torque_cost_cap, obs, self._scalars)
-        tr, rate_norm, torque_norm = self._scalars.tolist()
+        obs = np.empty((1, 12))
+        _plant_kernels.env_readout(p.R_measured, p.omega_measured, p.R, p.omega_body, torque_applied[None], self._obs_high,
+                                   self._torque_cost_cap, _OMEGA_OBS_BOUND, self.rate_weight, self.torque_weight, self._one,
+                                   obs, self._scalars, self._total)
+        obs = obs[0]
+        tr, rate_norm, _, cost_rate, cost_torque, reward = self._scalars[0].tolist()
         # psi and theta from one trace, bit for bit as so3.psi and so3.attitude_error_angle
         # (np.trace adds the diagonal in the kernel's order; this clip lets a NaN through)
         c = 0.5 * (tr - 1.0)
@@ -462,35 +464,42 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
             "attitude_error_rad": float(np.arccos(c)),
             "rate_norm_rad_s": rate_norm,
         }
-        return (obs if self.dtype == np.float64 else obs.astype(self.dtype)), info, torque_norm
+        return (obs if self.dtype == np.float64 else obs.astype(self.dtype)), info, [cost_rate, cost_torque, reward]
 
     def _initial_state(self, options: dict[str, Any]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        if not isinstance(options, dict):
-            raise ValueError(f"reset options must be a dict, got {options!r}")
-        unknown = sorted(set(options) - set(_RESET_OPTIONS))
-        if unknown:
-            raise ValueError(f"unknown reset option(s) {unknown}; valid options: {', '.join(_RESET_OPTIONS)}")
-        initial = options.get("initial", "random")
-        if initial not in ("random", "paper"):
-            raise ValueError(f"options['initial'] must be 'random' or 'paper', got {initial!r}")
-        if initial == "paper" and ("max_angle_rad" in options or "max_rate_rad_s" in options):
-            raise ValueError("max_angle_rad and max_rate_rad_s bound the random start; they do not apply to initial='paper'")
-        max_angle = _angle_bound(options.get("max_angle_rad", self.init_max_angle_rad), "max_angle_rad")
-        max_rate = _rate_bound(options.get("max_rate_rad_s", self.init_max_rate_rad_s), "max_rate_rad_s")
-        if initial == "random":
-            quat_wxyz, omega_body = sample_initial_state(self.np_random, max_angle, max_rate)
-        else:
-            quat_wxyz, omega_body = matrix_to_quat_wxyz(PAPER_R0), PAPER_OMEGA0.copy()
-        if "R0" in options:
-            quat_wxyz = matrix_to_quat_wxyz(_validate.rotation(options["R0"], "R0"))
-        if "omega0" in options:
-            omega_body = _validate.finite_vector(options["omega0"], (3,), "omega0").copy()
-            rate = float(np.linalg.norm(omega_body))
-            if rate > DIVERGED_RATE:
-                raise ValueError(
-                    f"omega0 = {omega_body.tolist()} has |omega0| = {rate:g} rad/s > {DIVERGED_RATE:g} rad/s: "
-                    "the episode would start diverged"
-                )
-        return quat_wxyz, omega_body
+        return initial_state(self.np_random, options, self.init_max_angle_rad, self.init_max_rate_rad_s)
+
+
+def initial_state(rng: np.random.Generator, options: dict[str, Any], init_max_angle_rad: float, init_max_rate_rad_s: float
+                  ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """An episode's start (quat_wxyz, omega_body) from the reset ``options`` (the class doc),
+    drawn from ``rng`` when random: the single env's and each sub-env's of the vector env."""
+    if not isinstance(options, dict):
+        raise ValueError(f"reset options must be a dict, got {options!r}")
+    unknown = sorted(set(options) - set(_RESET_OPTIONS))
+    if unknown:
+        raise ValueError(f"unknown reset option(s) {unknown}; valid options: {', '.join(_RESET_OPTIONS)}")
+    initial = options.get("initial", "random")
+    if initial not in ("random", "paper"):
+        raise ValueError(f"options['initial'] must be 'random' or 'paper', got {initial!r}")
+    if initial == "paper" and ("max_angle_rad" in options or "max_rate_rad_s" in options):
+        raise ValueError("max_angle_rad and max_rate_rad_s bound the random start; they do not apply to initial='paper'")
+    max_angle = _angle_bound(options.get("max_angle_rad", init_max_angle_rad), "max_angle_rad")
+    max_rate = _rate_bound(options.get("max_rate_rad_s", init_max_rate_rad_s), "max_rate_rad_s")
+    if initial == "random":
+        quat_wxyz, omega_body = sample_initial_state(rng, max_angle, max_rate)
+    else:
+        quat_wxyz, omega_body = matrix_to_quat_wxyz(PAPER_R0), PAPER_OMEGA0.copy()
+    if "R0" in options:
+        quat_wxyz = matrix_to_quat_wxyz(_validate.rotation(options["R0"], "R0"))
+    if "omega0" in options:
+        omega_body = _validate.finite_vector(options["omega0"], (3,), "omega0").copy()
+        rate = float(np.linalg.norm(omega_body))
+        if rate > DIVERGED_RATE:
+            raise ValueError(
+                f"omega0 = {omega_body.tolist()} has |omega0| = {rate:g} rad/s > {DIVERGED_RATE:g} rad/s: "
+                "the episode would start diverged"
+            )
+    return quat_wxyz, omega_body
 
 

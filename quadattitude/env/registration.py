@@ -125,6 +125,7 @@ def register_envs() -> None:
         gymnasium.register(
             id=ENV_ID,
             entry_point="quadattitude.env:make_attitude_env",
+            vector_entry_point="quadattitude.env.vector:make_attitude_vector_env",
             max_episode_steps=_validate.horizon_steps(DEFAULT_HORIZON_S, CONTROL_DT),
             nondeterministic=False,
         )
@@ -132,6 +133,7 @@ def register_envs() -> None:
         gymnasium.register(
             id=TRAIN_ENV_ID,
             entry_point="quadattitude.env:make_attitude_env",
+            vector_entry_point="quadattitude.env.vector:make_attitude_vector_env",
             max_episode_steps=round(TRAIN_HORIZON_S / float(TRAIN_KWARGS["control_period_s"])),  # type: ignore[arg-type]
             nondeterministic=False,
             kwargs=dict(TRAIN_KWARGS),

@@ -242,32 +242,57 @@ def record(k, R, omega, u_cmd, u_app, end, angle, rate, tnorm, R_rec, w_rec, cmd
 
 
 @njit(cache=True)
-def env_readout(R_meas, w_meas, R, w, u_app, high, torque_cap, obs, out):  # pragma: no cover - compiled
-    """The Gymnasium env's per-step readout of row 0 in one call (numpy's calls on 3-vectors
-    cost more than their arithmetic): ``obs`` (12,) the measured R (row-major) and Omega,
-    an entry outside ``[-high, high]`` clipped into it (NaN to 0, as ``np.nan_to_num`` then
-    ``np.clip``); ``out`` (3,) tr R of the true state (the diagonal summed in order, as
-    ``np.trace``), |Omega| and |min(|u|, cap)| for the applied torque ``u_app`` (3,), a
-    non-finite entry counted as the cap."""
-    for i in range(3):
-        for j in range(3):
-            obs[3 * i + j] = R_meas[0, i, j]
-        obs[9 + i] = w_meas[0, i]
-    for i in range(12):
-        x = obs[i]
-        h = high[i]
-        if not abs(x) <= h:  # also a NaN
-            if x != x:
-                x = 0.0
-            obs[i] = min(max(x, -h), h)
-    out[0] = R[0, 0, 0] + R[0, 1, 1] + R[0, 2, 2]
-    out[1] = math.sqrt(w[0, 0] * w[0, 0] + w[0, 1] * w[0, 1] + w[0, 2] * w[0, 2])
-    s = 0.0
-    for i in range(3):
-        u = u_app[i]
-        a = min(abs(u), torque_cap) if math.isfinite(u) else torque_cap
-        s += a * a
-    out[2] = math.sqrt(s)
+def env_readout(R_meas, w_meas, R, w, u_app, high, torque_cap, rate_cap, rate_weight, torque_weight, rows, obs, out, total):  # pragma: no cover - compiled
+    """The Gymnasium envs' per-step readout and reward of every row b with ``rows[b]`` in one
+    call (numpy's calls on small arrays cost more than their arithmetic; the single env is a
+    batch of one, the vector env a batch of its sub-envs, so both read out and reward alike).
+
+    ``obs[b]`` (B, 12): the measured R (row-major) and Omega, an entry outside
+    ``[-high, high]`` clipped into it (NaN to 0, as ``np.nan_to_num`` then ``np.clip``).
+    ``out[b]`` (B, 6): tr R of the true state (the diagonal summed in order, as ``np.trace``),
+    |Omega|, |min(|u|, cap)| for the applied torque ``u_app[b]`` (a non-finite entry counted
+    as the cap), then the reward's terms ``w r^2`` (r = min(|Omega|, rate_cap), rate_cap for a
+    non-finite rate) and ``c t^2`` (t = min(|u|, torque_cap)) and the reward
+    ``-(min(Psi, 2) + w r^2 + c t^2)`` with ``Psi = (3 - tr R) / 2`` (the env's doc), which is
+    also added to ``total[b]``. A NaN Psi stays NaN. Rows with ``rows[b]`` False are left as
+    they are.
+    """
+    for b in range(obs.shape[0]):
+        if not rows[b]:
+            continue
+        for i in range(3):
+            for j in range(3):
+                obs[b, 3 * i + j] = R_meas[b, i, j]
+            obs[b, 9 + i] = w_meas[b, i]
+        for i in range(12):
+            x = obs[b, i]
+            h = high[i]
+            if not abs(x) <= h:  # also a NaN
+                if x != x:
+                    x = 0.0
+                obs[b, i] = min(max(x, -h), h)
+        tr = R[b, 0, 0] + R[b, 1, 1] + R[b, 2, 2]
+        rate = math.sqrt(w[b, 0] * w[b, 0] + w[b, 1] * w[b, 1] + w[b, 2] * w[b, 2])
+        s = 0.0
+        for i in range(3):
+            u = u_app[b, i]
+            a = min(abs(u), torque_cap) if math.isfinite(u) else torque_cap
+            s += a * a
+        tnorm = math.sqrt(s)
+        r = (rate_cap if rate_cap < rate else rate) if math.isfinite(rate) else rate_cap
+        cost_rate = rate_weight * r * r
+        t = torque_cap if torque_cap < tnorm else tnorm
+        cost_torque = torque_weight * (t * t)
+        psi = 0.5 * (3.0 - tr)
+        p = 2.0 if 2.0 < psi else psi  # Python's min(psi, 2.0): a NaN stays NaN
+        reward = -(p + cost_rate + cost_torque)
+        out[b, 0] = tr
+        out[b, 1] = rate
+        out[b, 2] = tnorm
+        out[b, 3] = cost_rate
+        out[b, 4] = cost_torque
+        out[b, 5] = reward
+        total[b] += reward
 
 
 def warm_up() -> None:
@@ -292,4 +317,4 @@ def warm_up() -> None:
     end = np.zeros(1, dtype=np.int64)
     s = np.empty((1, 1))
     record(0, R, w, w, w, end, s, s.copy(), s.copy(), np.empty((1, 1, 3, 3)), np.empty((1, 1, 3)), np.empty((1, 1, 3)), np.empty((1, 1, 3)))
-    env_readout(R, w, R, w, np.zeros(3), np.ones(12), 1.0, np.empty(12), np.empty(3))
+    env_readout(R, w, R, w, np.zeros((1, 3)), np.ones(12), 1.0, 1.0, 0.1, 0.1, alive, np.empty((1, 12)), np.empty((1, 6)), np.zeros(1))

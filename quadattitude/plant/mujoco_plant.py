@@ -191,6 +191,7 @@ class BatchPlant:
         self._rose = np.zeros(self._warning.shape[:2], dtype=bool)
         self._code = np.zeros(B, dtype=np.int8)
         self._reasons: dict[int, str] = {}
+        self._rows = np.arange(B)
         self.reset(np.tile([1.0, 0.0, 0.0, 0.0], (B, 1)), np.zeros((B, 3)))
 
     # -- episode ---------------------------------------------------------------------------
@@ -204,39 +205,83 @@ class BatchPlant:
         :data:`NOISE_CHUNK` samples x 9 normals (gyro noise, attitude noise, gust). Inputs
         are trusted (validate at the caller); the step count restarts at 0.
         """
-        self._sim.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
-        self._qpos[:] = quat_wxyz
-        self._qvel[:] = omega_body
-        self._ctrl[:] = 0.0
-        if self._act is not None:
-            # the motors start in equilibrium: zero torque, or the rotors at hover thrust
-            self._act[:] = self._hover if self.rotors else 0.0
         B = self.batch_size
+        self.k = 0
+        self.saturated_steps = np.zeros(B, dtype=np.int64)  # control periods with an actuator at its limit
+        self.end = np.full(B, NOT_ENDED, dtype=np.int64)
+        self.alive = np.ones(B, dtype=bool)
+        #: (B,) the step count at which each row's episode started (0 after :meth:`reset`)
+        self.start = np.zeros(B, dtype=np.int64)
+        self._reasons = {}
+        self._warn_seen = np.zeros(self._warning.shape[:2], dtype=self._warning.dtype)
         if self._noisy or self._disturbed:
-            seq = [episode_seed(0, b) for b in range(B)] if seeds is None else list(seeds)
-            if len(seq) != B:
-                raise ValueError(f"{len(seq)} seeds for a batch of {B}")
-            self._rngs = [np.random.default_rng(s) for s in seq]
-            self.gyro_bias = self._bias_sigma * np.array([g.standard_normal(3) for g in self._rngs])
             self._z = np.empty((B, NOISE_CHUNK, 9))
-            self._z_at = NOISE_CHUNK  # draw on first use
-            z0 = self._normals()
-            self.gust_Nm = self._gust_sigma * z0[:, 6:9]  # stationary starts
-            self.attitude_error_rad = self._sigma_R * z0[:, 3:6] if self._att_gm is not None else None
+            self._z_at = np.full(B, NOISE_CHUNK, dtype=np.int64)  # each row's next sample: draw on first use
+            self._z_sync = True  # every row at the same sample (then one slice serves them all)
+            self.gust_Nm = np.zeros((B, 3))
+            self.gyro_bias = np.zeros((B, 3))
+            self.attitude_error_rad = np.zeros((B, 3)) if self._att_gm is not None else None
         else:
             self.gyro_bias = np.zeros((B, 3))
             self.gust_Nm = np.zeros((B, 3))
             self.attitude_error_rad = None
-        self.k = 0
-        #: (B,) control periods in which any actuator of the row was at its limit
-        self.saturated_steps = np.zeros(self.batch_size, dtype=np.int64)
-        self.end = np.full(self.batch_size, NOT_ENDED, dtype=np.int64)
-        self.alive = np.ones(self.batch_size, dtype=bool)
-        self._n_alive = self.batch_size
-        self._alive_ids: NDArray[np.int32] | None = None  # None: all rows
-        self._code[:] = _kernels.OK
-        self._reasons = {}
-        self._warn_seen = np.ascontiguousarray(self._warning[:, :, 1])
+        self._restart(np.ones(B, dtype=bool), quat_wxyz, omega_body, seeds)
+
+    def reset_rows(self, rows: ArrayLike, quat_wxyz: ArrayLike, omega_body: ArrayLike,
+                   seeds: Sequence[np.random.SeedSequence] | None = None) -> None:
+        """Start only the rows of the boolean mask ``rows`` (B,) again, the others going on.
+
+        ``quat_wxyz`` (n, 4), ``omega_body`` (n, 3) and ``seeds`` (n) are for those n rows in
+        row order. A restarted row runs exactly as after :meth:`reset` with its seed; its
+        samples count from :attr:`start` ``[b]`` (the step count now), and ``end[b]`` stays on
+        the plant's count. The vector env's autoreset of one sub-env.
+        """
+        mask = np.asarray(rows, dtype=bool)
+        if mask.shape != (self.batch_size,):
+            raise ValueError(f"rows must be a boolean mask of shape ({self.batch_size},), got {mask.shape}")
+        if not mask.any():
+            return
+        if self._noisy or self._disturbed:
+            self._z_sync = False
+        self.saturated_steps[mask] = 0
+        self.end[mask] = NOT_ENDED
+        self.alive |= mask
+        self.start[mask] = self.k
+        for i in np.flatnonzero(mask).tolist():
+            self._reasons.pop(i, None)
+        self._restart(mask, quat_wxyz, omega_body, seeds)
+
+    def _restart(self, mask: NDArray[np.bool_], quat_wxyz: ArrayLike, omega_body: ArrayLike,
+                 seeds: Sequence[np.random.SeedSequence] | None) -> None:
+        """The state of the rows of ``mask``: MuJoCo's, the motors', the random effects'."""
+        every = bool(mask.all())
+        ids = np.flatnonzero(mask)
+        self._sim.reset(None if every else ids.astype(np.int32), stage=mujoco.mjtStage.mjSTAGE_NONE)
+        self._qpos[mask] = quat_wxyz
+        self._qvel[mask] = omega_body
+        self._ctrl[mask] = 0.0
+        if self._act is not None:
+            # the motors start in equilibrium: zero torque, or the rotors at hover thrust
+            self._act[mask] = self._hover if self.rotors else 0.0
+        if self._noisy or self._disturbed:
+            seq = [episode_seed(0, b) for b in ids.tolist()] if seeds is None else list(seeds)
+            if len(seq) != len(ids):
+                raise ValueError(f"{len(seq)} seeds for {len(ids)} rows")
+            if every:
+                self._rngs = [np.random.default_rng(s) for s in seq]
+            else:
+                for b, s in zip(ids.tolist(), seq):
+                    self._rngs[b] = np.random.default_rng(s)
+            self.gyro_bias[mask] = self._bias_sigma[mask] * np.array([self._rngs[b].standard_normal(3) for b in ids.tolist()])
+            self._z_at[mask] = NOISE_CHUNK  # draw on first use
+            z0 = self._normals(None if every else mask)
+            self.gust_Nm[mask] = (self._gust_sigma * z0[:, 6:9])[mask]  # stationary starts
+            if self.attitude_error_rad is not None:
+                self.attitude_error_rad[mask] = (self._sigma_R * z0[:, 3:6])[mask]
+        self._n_alive = int(self.alive.sum())
+        self._alive_ids = None if self._n_alive == self.batch_size else np.flatnonzero(self.alive).astype(np.int32)
+        self._code[mask] = _kernels.OK
+        self._warn_seen[mask] = self._warning[mask, :, 1]
 
     @property
     def quat_wxyz(self) -> NDArray[np.float64]:
@@ -266,8 +311,12 @@ class BatchPlant:
 
     # -- one control period ----------------------------------------------------------------
 
-    def sense(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def sense(self, rows: NDArray[np.bool_] | None = None) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Read the state at t_k; return what the controller measures, (R (B,3,3), omega_body (B,3)).
+
+        ``rows`` (a boolean mask (B,)) senses only those rows, the others keeping what their
+        last sense measured and their noise streams where they were: the first sample of rows
+        just restarted by :meth:`reset_rows`, while the others have sensed this step already.
 
         The true state is in :attr:`R` and :attr:`omega_body`; the measured one (returned,
         also :attr:`R_measured`, :attr:`omega_measured`) adds the IMU errors of the
@@ -292,8 +341,11 @@ class BatchPlant:
                     float(self._bound[b]), self._code[row], self._prev_qpos[row], self._prev_qvel[row],
                     self._warning[row], self._warn_seen[row], self._rose[row],
                 )
+        if rows is not None and (self._noisy or self._disturbed):
+            kept = (self._zk.copy(), self.R_measured.copy(), self.omega_measured.copy(),
+                    None if self.attitude_error_rad is None else self.attitude_error_rad.copy())
         if self._noisy or self._disturbed:
-            self._zk = self._normals()
+            self._zk = self._normals(rows)
         if self._noisy:
             # the IMU: gyro = Omega + bias + white noise; attitude estimate = R exp(hat(n))
             z = self._zk
@@ -308,6 +360,11 @@ class BatchPlant:
                 np.matmul(self.R, exp_so3(self._sigma_R * z[:, 3:6]), out=self.R_measured)
             else:
                 np.copyto(self.R_measured, self.R)
+        if rows is not None and (self._noisy or self._disturbed):
+            others = ~rows
+            for now, before in zip((self._zk, self.R_measured, self.omega_measured, self.attitude_error_rad), kept):
+                if before is not None:
+                    now[others] = before[others]
         if nbad:
             bad = self._code != _kernels.OK
             rejected = bad & self.alive & (self._code == _kernels.MUJOCO_WARNING)
@@ -337,7 +394,12 @@ class BatchPlant:
             if _kernels.actuate(self._thrust_cmd, self._ctrl, self._thrust, self._lo, self._hi, self.alive, self._code, self._no_count):
                 self._stop(self._code != _kernels.OK)
             thrust = self._act if self._act is not None else self._thrust
-            np.matmul(thrust, self._alloc_tau_T, out=self._applied)  # the body torque they give
+            # the body torque they give, T (B, 4) @ A (4, 3) summed rotor by rotor: the same
+            # sum for a row whatever the batch size (a BLAS matmul orders it by the batch's)
+            A = self._alloc_tau_T
+            np.multiply(thrust[:, 0:1], A[0], out=self._applied)
+            for j in range(1, A.shape[0]):
+                self._applied += thrust[:, j : j + 1] * A[j]
         else:
             if _kernels.actuate(torque_cmd, self._ctrl, self._applied, self._lo, self._hi, self.alive, self._code, self.saturated_steps):
                 self._stop(self._code != _kernels.OK)
@@ -379,14 +441,27 @@ class BatchPlant:
 
     # -- internals -------------------------------------------------------------------------
 
-    def _normals(self) -> NDArray[np.float64]:
-        """The next sample of 9 standard normals per row, (B, 9), from each row's generator."""
-        if self._z_at == NOISE_CHUNK:
-            for b, g in enumerate(self._rngs):
-                self._z[b] = g.standard_normal((NOISE_CHUNK, 9))
-            self._z_at = 0
-        z = self._z[:, self._z_at]
-        self._z_at += 1
+    def _normals(self, rows: NDArray[np.bool_] | None = None) -> NDArray[np.float64]:
+        """The next sample of 9 standard normals per row, (B, 9), from each row's generator,
+        advancing only ``rows`` (all when None; the other rows' entries are not theirs)."""
+        at = self._z_at
+        if rows is None and self._z_sync:  # one sample index for all: a view of the chunk
+            i = int(at[0])
+            if i == NOISE_CHUNK:
+                for b, g in enumerate(self._rngs):
+                    self._z[b] = g.standard_normal((NOISE_CHUNK, 9))
+                at[:] = i = 0
+            at += 1
+            return self._z[:, i]
+        need = at == NOISE_CHUNK if rows is None else (at == NOISE_CHUNK) & rows
+        for b in np.flatnonzero(need).tolist():
+            self._z[b] = self._rngs[b].standard_normal((NOISE_CHUNK, 9))
+        at[need] = 0
+        z = self._z[self._rows, np.minimum(at, NOISE_CHUNK - 1)]
+        if rows is None:
+            at += 1
+        else:
+            at[rows] += 1
         return z
 
     def _stop(self, rows: NDArray[np.bool_], at: int | None = None) -> None:
