@@ -145,6 +145,7 @@ def vector_table(repeat: int) -> int:
             runs.setdefault(f"native {n}", []).append(native_rate(n, steps[n]))
             runs.setdefault(f"floor {n}", []).append(engine_floor(n, steps[n]))
         runs.setdefault("single", []).append(env_rate(ENV_ID, 20_000))
+        runs.setdefault("sync 16", []).append(vec_rate(16, "sync", 16 * 400))
         runs.setdefault("sync 256", []).append(vec_rate(256, "sync", 256 * 40))
 
     def fmt(v: list[float]) -> str:
@@ -161,8 +162,10 @@ def vector_table(repeat: int) -> int:
         target = " (target >= 0.7)" if n in (256, 1024) else ""
         print(f"| {n} | {fmt(runs[f'native {n}'])} | {fmt(runs[f'floor {n}'])} | {ratio(runs[f'native {n}'], runs[f'floor {n}'])}{target} |")
     print(f"\none env ({ENV_ID}, gymnasium.make): {fmt(runs['single'])} steps/s")
-    print(f"make_vec(..., 'sync'), 256 sub-envs: {fmt(runs['sync 256'])} sub-env steps/s; native / sync at 256: "
-          f"{ratio(runs['native 256'], runs['sync 256'])} (target >= 20)")
+    for n in (16, 256):
+        print(f"make_vec(..., 'sync'), {n} sub-envs: {fmt(runs[f'sync {n}'])} sub-env steps/s; native / sync: "
+              f"{ratio(runs[f'native {n}'], runs[f'sync {n}'])}" + (" (target >= 20)" if n == 256 else "")
+              + f"; engine floor / sync: {ratio(runs[f'floor {n}'], runs[f'sync {n}'])}")
     print("\nmemory of the vector env, one fresh interpreter each (resident set after reset and 10 steps, less before):")
     per = []
     for n in (256, 1024, 4096):

@@ -29,14 +29,16 @@ from ..model import CONTROL_DT
 from ..plant import BatchPlant
 from ..plant import _kernels as _plant_kernels
 from ..plant.params import episode_seed
+from ._vector_info import clean, masked, merge, state_info
 from .attitude import _OMEGA_OBS_BOUND, AttitudeEnv, initial_state
 from .registration import make_attitude_env
 from .wrappers import ControlPeriod, InputDelay
 
 __all__ = ["AttitudeVectorEnv", "MAX_NUM_ENVS", "make_attitude_vector_env"]
 
-#: The largest ``num_envs``: about 0.3 MB a sub-env (``benchmarks/bench_env.py`` measures
-#: the memory), so 65,536 sub-envs take some 20 GB.
+#: The largest ``num_envs``: 65,536 sub-envs take about 0.4 GB (some 6 KB each) and a step about
+#: 0.4 s on two cores (``benchmarks/bench_env.py --vector`` measures both); a larger batch is
+#: better split across processes.
 MAX_NUM_ENVS: int = 65_536
 #: Sub-envs per MuJoCo thread below which the batch steps on one thread (the threads'
 #: hand-off costs more than a small batch's steps; ``benchmarks/bench_env.py``).
@@ -264,21 +266,21 @@ class AttitudeVectorEnv(gymnasium.vector.VectorEnv):
         info = self._step_info(moving, bad, scal, cost_rate, cost_torque, torque_applied, terminated, issued, applied, substeps)
         ended = terminated | truncated
         if mode is AutoresetMode.SAME_STEP and ended.any():
-            final_info = _masked(info, ended)
+            final_info = masked(info, ended)
             final_obs = np.full(N, None, dtype=object)
             for i in np.flatnonzero(ended).tolist():
                 final_obs[i] = self._obs[i].copy()
             for key in [k for k in info if not k.startswith("_")]:
                 info["_" + key] = info["_" + key] & ~ended
-            _merge(info, self._restart(ended, [{}] * int(ended.sum()), None, [None] * int(ended.sum()), full=False))
-            info.update(final_obs=final_obs, _final_obs=ended.copy(), final_info=_clean(final_info), _final_info=ended.copy())
+            merge(info, self._restart(ended, [{}] * int(ended.sum()), None, [None] * int(ended.sum()), full=False))
+            info.update(final_obs=final_obs, _final_obs=ended.copy(), final_info=clean(final_info), _final_info=ended.copy())
             self._ended = np.zeros(N, dtype=bool)
         else:
             if resetting.any():
-                _merge(info, self._restart(resetting, [{}] * int(resetting.sum()), None, [None] * int(resetting.sum()), full=False))
+                merge(info, self._restart(resetting, [{}] * int(resetting.sum()), None, [None] * int(resetting.sum()), full=False))
             self._ended = ended
         every = n_moving == N and not ended.any()  # every key for every sub-env: nothing to clean
-        return self._obs.copy(), rewards, terminated, truncated, info if every else _clean(info)
+        return self._obs.copy(), rewards, terminated, truncated, info if every else clean(info)
 
     def render(self) -> NDArray[np.uint8] | None:
         """An RGB frame of sub-env 0 (``render_mode="rgb_array"``), as the single env renders."""
@@ -390,7 +392,7 @@ class AttitudeVectorEnv(gymnasium.vector.VectorEnv):
                                    inner._obs_high, inner._torque_cost_cap, _OMEGA_OBS_BOUND, inner.rate_weight, inner.torque_weight,
                                    mask, self._obs12, self._scalars, np.zeros(self.num_envs))
         self._obs[mask] = self._observation(self._obs12)[mask]
-        info = _state_info(np.zeros(self.num_envs), plant, self._scalars[:, 0], self._scalars[:, 1])
+        info = state_info(np.zeros(self.num_envs), plant, self._scalars[:, 0], self._scalars[:, 1])
         return {k: v for key, value in info.items() for k, v in ((key, value), ("_" + key, mask.copy()))}
 
     def _observation(self, obs12: NDArray[np.float64]) -> NDArray[Any]:
@@ -410,7 +412,7 @@ class AttitudeVectorEnv(gymnasium.vector.VectorEnv):
         that moved; ``diverged`` and ``diverged_reason`` for those that ended."""
         plant = self.plant
         t = (np.minimum(plant.k, plant.end) - plant.start) * CONTROL_DT
-        info = _state_info(t, plant, scal[:, 0], scal[:, 1])
+        info = state_info(t, plant, scal[:, 0], scal[:, 1])
         info.update(cost_rate=cost_rate, cost_torque=cost_torque, torque_applied_Nm=torque_applied, diverged=terminated.copy(),
                     action_issued=issued, action_applied=applied)
         if self._period is not None:
@@ -430,59 +432,6 @@ class AttitudeVectorEnv(gymnasium.vector.VectorEnv):
             out["diverged_reason"], out["_diverged_reason"] = reasons, terminated.copy()
             out["mujoco_warning"], out["_mujoco_warning"] = warnings, np.array([w is not None for w in warnings])
         return out
-
-
-def _state_info(t_s: NDArray[np.float64], plant: BatchPlant, tr: NDArray[np.float64], rate_norm: NDArray[np.float64]) -> dict[str, Any]:
-    """The keys of the single env's info that describe the state (its ``_readout``)."""
-    c = np.minimum(np.maximum(0.5 * (tr - 1.0), -1.0), 1.0)  # the single env's clip: a NaN stays NaN
-    return {
-        "t_s": t_s.astype(np.float64),
-        "R_true": plant.R.copy(),
-        "omega_body_true": plant.omega_body.copy(),
-        "psi": 0.5 * (3.0 - tr),
-        "attitude_error_rad": np.arccos(c),
-        "rate_norm_rad_s": rate_norm.copy(),
-    }
-
-
-def _masked(info: dict[str, Any], rows: NDArray[np.bool_]) -> dict[str, Any]:
-    """The part of a vector info that belongs to ``rows``: its arrays, masks and-ed with them."""
-    out: dict[str, Any] = {}
-    for key, value in info.items():
-        if not key.startswith("_"):
-            out[key], out["_" + key] = np.array(value, copy=True), info["_" + key] & rows
-    return out
-
-
-def _merge(info: dict[str, Any], other: dict[str, Any]) -> None:
-    """Write ``other``'s entries (those its masks mark) into ``info``: Gymnasium's
-    ``_add_info`` for a batch of sub-envs."""
-    for key, value in other.items():
-        if key.startswith("_"):
-            continue
-        mask = other["_" + key]
-        if key in info:
-            arr = np.array(info[key], copy=True)
-            arr[mask] = value[mask]
-            info[key], info["_" + key] = arr, info["_" + key] | mask
-        else:
-            info[key], info["_" + key] = value, mask.copy()
-
-
-def _clean(info: dict[str, Any]) -> dict[str, Any]:
-    """Gymnasium's layout of a vector info: a key only where some sub-env has it, and the
-    entries its mask leaves out zero (None in an object array), as ``_add_info`` leaves them."""
-    for key in [k for k in info if not k.startswith("_")]:
-        value, mask = info[key], info["_" + key]
-        if not mask.any():
-            del info[key], info["_" + key]
-        elif isinstance(value, dict):
-            info[key] = _clean(value)
-        elif key != "final_obs" and not mask.all():
-            value = np.array(value, copy=True)
-            value[~mask] = None if value.dtype == object else 0
-            info[key] = value
-    return info
 
 
 def make_attitude_vector_env(num_envs: int = 1, **kwargs: Any) -> AttitudeVectorEnv:
