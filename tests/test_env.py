@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import functools
 import math
 import os
 import pickle
@@ -485,32 +484,8 @@ def test_bad_initial_attitude_has_the_core_message():
 # -- rendering -------------------------------------------------------------------------------
 
 
-@functools.cache
-def _gl_backend() -> tuple[str | None, str]:
-    """The first MUJOCO_GL backend that can open an offscreen context, and why others failed."""
-    candidates = [os.environ["MUJOCO_GL"]] if os.environ.get("MUJOCO_GL") else []
-    candidates += [b for b in ("egl", "osmesa") if b not in candidates]
-    failures = []
-    for backend in candidates:
-        try:
-            proc = _run_python(
-                "import mujoco; c = mujoco.GLContext(64, 64); c.make_current(); c.free()",
-                timeout=120, MUJOCO_GL=backend,
-            )
-        except subprocess.TimeoutExpired:
-            failures.append(f"{backend}: timed out")
-            continue
-        if proc.returncode == 0:
-            return backend, ""
-        last = (proc.stderr.strip().splitlines() or ["no output"])[-1]
-        failures.append(f"{backend}: {last}")
-    return None, "; ".join(failures)
-
-
-def test_rendered_frame_shows_the_attitude(tmp_path):
-    backend, why = _gl_backend()
-    if backend is None:
-        pytest.skip(f"no OpenGL backend can start here ({why})")
+def test_rendered_frame_shows_the_attitude(tmp_path, gl_backend):
+    backend = gl_backend
     # MUJOCO_GL is read when mujoco is first imported, so render in a fresh interpreter
     out = tmp_path / "frames.npy"
     proc = _run_python(

@@ -380,3 +380,32 @@ def test_the_sb3_adapter_is_sb3s_vec_env_semantics():
             np.testing.assert_array_equal(infos[i]["terminal_observation"], rinfo["final_obs"][i])
             assert infos[i]["TimeLimit.truncated"] is bool(rtrunc[i] and not rterm[i])
     assert t == 24 and venv.get_attr("render_mode") == [None] * 3
+
+
+def test_render_gives_sub_env_0s_frame_as_the_single_env_renders_it(tmp_path, gl_backend):
+    import os
+    import subprocess
+    import sys
+    import textwrap
+
+    out = tmp_path / "frames.npy"
+    code = textwrap.dedent(f"""
+        import numpy as np, gymnasium
+        import quadattitude
+        vec = gymnasium.make_vec(quadattitude.env.ENV_ID, num_envs=3, render_mode="rgb_array", width=96, height=64)
+        single = gymnasium.make(quadattitude.env.ENV_ID, render_mode="rgb_array", width=96, height=64)
+        vec.reset(seed=5)
+        single.reset(seed=5)
+        for _ in range(30):
+            vec.step(np.full((3, 3), 0.2))
+            single.step(np.full(3, 0.2))
+        np.save({str(out)!r}, np.stack([vec.render(), single.render()]))
+        vec.close()
+        single.close()
+    """)
+    proc = subprocess.run([sys.executable, "-c", code], env={**os.environ, "MUJOCO_GL": gl_backend}, capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    vec_frame, single_frame = np.load(out)
+    assert vec_frame.shape == (64, 96, 3) and vec_frame.std() > 10
+    np.testing.assert_array_equal(vec_frame, single_frame)

@@ -19,9 +19,6 @@ import pytest
 
 from quadattitude.env import ENV_ID, TRAIN_ENV_ID
 
-sys.path.insert(0, str(Path(__file__).parent))
-from test_env import _gl_backend  # noqa: E402  (the probe of a working MUJOCO_GL)
-
 iio = pytest.importorskip("imageio.v2", reason='the video extra is not installed (pip install ".[video]")')
 
 
@@ -32,11 +29,8 @@ def _episode(tmp_path: Path, *args: str, backend: str) -> subprocess.CompletedPr
 
 
 @pytest.fixture(scope="module")
-def backend():
-    name, why = _gl_backend()
-    if name is None:
-        pytest.skip(f"no OpenGL backend can start here ({why})")
-    return name
+def backend(gl_backend):
+    return gl_backend
 
 
 def test_a_clip_has_the_promised_frames_and_rate_and_is_not_blank(tmp_path, backend):
