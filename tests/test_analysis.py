@@ -61,6 +61,7 @@ def test_envelope_growth_rate_infinite_ends():
 # -------------------------------------------------------- critical delay vs analytic
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("k_R, k_Omega", GAIN_PAIRS)
 @pytest.mark.parametrize("axis", [0, 1, 2])
 def test_simulated_critical_delay_within_2_percent_of_analytic_margin(table, k_R, k_Omega, axis):
@@ -90,6 +91,7 @@ def test_bisection_is_monotone_and_brackets_on_the_1ms_grid(table):
         assert np.all(np.diff(g[near]) > 0)
 
 
+@pytest.mark.slow
 def test_critical_delay_is_reproducible_and_independent_of_the_batch(table):
     a = an.critical_delay(2.0, 1.5, axis="x")
     b = an.critical_delay(2.0, 1.5, axis=0)
@@ -139,6 +141,7 @@ def converges(m, cell, value):
     return qa.simulate(kw.pop("controller"), kw.pop("delay"), kw.pop("horizon"), **kw).metrics().converged
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("which", ["scale_map", "mismatch_map"])
 def test_robustness_bounds_bracket_a_converging_and_a_failing_episode(which, request):
     m = request.getfixturevalue(which)
@@ -188,6 +191,7 @@ def test_median_interval_order_statistics():
     assert (lo, hi) == (1.0, 3.0) and cov == pytest.approx(0.75)
 
 
+@pytest.mark.slow
 def test_monte_carlo_intervals_are_sane_and_reproducible():
     a = an.monte_carlo(["predictor", "lee"], [0.1], n_initial=6, seed=3)
     assert a == an.monte_carlo(["predictor", "lee"], [0.1], n_initial=6, seed=3)
@@ -270,6 +274,7 @@ def margin_args(argv):
     return parser.parse_args(["margin", *argv])
 
 
+@pytest.mark.slow
 def test_cmd_margin_json_files_and_small_robustness_run(tmp_path, capsys):
     out = tmp_path / "m"
     args = margin_args(["--json", "--quiet", "--out", str(out), "--robustness", "scale", "--controllers", "lee",
@@ -305,6 +310,7 @@ def run(*args):
     return subprocess.run([sys.executable, "-m", "quadattitude.cli", *args], check=False, capture_output=True, text=True, timeout=300)
 
 
+@pytest.mark.slow
 def test_margin_default_gains_subprocess(tmp_path):
     r = run("margin", "--json", "--quiet", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr
@@ -314,6 +320,7 @@ def test_margin_default_gains_subprocess(tmp_path):
     assert bad.returncode == 2 and bad.stderr.count("\n") == 1 and "k_Omega" in bad.stderr
 
 
+@pytest.mark.slow
 def test_margin_through_the_cli(tmp_path):
     r = run("margin", "--gains", "4,2", "--json", "--quiet", "--out", str(tmp_path))
     assert r.returncode == 0, r.stderr

@@ -120,6 +120,7 @@ def _read(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(fh))
 
 
+@pytest.mark.slow
 def test_bench_quick_runs_scores_and_resumes(tmp_path, capsys):
     """Suite 1 stays reproducible by its id."""
     out = tmp_path / "bench"

@@ -29,6 +29,7 @@ def numeric(rs):
     return sorted(({k: v for k, v in r.items() if k != "wall_s"} for r in rs), key=lambda r: int(r["episode"]))
 
 
+@pytest.mark.slow
 def test_sweep_writes_csv_config_summary_and_heatmap(tmp_path):
     out = tmp_path / "s"
     r = cli("sweep", *SMALL, "--out", str(out), "--jobs", "1")
@@ -49,6 +50,7 @@ def test_sweep_writes_csv_config_summary_and_heatmap(tmp_path):
     assert (out / "heatmap_settling.png").read_bytes()[:4] == b"\x89PNG"
 
 
+@pytest.mark.slow
 def test_jobs_do_not_change_numbers(tmp_path):
     args = ["sweep", "--controllers", "lee,predictor,predictor-omega", "--delays", "0.05,0.2",
             "--inertia-scales", "0.8,1/1.2/0.9", "--initial", "random:2", "--horizon", "1.5", "--quiet"]
@@ -62,6 +64,7 @@ def test_jobs_do_not_change_numbers(tmp_path):
     assert per_axis and all(r["inertia_scale"] == "" for r in per_axis)
 
 
+@pytest.mark.slow
 def test_resume_after_kill_loses_and_duplicates_nothing(tmp_path):
     out = tmp_path / "k"
     args = ["sweep", "--delays", "0.05:0.3:0.05", "--inertia-scales", "0.8,1.0,1.2", "--initial", "random:4",
@@ -94,6 +97,7 @@ def test_resume_after_kill_loses_and_duplicates_nothing(tmp_path):
     assert numeric(final) == numeric(rows(full / "results.csv"))
 
 
+@pytest.mark.slow
 def test_resume_refuses_a_different_configuration(tmp_path):
     out = tmp_path / "r"
     assert cli("sweep", *SMALL, "--out", str(out), "--quiet").returncode == 0
@@ -136,6 +140,7 @@ def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, fragmen
     assert not out.exists()
 
 
+@pytest.mark.slow
 def test_unwritable_output_is_refused(tmp_path):
     blocker = tmp_path / "file"
     blocker.write_text("keep me")
@@ -146,6 +151,7 @@ def test_unwritable_output_is_refused(tmp_path):
     assert r.returncode == 2 and "is not a directory" in r.stderr
 
 
+@pytest.mark.slow
 def test_reproduce_claims(tmp_path):
     r = cli("reproduce", "--out", str(tmp_path / "rep"), "--quiet")
     assert r.returncode == 0, r.stderr
@@ -159,6 +165,7 @@ def test_reproduce_claims(tmp_path):
     assert lines["0.1"][0].startswith("no") and lines["0.1"][1] == "-"
 
 
+@pytest.mark.slow
 def test_episode_json_and_figure(tmp_path):
     fig = tmp_path / "ep.png"
     r = cli("episode", "--controller", "predictor", "--delay", "0.2", "--json", "--plot", str(fig))
@@ -188,6 +195,7 @@ def test_version_and_a_bare_command_print_what_they_say(capsys):
         assert f"    {command}" in out
 
 
+@pytest.mark.slow
 def test_quiet_hides_the_table_and_the_bar_but_writes_the_files(tmp_path):
     r = cli("sweep", *SMALL, "--out", str(tmp_path / "q"), "--jobs", "1", "--quiet")
     assert r.returncode == 0 and r.stdout == "" and r.stderr == ""

@@ -94,6 +94,7 @@ def test_kernels_compiled_nowhere_are_reported(tmp_path):
     assert path.startswith(str(site)) and cached == "False", out.stderr
 
 
+@pytest.mark.slow
 def test_an_empty_numba_cache_dir_is_seeded_from_the_package(shipped_files, tmp_path):
     cache = tmp_path / "numba-cache"
     result = _probe([cache], cwd=tmp_path, NUMBA_CACHE_DIR=str(cache))
@@ -112,6 +113,7 @@ def _can_mount_read_only() -> bool:
     return probe.returncode == 0
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not _can_mount_read_only(), reason="needs root and mount namespaces (unshare -m) for a read-only mount")
 def test_a_read_only_install_finds_the_shipped_kernels(shipped_files, tmp_path):
     site = _copy_package(tmp_path / "site", with_cache=True)
@@ -134,6 +136,7 @@ def test_a_read_only_install_finds_the_shipped_kernels(shipped_files, tmp_path):
     assert len(seeded) == len(shipped_files)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(os.environ.get("QUADATTITUDE_NO_PRECOMPILE") == "1", reason="precompiling disabled")
 def test_the_wheel_ships_the_compiled_kernels(tmp_path):
     """Build the wheel as pip does (isolated build environment), install it by unpacking, and
@@ -163,6 +166,7 @@ def test_the_wheel_ships_the_compiled_kernels(tmp_path):
     _compiled_nothing(result)
 
 
+@pytest.mark.slow
 def test_kernels_compiled_for_another_cpu_are_reported(shipped_files, tmp_path):
     """An index whose entries were compiled for another CPU (a wheel built elsewhere) is a
     cache miss for numba, so kernels_cached() says the run will compile."""
@@ -202,6 +206,7 @@ def test_the_cli_says_in_one_line_when_it_will_compile(monkeypatch, capsys):
     assert capsys.readouterr().err == ""
 
 
+@pytest.mark.slow
 def test_processes_seeding_one_cache_dir_at_once_all_load(shipped_files, tmp_path):
     """Workers of one run seed the same directory at once: every file is renamed into place
     whole, so each process loads the kernels and the directory ends as the shipped files."""

@@ -40,6 +40,7 @@ class Recorder:
         return u
 
 
+@pytest.mark.slow
 def test_a_constant_torque_holds_lee_and_the_predictor_at_their_closed_forms():
     d, k_R, k_O, D, I = 0.05, 2.0, 1.5, 0.3, 0.082
     lee = qa.simulate("lee", delay=0.05, scenario=CONST, horizon=30.0).metrics()["final_angle_deg"]
@@ -53,12 +54,14 @@ def test_a_constant_torque_holds_lee_and_the_predictor_at_their_closed_forms():
     assert lag == pytest.approx(math.degrees(theta), abs=2e-3)
 
 
+@pytest.mark.slow
 def test_predictor_dob_has_no_steady_error_under_a_constant_torque():
     for D in (0.1, 0.3):
         m = qa.simulate("predictor-dob", delay=D, scenario=CONST, horizon=20.0).metrics()
         assert m["converged"] and m["final_angle_deg"] < 0.01  # the target: < 0.1 deg (the predictor: 10.9 deg at 0.3 s)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["lee-i", "pd-i"])
 def test_integral_action_removes_the_steady_error(name):
     world = Scenario(name="const3", disturbance_torque_Nm=(0.05, 0.02, -0.03))
@@ -115,6 +118,7 @@ def test_the_observer_error_decays_at_its_bandwidth():
         np.testing.assert_allclose(d_hat, d * (1 - np.exp(-lam * t))[:, None], rtol=0, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_predictor_dob_is_the_predictor_without_a_disturbance():
     rng = np.random.default_rng(1)
     R0 = exp_so3(rng.normal(size=(6, 3)))
@@ -202,11 +206,13 @@ def test_px4_rate_loop_by_hand():
     np.testing.assert_allclose(PX4_RATE_P, [2.402, 2.476, 0.3766], rtol=1e-3)
 
 
+@pytest.mark.slow
 def test_px4_settles_without_delay_and_stays_inside_the_rotors_authority():
     m = qa.simulate("px4", delay=0.0, scenario="rotors").metrics()
     assert m["converged"] and m["settling_time"] < 5.0 and m["peak_torque"] <= 2.9921 + 1e-9
 
 
+@pytest.mark.slow
 def test_px4_holds_a_constant_torque_with_no_attitude_error():
     """At rest the rate integrator holds U_I = d, so the rate error, the rate setpoint and eq are 0."""
     m = qa.simulate("px4", delay=0.0, scenario=CONST, horizon=15.0).metrics()

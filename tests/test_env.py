@@ -84,6 +84,7 @@ def test_env_facts():
     np.testing.assert_array_equal(AttitudeEnv(inertia_scale=[1.0, 1.0, 1.1]).inertia, PAPER_INERTIA * [1.0, 1.0, 1.1])
 
 
+@pytest.mark.slow
 def test_make_with_module_prefix_needs_no_prior_import():
     proc = _run_python(
         """
@@ -484,6 +485,7 @@ def test_bad_initial_attitude_has_the_core_message():
 # -- rendering -------------------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_rendered_frame_shows_the_attitude(tmp_path, gl_backend):
     backend = gl_backend
     # MUJOCO_GL is read when mujoco is first imported, so render in a fresh interpreter

@@ -90,6 +90,7 @@ def test_float32_passes_gymnasiums_checker_without_warnings():
         env.close()
 
 
+@pytest.mark.slow
 def test_float32_passes_stable_baselines3s_checker_without_warnings():
     checker = pytest.importorskip("stable_baselines3.common.env_checker", reason="Stable-Baselines3 is optional (pip install '.[rl]')")
     for env in (gymnasium.make(TRAIN_ENV_ID).unwrapped, gymnasium.make(TRAIN_ENV_ID)):
@@ -192,6 +193,7 @@ def _tiny_policy_dir(tmp_path):
     return model, venv
 
 
+@pytest.mark.slow
 def test_an_sb3_policy_acts_in_simulate_exactly_as_in_its_training_env(tmp_path):
     model, venv = _tiny_policy_dir(tmp_path)
     import quadattitude as qa
@@ -225,6 +227,7 @@ def test_the_training_spec_rebuilds_the_same_env():
         assert ra == rb
 
 
+@pytest.mark.slow
 def test_an_sb3_policy_runs_in_a_forked_sweep(tmp_path):
     # the parent builds the controller to check it (torch loads there): forked workers
     # must not inherit a torch thread pool, which deadlocks them

@@ -182,6 +182,7 @@ def _cli(*args: str, **kw) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "quadattitude.cli", *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
 
 
+@pytest.mark.slow
 def test_one_run_owns_an_output_directory(tmp_path):
     out = tmp_path / "s"
     args = ["sweep", *SMALL, "--out", str(out), "--quiet", "--jobs", "1"]
@@ -209,6 +210,7 @@ def test_one_run_owns_an_output_directory(tmp_path):
     assert sorted(int(r["episode"]) for r in rows(out2 / "results.csv")) == list(range(128))
 
 
+@pytest.mark.slow
 def test_resume_repairs_damaged_and_partial_directories(tmp_path, capsys):
     ref = tmp_path / "ref"
     args = ["sweep", *SMALL, "--quiet", "--jobs", "1"]
@@ -268,6 +270,7 @@ def _running(pid: int) -> bool:
     return state != "Z"
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc and relies on PR_SET_PDEATHSIG")
 @pytest.mark.parametrize("start_method", ["fork", "spawn"])
 def test_workers_exit_when_the_sweep_is_killed(tmp_path, start_method):
@@ -467,6 +470,7 @@ def test_a_lag_rk4_cannot_integrate_is_refused_with_its_bound():
     ('base = {a = 1}', "is not the name of a named scenario"),
     ("x = " + "[" * 2000 + "]" * 2000, "too deeply"),
 ])
+@pytest.mark.slow
 def test_a_scenario_name_is_data_not_a_path(tmp_path, text, needle):
     import subprocess
     import sys
@@ -480,6 +484,7 @@ def test_a_scenario_name_is_data_not_a_path(tmp_path, text, needle):
     assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["world.toml"]
 
 
+@pytest.mark.slow
 def test_a_tuned_file_cannot_misstate_the_experiment(tmp_path):
     import json
     import subprocess
@@ -597,6 +602,7 @@ def test_a_controller_whose_command_is_not_numbers_or_whose_reset_raises_ends_on
         assert res.end[2] == round(1.0 / res.control_dt) and np.isfinite(res.angle_rad[2, -1])  # Lee ran to the horizon
 
 
+@pytest.mark.slow
 def test_a_controller_whose_constructor_raises_is_one_line_naming_it(tmp_path):
     (tmp_path / "nohw.py").write_text(
         "import quadattitude as qa\n\n"
@@ -691,6 +697,7 @@ def test_shadowing_a_built_in_controller_takes_an_explicit_flag_and_is_recorded(
         _REGISTRY["lee"] = original
 
 
+@pytest.mark.slow
 def test_round_two_inputs_are_one_line_errors_not_tracebacks(tmp_path):
     import subprocess
     import sys
@@ -808,6 +815,7 @@ def test_an_interrupted_video_leaves_no_file(tmp_path):
     assert [p.name for p in tmp_path.iterdir()] == ["b.gif"]
 
 
+@pytest.mark.slow
 def test_episode_json_is_strict_json_for_a_diverged_episode():
     """A metric without a value for the episode (NaN, infinity) prints as null, not NaN."""
     import json

@@ -41,6 +41,7 @@ class Reversed:
         self.calls.append("close")
 
 
+@pytest.mark.slow
 def test_a_custom_executor_gives_the_rows_of_the_built_in_ones(tmp_path):
     reference = run_sweep(CONFIG, tmp_path / "one", jobs=1)
     custom = Reversed()
@@ -78,6 +79,7 @@ class Damper:
         return -self.gain * np.asarray(omega_body)
 
 
+@pytest.mark.slow
 def test_runtime_registered_controller_reaches_spawned_workers(tmp_path):
     qa.register("test-harness-damper", Damper, overwrite=True)
     config = SweepConfig(controllers=("test-harness-damper", "lee"), delays=(0.05,), inertia_scales=((1.0, 1.0, 1.0),),

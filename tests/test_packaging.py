@@ -4,9 +4,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 import quadattitude as qa
 
 
+@pytest.mark.slow
 def test_model_files_are_found_from_any_directory(tmp_path):
     code = "import quadattitude as qa; m = qa.load_model(); print(qa.model_path()); print(m.nq, m.nu)"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=120)

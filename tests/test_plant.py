@@ -76,6 +76,7 @@ def _sweep_row(tmp_path: Path, *args: str) -> dict[str, str]:
         (1.0, (1e12, 2e12, 2.5e12), "mjWARN_BADCTRL"),
     ],
 )
+@pytest.mark.slow
 def test_absurd_plants_are_diverged_identically_in_simulate_sweep_and_env(tmp_path, monkeypatch, inertia_scale, gains, reason):
     monkeypatch.chdir(tmp_path)  # MuJoCo appends its warnings to ./MUJOCO_LOG.TXT
     options = {} if gains is None else {"inertia_model": gains}

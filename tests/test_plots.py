@@ -135,6 +135,7 @@ def test_analysis_re_exports_the_stability_plots():
     assert {"plot_settling_heatmaps", "plot_trajectories", "plot_paper_figures", "save_figure", "warm_up"} <= set(plots.__all__)
 
 
+@pytest.mark.slow
 def test_importing_the_analysis_does_not_load_matplotlib():
     code = (
         "import sys, quadattitude.analysis as an, quadattitude.margins\n"

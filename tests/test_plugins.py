@@ -99,6 +99,7 @@ def installed_damper(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return target
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("start_method", ["fork", "spawn"])
 def test_entry_point_controller_runs_by_name_in_a_parallel_sweep(installed_damper, tmp_path, start_method):
     env = _env(installed_damper)
@@ -116,6 +117,7 @@ def test_entry_point_controller_runs_by_name_in_a_parallel_sweep(installed_dampe
         assert a[("lee", delay)] == b[("lee", delay)]
 
 
+@pytest.mark.slow
 def test_entry_point_controller_is_listed_and_its_option_checked(installed_damper, tmp_path):
     env = _env(installed_damper)
     bad = _cli(["sweep", "--controllers", "damper", "--set", "damper.gian=0.3", "--out", str(tmp_path / "x")], tmp_path, env)
@@ -130,6 +132,7 @@ def test_entry_point_controller_is_listed_and_its_option_checked(installed_dampe
     assert "'damper'" in listed.stdout, listed.stderr
 
 
+@pytest.mark.slow
 def test_plugin_module_reaches_spawned_workers(tmp_path):
     plugin_dir = tmp_path / "plug"
     plugin_dir.mkdir()
@@ -163,6 +166,7 @@ def test_declared_options_and_capabilities_of_the_built_ins():
         qa.make_controller("lee", k_Omega=-2)
 
 
+@pytest.mark.slow
 def test_readme_custom_controller_example_runs_as_written(tmp_path):
     """The README's Damper block, then the same class through the CLI with --plugin."""
     readme = (REPO / "README.md").read_text()
@@ -182,6 +186,7 @@ def test_readme_custom_controller_example_runs_as_written(tmp_path):
     assert all(np.isfinite(v) for v in rows.values())
 
 
+@pytest.mark.slow
 def test_set_gives_a_plugin_controller_all_its_required_options(tmp_path):
     (tmp_path / "twoopt.py").write_text(
         "import numpy as np\nimport quadattitude as qa\n\n"
@@ -198,6 +203,7 @@ def test_set_gives_a_plugin_controller_all_its_required_options(tmp_path):
     assert missing.returncode == 2 and "needs option(s) b" in missing.stderr
 
 
+@pytest.mark.slow
 def test_a_broken_entry_point_or_plugin_is_one_line_and_hides_nothing(tmp_path):
     site = tmp_path / "site"
     dist = site / "two_plugins-0.1.dist-info"
@@ -221,6 +227,7 @@ def test_a_broken_entry_point_or_plugin_is_one_line_and_hides_nothing(tmp_path):
     assert seed.returncode == 2 and "argument --seed: must be an integer >= 0, got -1" in seed.stderr and not (tmp_path / "y").exists()
 
 
+@pytest.mark.slow
 def test_a_path_like_controller_name_gives_a_flat_default_plot_name(tmp_path):
     """``episode --controller sb3:/abs/dir`` (any name with ``/`` or ``:``) writes its default
     figure straight into ``results/``, named from the controller with the path characters

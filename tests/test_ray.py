@@ -106,6 +106,7 @@ def reference(tmp_path_factory):
     return a
 
 
+@pytest.mark.slow
 @needs_ray
 def test_ray_sweep_gives_the_local_rows(cluster, reference, tmp_path):
     out = tmp_path / "ray"
@@ -123,6 +124,7 @@ def _ray_tasks() -> list[int]:
     return [int(line.split(None, 1)[0]) for line in out.splitlines() if "ray::_ray_batch" in line and "ps -eo" not in line]
 
 
+@pytest.mark.slow
 @needs_ray
 def test_a_killed_worker_is_retried_and_every_row_is_there_once(cluster, tmp_path):
     # long enough batches (2 x 48 episodes of 4 s) that the kill lands mid-task
@@ -178,6 +180,7 @@ except OSError as exc:
 """
 
 
+@pytest.mark.slow
 @needs_ray
 def test_a_batch_lost_beyond_the_retries_is_one_error_and_resume_finishes(cluster, tmp_path):
     out = tmp_path / "s"
@@ -195,6 +198,7 @@ def test_a_batch_lost_beyond_the_retries_is_one_error_and_resume_finishes(cluste
     assert local.returncode == 0 and rows == _rows(tmp_path / "local" / "results.csv")
 
 
+@pytest.mark.slow
 @needs_ray
 def test_a_killed_driver_leaves_a_sweep_that_resume_finishes_on_ray_or_locally(cluster, tmp_path):
     args = ["--controllers", "lee,predictor", "--delays", "0.1,0.2,0.3", "--inertia-scales", "0.9,1,1.1", "--initial", "random:12",
@@ -231,6 +235,7 @@ def test_a_killed_driver_leaves_a_sweep_that_resume_finishes_on_ray_or_locally(c
 PLUGIN = DAMPER + '\nimport quadattitude as qa\n\nqa.register("raydamper", Damper)  # options read from the signature\n'
 
 
+@pytest.mark.slow
 @needs_ray
 def test_a_plugin_on_the_drivers_path_only_reaches_the_ray_workers(cluster, tmp_path):
     plug = tmp_path / "plug"
@@ -248,6 +253,7 @@ def test_a_plugin_on_the_drivers_path_only_reaches_the_ray_workers(cluster, tmp_
     assert {r["controller"] for r in rows} == {"lee", "raydamper"}
 
 
+@pytest.mark.slow
 @needs_ray
 def test_an_entry_point_controller_installed_beside_the_driver_reaches_the_ray_workers(cluster, tmp_path):
     (tmp_path / "wheel").mkdir()
@@ -267,6 +273,7 @@ def test_an_entry_point_controller_installed_beside_the_driver_reaches_the_ray_w
     assert rows == _rows(tmp_path / "local" / "results.csv") and {r["controller"] for r in rows} == {"lee", "damper"}
 
 
+@pytest.mark.slow
 @needs_ray
 def test_tune_and_margin_maps_on_ray_match_one_local_process(cluster, tmp_path):
     tune = ["tune", "--controller", "lee", "--delays", "0.1", "--initial", "random:4", "--budget", "6", "--horizon", "2", "--quiet"]
@@ -285,6 +292,7 @@ def test_tune_and_margin_maps_on_ray_match_one_local_process(cluster, tmp_path):
     assert ma["monte_carlo"]["cells"] and ma["robustness"]["inertia_scale"]["cells"]
 
 
+@pytest.mark.slow
 @needs_ray
 def test_bench_on_ray_scores_the_card_of_a_local_run(cluster, tmp_path):
     bench = ["bench", "--quick", "--controllers", "lee,predictor", "--delays", "0.1,0.2", "--initial", "random:3", "--quiet"]
@@ -306,6 +314,7 @@ NO_RAY = "import sys; sys.modules['ray'] = None; from quadattitude.cli import ma
     ["tune", "--controller", "lee", "--delays", "0.1", "--budget", "2"],
     ["margin", "--initial", "random:2"],
 ])
+@pytest.mark.slow
 def test_executor_ray_without_the_extra_is_one_line_and_writes_nothing(command, tmp_path):
     out = tmp_path / "out"
     res = subprocess.run([sys.executable, "-c", NO_RAY, *command, "--executor", "ray", "--out", str(out)],
@@ -316,6 +325,7 @@ def test_executor_ray_without_the_extra_is_one_line_and_writes_nothing(command, 
     assert not out.exists() and list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 @needs_ray
 @pytest.mark.parametrize("command", [["sweep"], ["margin", "--initial", "random:2"], ["bench", "--quick"]])
 def test_an_address_where_nothing_answers_is_one_line_at_once_and_writes_nothing(command, tmp_path):
@@ -338,6 +348,7 @@ def test_ray_address_without_executor_ray_is_refused(tmp_path):
 
 
 
+@pytest.mark.slow
 @needs_ray
 def test_an_address_that_is_not_ray_is_refused_at_once(tmp_path):
     """A plain HTTP server accepts the connection but speaks no gRPC: refused in one line,
@@ -357,6 +368,7 @@ def test_an_address_that_is_not_ray_is_refused_at_once(tmp_path):
     assert not (tmp_path / "s").exists()
 
 
+@pytest.mark.slow
 @needs_ray
 def test_a_grpc_server_that_is_not_ray_is_refused_in_bounded_time(tmp_path):
     """A server that completes the HTTP/2 handshake (as any gRPC service does) but is no Ray

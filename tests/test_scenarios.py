@@ -179,6 +179,7 @@ def test_scenario_files_and_bad_values_are_refused_naming_the_field(tmp_path):
     assert dataclasses.replace(SCENARIOS["gusty"], name="x").success_angle_deg == 4.0
 
 
+@pytest.mark.slow
 def test_sweep_scenario_axis_is_reproducible_and_recorded(tmp_path):
     import json
 
@@ -207,6 +208,7 @@ def test_sweep_scenario_axis_is_reproducible_and_recorded(tmp_path):
     assert repr(m.rms_angle_deg) == row["rms_angle_deg"] and repr(m.final_rate) == row["final_rate"]
 
 
+@pytest.mark.slow
 def test_scenarios_command_and_cli_refusals(tmp_path):
     import json
     import subprocess
@@ -360,6 +362,7 @@ def test_jitter_scenario_applies_earlier_commands_within_its_range():
         assert matches, k
 
 
+@pytest.mark.slow
 def test_monte_carlo_runs_in_a_scenario_with_the_episode_seeds():
     from quadattitude.analysis import monte_carlo
     from quadattitude.initial import initial_conditions
@@ -388,6 +391,7 @@ def test_constant_disturbance_steady_state_of_the_predictor():
     assert math.degrees(expected) == pytest.approx(4.231, abs=1e-3)  # Lee: 1.433 deg
 
 
+@pytest.mark.slow
 def test_paper_world_reproduces_the_previous_release_sweep(tmp_path):
     """tests/data/previous_release_sweep.csv: written by the release before the plant layer
     and scenarios (commit d223c36, `quadattitude sweep --controllers lee,predictor,predictor-omega
@@ -521,6 +525,7 @@ def test_dwell_rule_settles_at_the_first_dwell_and_ignores_the_horizon():
     assert not short.converged  # no full dwell inside a 3 s episode
 
 
+@pytest.mark.slow
 def test_noisy_settling_times_do_not_move_with_the_horizon():
     from quadattitude.initial import initial_conditions
 

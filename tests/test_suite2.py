@@ -60,6 +60,7 @@ def test_a_tuned_file_for_another_definition_of_the_world_is_refused_in_one_line
     assert sources["lee"] == f"tuned: {mine}"
 
 
+@pytest.mark.slow
 def test_tune_suite_tunes_every_entry_alike_and_resumes_to_the_same_files(tmp_path, capsys):
     out = tmp_path / "ts"
     argv = ["tune-suite", "--controllers", "lee,pd-i", "--budget", "2", "--initial", "random:2", "--jobs", "1", "--quiet", "--out", str(out)]
@@ -97,6 +98,7 @@ def test_tune_suite_tunes_every_entry_alike_and_resumes_to_the_same_files(tmp_pa
     assert sources["rotors"][1]["pd-i"].startswith("tuned: ") and sources["paper"][1]["pd-i"] == "defaults"
 
 
+@pytest.mark.slow
 def test_bench_suite_2_quick_ranks_the_physical_worlds(tmp_path, capsys):
     out = tmp_path / "b2"
     assert main(["bench", "--quick", "--out", str(out), "--jobs", "2"]) == 0

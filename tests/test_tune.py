@@ -16,6 +16,7 @@ from quadattitude.harness import tune as tune_mod
 pytest.importorskip("cma", reason="the tuner needs the optimiser extra: pip install 'quadattitude[tune]'")
 
 
+@pytest.mark.slow
 def test_tuned_lee_at_the_paper_delay_has_margin_and_converges(monkeypatch):
     seen = []
     evaluate = tune_mod._evaluate
@@ -42,6 +43,7 @@ def test_tuned_lee_at_the_paper_delay_has_margin_and_converges(monkeypatch):
             assert lo <= value <= hi
 
 
+@pytest.mark.slow
 def test_objective_and_reproducibility():
     assert tune_mod.objective([1.0, None, 3.0], horizon_s=10.0, penalty_s=10.0) == pytest.approx((1 + 20 + 3) / 3)
     # graded: an unsettled episode costs horizon + penalty x RMS / 180 deg, never less than the horizon
@@ -54,6 +56,7 @@ def test_objective_and_reproducibility():
         tune_mod.tune("pd", [0.1], fixed_options={"k_R": 1.0, "k_Omega": 1.0}, budget=1)
 
 
+@pytest.mark.slow
 def test_tune_cli_writes_tuned_json_that_episode_reads(tmp_path):
     def cli(*args):
         return subprocess.run([sys.executable, "-m", "quadattitude.cli", *args], cwd=tmp_path, capture_output=True, text=True, timeout=600)
@@ -91,6 +94,7 @@ def test_sweep_runs_the_tuned_options_of_each_delay(tmp_path):
         SweepConfig(controllers=("pd",), delays=(0.2,), tuned=(("pd", per_delay),)).validate()
 
 
+@pytest.mark.slow
 def test_tune_resume_after_a_kill_ends_at_the_uninterrupted_result(tmp_path):
     import json
     import shutil

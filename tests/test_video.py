@@ -33,6 +33,7 @@ def backend(gl_backend):
     return gl_backend
 
 
+@pytest.mark.slow
 def test_a_clip_has_the_promised_frames_and_rate_and_is_not_blank(tmp_path, backend):
     res = _episode(tmp_path, "--controller", "predictor", "--video", "clip.mp4", "--gif", "clip.gif", "--fps", "20",
                    "--size", "160x120", backend=backend)
@@ -50,6 +51,7 @@ def test_a_clip_has_the_promised_frames_and_rate_and_is_not_blank(tmp_path, back
     assert np.abs(frames[0].astype(int) - frames[-1].astype(int)).mean() > 2
 
 
+@pytest.mark.slow
 def test_compare_puts_two_controllers_side_by_side(tmp_path, backend):
     res = _episode(tmp_path, "--compare", "lee,predictor", "--video", "both.mp4", "--fps", "10", "--size", "96x64", backend=backend)
     assert res.returncode == 0, res.stderr
@@ -58,6 +60,7 @@ def test_compare_puts_two_controllers_side_by_side(tmp_path, backend):
     assert "## lee" in res.stdout and "## predictor" in res.stdout
 
 
+@pytest.mark.slow
 def test_video_refusals_are_one_line_and_write_nothing(tmp_path):
     (tmp_path / "old.mp4").write_bytes(b"mine")
     for args, needle in [
@@ -103,6 +106,7 @@ def _small_tmpfs(path: Path) -> bool:
     return subprocess.run(["mount", "-t", "tmpfs", "-o", "size=16k", "tmpfs", str(path)], capture_output=True).returncode == 0
 
 
+@pytest.mark.slow
 def test_a_full_disk_gives_one_line_exit_2_and_no_file(tmp_path, backend):
     """A 16 KiB tmpfs (needs mount rights; skipped without them) is too small for either file:
     one line naming the file, exit 2, nothing left under the name or a temporary one, no
