@@ -36,12 +36,12 @@ from .wrappers import ControlPeriod, InputDelay
 
 __all__ = ["AttitudeVectorEnv", "MAX_NUM_ENVS", "make_attitude_vector_env"]
 
-#: The largest ``num_envs``: 65,536 sub-envs take about 0.4 GB (some 6 KB each) and a step about
-#: 0.4 s on two cores (``benchmarks/bench_env.py --vector`` measures both); a larger batch is
-#: better split across processes.
+#: The largest ``num_envs``. ``benchmarks/bench_env.py --vector`` measures about 6 KB and, at
+#: 1024 sub-envs, about 170k sub-env steps/s on two cores: 65,536 sub-envs would take some
+#: 0.4 GB and 0.4 s a step, a batch better split across processes.
 MAX_NUM_ENVS: int = 65_536
-#: Sub-envs per MuJoCo thread below which the batch steps on one thread (the threads'
-#: hand-off costs more than a small batch's steps; ``benchmarks/bench_env.py``).
+#: The default MuJoCo threads: one per this many sub-envs, at most the machine's cores (a
+#: batch of fewer than 8 steps on one thread).
 _ENVS_PER_THREAD: int = 8
 _BATCHED_RESET_OPTIONS = {"R0": (3, 3), "omega0": (3,)}
 
@@ -122,7 +122,7 @@ class AttitudeVectorEnv(gymnasium.vector.VectorEnv):
                 period = env
             env = env.env
         assert delay is not None
-        self._inner, self._delay, self._period = inner, delay, period
+        self._inner, self._period = inner, period
         self.substeps = period.substeps if period is not None else 1
         self.reward_scale = period.reward_scale if period is not None else 1.0
         if max_episode_steps is None:
@@ -156,7 +156,6 @@ class AttitudeVectorEnv(gymnasium.vector.VectorEnv):
         self._decisions = np.zeros((N, period.decisions_in_flight if period is not None else 0, 3))
 
         self._rngs: list[np.random.Generator | None] = [None] * N
-        self._rng_seeds: list[int | None] = [None] * N
         self._steps = np.zeros(N, dtype=np.int64)  # decisions since each sub-env's reset
         self._ended = np.zeros(N, dtype=bool)  # ended at the last call: reset at this one (next_step)
         self._started = False
@@ -190,8 +189,8 @@ class AttitudeVectorEnv(gymnasium.vector.VectorEnv):
             raise ValueError("options['reset_mask']: the first reset resets every sub-env")
         for i in np.flatnonzero(mask).tolist():
             if seeds[i] is not None:
-                self._rngs[i], self._rng_seeds[i] = seeding.np_random(seeds[i])
-        info = self._restart(mask, per_row, history, [seeds[i] for i in np.flatnonzero(mask).tolist()], full=bool(mask.all()))
+                self._rngs[i], _ = seeding.np_random(seeds[i])
+        info = self._restart(mask, per_row, history, [seeds[i] for i in np.flatnonzero(mask).tolist()])
         self._started = True
         return self._obs.copy(), info
 
@@ -272,12 +271,12 @@ class AttitudeVectorEnv(gymnasium.vector.VectorEnv):
                 final_obs[i] = self._obs[i].copy()
             for key in [k for k in info if not k.startswith("_")]:
                 info["_" + key] = info["_" + key] & ~ended
-            merge(info, self._restart(ended, [{}] * int(ended.sum()), None, [None] * int(ended.sum()), full=False))
+            merge(info, self._autoreset(ended))
             info.update(final_obs=final_obs, _final_obs=ended.copy(), final_info=clean(final_info), _final_info=ended.copy())
             self._ended = np.zeros(N, dtype=bool)
         else:
             if resetting.any():
-                merge(info, self._restart(resetting, [{}] * int(resetting.sum()), None, [None] * int(resetting.sum()), full=False))
+                merge(info, self._autoreset(resetting))
             self._ended = ended
         every = n_moving == N and not ended.any()  # every key for every sub-env: nothing to clean
         return self._obs.copy(), rewards, terminated, truncated, info if every else clean(info)
@@ -352,8 +351,13 @@ class AttitudeVectorEnv(gymnasium.vector.VectorEnv):
         h = _validate.finite_vector(h, (N, n, 3), "action_history")
         return h[mask]
 
+    def _autoreset(self, rows: NDArray[np.bool_]) -> dict[str, Any]:
+        """Reset the sub-envs of ``rows`` as ``env.reset()`` does: no seed, no options."""
+        n = int(rows.sum())
+        return self._restart(rows, [{}] * n, None, [None] * n)
+
     def _restart(self, mask: NDArray[np.bool_], per_row: list[dict[str, Any]], history: NDArray[np.float64] | None,
-                 seeds: list[int | None], full: bool) -> dict[str, Any]:
+                 seeds: list[int | None]) -> dict[str, Any]:
         """Start the sub-envs of ``mask`` (per-row options, pre-history, seeds) and read out
         their first observation; returns their reset info (vector convention)."""
         ids = np.flatnonzero(mask).tolist()
@@ -361,7 +365,7 @@ class AttitudeVectorEnv(gymnasium.vector.VectorEnv):
         quats, omegas, plant_seeds, line_rngs = [], [], [], []
         for i, opts, seed in zip(ids, per_row, seeds):
             if self._rngs[i] is None:
-                self._rngs[i], self._rng_seeds[i] = seeding.np_random()
+                self._rngs[i], _ = seeding.np_random()
             rng = self._rngs[i]
             q, w = initial_state(rng, opts, inner.init_max_angle_rad, inner.init_max_rate_rad_s)
             quats.append(q)
@@ -373,7 +377,7 @@ class AttitudeVectorEnv(gymnasium.vector.VectorEnv):
         q, w = np.array(quats), np.array(omegas)
         noise = plant_seeds if self._noise_seeded else None
         plant = self.plant
-        if full:
+        if mask.all():  # every sub-env: the plant's and the lines' own reset
             plant.reset(q, w, noise)
             self._line.reset(history)
             if self._jitter is not None:
@@ -438,6 +442,3 @@ def make_attitude_vector_env(num_envs: int = 1, **kwargs: Any) -> AttitudeVector
     """The registered ``vector_entry_point`` of both ids: :class:`AttitudeVectorEnv`."""
     return AttitudeVectorEnv(num_envs, **kwargs)
 
-
-# make_vec reads the render modes from here, as make does from the single entry point
-make_attitude_vector_env.metadata = AttitudeEnv.metadata  # type: ignore[attr-defined]
