@@ -14,10 +14,8 @@ The sub-envs are the native vector env (:class:`quadattitude.env.vector.Attitude
 every vehicle in one MuJoCo batch) behind its Stable-Baselines3 adapter
 (:func:`quadattitude.env.sb3_vec.make_sb3_vec_env`). PPO collects ``--rollout`` decisions
 per update (default 8192: 128 steps of each of 64 sub-envs) in minibatches of
-``--batch-size`` (default 1024), 10 epochs: 8 minibatches per epoch. The rest of the
-hyperparameters (a 128x128 MLP, learning rate 3e-4, gamma 0.98, GAE lambda 0.95, clip 0.2)
-are those of the 4-env version of this example, which took 2048 decisions per rollout in
-minibatches of 256.
+``--batch-size`` (default 1024), 10 epochs: 8 minibatches per epoch, with a 128x128 MLP,
+learning rate 3e-4, gamma 0.98, GAE lambda 0.95 and clip 0.2.
 
 Written to ``--out``: ``policy.json`` and ``policy.npz`` (the network and its observation
 statistics as plain data: what ``--controllers sb3:DIR`` loads, executing nothing),
