@@ -167,23 +167,22 @@ def test_declared_options_and_capabilities_of_the_built_ins():
 
 
 @pytest.mark.slow
-def test_readme_custom_controller_example_runs_as_written(tmp_path):
-    """The README's Damper block, then the same class through the CLI with --plugin."""
-    readme = (REPO / "README.md").read_text()
-    block = next(b for b in re.findall(r"```python\n(.*?)```", readme, re.S) if "class Damper" in b)
-    done = subprocess.run([sys.executable, "-c", block], cwd=tmp_path, env=_env(REPO), capture_output=True, text=True, timeout=300)
+def test_the_console_script_finds_a_plugin_module_in_the_current_directory(tmp_path):
+    """``quadattitude sweep --plugin damper_plugin`` from the directory holding
+    ``damper_plugin.py``, with nothing on PYTHONPATH: found, as ``python -m`` would find it."""
+    script = Path(sys.executable).parent / "quadattitude"
+    assert script.is_file(), script
+    (tmp_path / "damper_plugin.py").write_text(DAMPER + "\nimport quadattitude\nquadattitude.register('damper', Damper)\n")
+    env = dict(os.environ)
+    env.pop("PYTHONPATH", None)
+    done = subprocess.run([str(script), "sweep", "--plugin", "damper_plugin", "--controllers", "lee,damper", "--set", "damper.gain=0.3",
+                           "--delays", "0.1", "--inertia-scales", "1", "--horizon", "2", "--quiet", "--out", "sweep"],
+                          cwd=tmp_path, env=env, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr
-    cli_block = next(b for b in re.findall(r"```bash\n(.*?)```", readme, re.S) if "--plugin damper_plugin" in b)
-    module = re.search(r"cat > damper_plugin.py <<'EOF'\n(.*?)\nEOF", cli_block, re.S)
-    assert module is not None
-    (tmp_path / "damper_plugin.py").write_text(module.group(1) + "\n")
-    command = next(line for line in cli_block.splitlines() if line.startswith("quadattitude sweep"))
-    args = command.split()[1:] + ["--out", str(tmp_path / "sweep"), "--quiet"]
-    run = _cli(args, tmp_path, _env(tmp_path, REPO))
-    assert run.returncode == 0, run.stderr
     rows = _final_rates(tmp_path / "sweep")
     assert {c for c, _ in rows} == {"lee", "damper"}
-    assert all(np.isfinite(v) for v in rows.values())
+    # the damper decays the rate as exp(-gain t / I): finite and well below the start's 1 rad/s scale
+    assert 0 < rows[("damper", "0.1")] < 1.0
 
 
 @pytest.mark.slow

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import re
 import sys
 import time
@@ -155,7 +156,8 @@ def add_controllers(p: argparse.ArgumentParser, default: str, what: str = "") ->
 
 def add_plugins(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plugin", action="append", default=[], metavar="MODULE",
-                   help="import MODULE first (it registers controllers with quadattitude.register); repeatable")
+                   help="import MODULE first (it registers controllers with quadattitude.register); MODULE is found "
+                        "in the current directory or the environment, as python -m finds it; repeatable")
 
 
 def add_set(p: argparse.ArgumentParser) -> None:
@@ -252,6 +254,8 @@ def load_plugins(args: argparse.Namespace) -> tuple[str, ...]:
     from ..controllers import load_plugin
 
     modules = tuple(getattr(args, "plugin", []) or [])
+    if modules and "" not in sys.path and os.getcwd() not in sys.path:
+        sys.path.insert(0, os.getcwd())  # as `python -m` does: a console script's path lacks the current directory
     for m in modules:
         load_plugin(m)
     return modules
