@@ -7,11 +7,11 @@ Prints, each the median [min, max] of ``--repeat`` runs, in one process, alterna
 1. bare ``mujoco.mj_step`` on the same model (``models/quadrotor.xml``, RK4, 1 ms) with a
    constant ctrl: the engine's own steps per second;
 2. ``gymnasium.make("quadattitude/Attitude-v0")`` (delay wrapper, ``TimeLimit``, Gymnasium's
-   checkers) stepped with a zero action: env steps per second and their ratio to 1.
-   (issue 13's target: >= 0.5);
+   checkers) stepped with a zero action: env steps per second and their ratio to 1
+   (target: >= 0.5);
 3. the training id (10 ms decisions: 10 physics steps per env step), in physics steps/s;
 4. ``gymnasium.make_vec`` with 2 and 4 sub-envs, ``vectorization_mode="sync"`` and
-   ``"async"``: sub-env steps per second, so the README's advice is measured here;
+   ``"async"``: sub-env steps per second, so the docs' advice on vector modes is measured here;
 5. where one step's time goes: microseconds per call of each layer (bare ``mj_step``,
    MuJoCo's batch of one, the plant's kernels, the unwrapped env, the wrapped stack).
 

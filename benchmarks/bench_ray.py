@@ -16,7 +16,8 @@ fsync'd CSV), imports excluded. The four configurations alternate within each re
 that all see the same load. Printed: episodes/s and physics steps/s per configuration
 (median and range over the repeats), Ray's overhead (local / Ray throughput at the same
 worker count), the parallel efficiency from 1 to 2 workers (target >= 0.85), and the time
-the 1.3-million-episode study of issue 11 would take on N cores at the measured per-core
+a 1.3-million-episode study (8 scenarios x 6 delays x 7 inertia
+scales x 4 controllers x 1,000 starts) would take on N cores at the measured per-core
 rate and efficiency.
 """
 
@@ -54,7 +55,7 @@ print(json.dumps({"wall_s": wall, "episodes": len(rows), "steps": steps}))
 #: the machine's outward address).
 LOOPBACK = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}
 
-#: The study of issue 11: 8 scenarios x 6 delays x 7 inertia scales x 4 controllers x 1,000 starts, 10 s each.
+#: A robustness study at scale: 8 scenarios x 6 delays x 7 inertia scales x 4 controllers x 1,000 starts, 10 s each.
 STUDY_EPISODES = 8 * 6 * 7 * 4 * 1000
 STUDY_HORIZON_S = 10.0
 
@@ -128,7 +129,7 @@ def main() -> int:
     # the projection scales it linearly, which a real cluster's network and scheduler only approach
     per_core = rate[("ray", 2)] / 2
     steps_study = STUDY_EPISODES * STUDY_HORIZON_S / 1e-3
-    print(f"\nThe study of issue 11: {STUDY_EPISODES:,} episodes of {STUDY_HORIZON_S:g} s = {steps_study:.3g} physics steps at most "
+    print(f"\nA study of {STUDY_EPISODES:,} episodes of {STUDY_HORIZON_S:g} s = {steps_study:.3g} physics steps at most "
           f"(no early divergence). At Ray's {per_core / 1e3:.1f}k steps/s per core (2 workers, median), scaled linearly:")
     for cores in (2, 64, 1024):
         hours = steps_study / (per_core * cores) / 3600

@@ -9,7 +9,7 @@ a point of the same search box that does better.
 * ``px4`` in ``rotors`` at 0.2 and 0.3 s: its tuned file, and the same options with the
   0.15 s file's ``yaw_rate_k``.
 
-Prints ``objective / settled of 16`` for each; the README's suite-2 section quotes them.
+Prints ``objective / settled of 16`` for each; docs/scorecard.md quotes them.
 """
 
 from __future__ import annotations
