@@ -17,8 +17,8 @@ from .so3 import quat_wxyz_to_matrix
 
 __all__ = ["RANDOM_RATE_MAX", "sample_initial_state", "initial_conditions"]
 
-#: Bound on |Omega(0)| in rad/s of random initial conditions (uniform in the ball); the
-#: paper starts at |Omega(0)| = 0.55 rad/s.
+#: Bound on ``|Omega(0)|`` in rad/s of random initial conditions (uniform in the ball); the
+#: paper starts at ``|Omega(0)| = 0.55`` rad/s.
 RANDOM_RATE_MAX: float = 1.0
 
 
@@ -53,10 +53,10 @@ def initial_conditions(
     """``[(id, R0, omega0)]``: the paper's (``kind="paper"``), or n random ones.
 
     Random ones are n successive draws of :func:`sample_initial_state` (attitude uniform on
-    SO(3), |Omega| <= RANDOM_RATE_MAX) from ``numpy.random.default_rng(seed)`` for evaluation
-    (``stream`` 0, :data:`quadattitude.plant.params.STREAM_EVALUATE`), and from
+    SO(3), ``|Omega| <= RANDOM_RATE_MAX``) from ``numpy.random.default_rng(seed)`` for evaluation
+    (``stream`` 0, ``quadattitude.plant.params.STREAM_EVALUATE``), and from
     ``default_rng(SeedSequence(seed, spawn_key=(stream,)))`` for another stream (tuning's,
-    :data:`~quadattitude.plant.params.STREAM_TUNE`): two independent generators, so tuning
+    ``STREAM_TUNE``): two independent generators, so tuning
     and evaluation never share a start. Ids are ``random-0`` ... ``random-<n-1>``.
     """
     if kind == "paper":

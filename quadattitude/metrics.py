@@ -43,7 +43,7 @@ __all__ = [
 CONVERGED_ANGLE_DEG: float = 1.0
 #: Rate norm below which the rate counts as converged, in rad/s.
 CONVERGED_RATE: float = 0.01
-#: Rate norm above which an episode has diverged (rad/s): :data:`quadattitude.plant.DIVERGED_RATE`.
+#: Rate norm above which an episode has diverged (rad/s): the plant's ``quadattitude.plant.DIVERGED_RATE``.
 DIVERGED_RATE: float = _DIVERGED_RATE
 #: Length (s) of the final window over which the steady accuracy is judged: two dwell
 #: windows of the noisy worlds (1 s each), and a fifth of the standard 10 s horizon.
@@ -61,18 +61,18 @@ class EpisodeMetrics:
     #: First time (s) from which the state stays converged; None when not converged.
     settling_time: float | None
     final_angle_deg: float
-    #: |Omega| at the last sample, rad/s.
+    #: ``|Omega|`` at the last sample, rad/s.
     final_rate: float
     max_angle_deg: float
-    #: max over the episode of |U_applied|, N m.
+    #: max over the episode of ``|U_applied|``, N m.
     peak_torque: float
-    #: integral of |U_applied|^2 dt over the episode, N^2 m^2 s.
+    #: integral of ``|U_applied|^2 dt`` over the episode, N^2 m^2 s.
     effort: float
-    #: the state became non-finite or |Omega| exceeded DIVERGED_RATE; the episode stopped.
+    #: the state became non-finite or ``|Omega|`` exceeded :data:`~quadattitude.metrics.DIVERGED_RATE`; the episode stopped.
     diverged: bool
     #: time (s) of the last sample: the horizon, or the time of divergence.
     end_time: float
-    #: why a diverged episode stopped (the plant's reason: |Omega| bound, non-finite state or
+    #: why a diverged episode stopped (the plant's reason: ``|Omega|`` bound, non-finite state or
     #: torque, a MuJoCo warning or error); '' otherwise.
     reason: str = ""
     #: root mean square of the true attitude error angle over the episode's samples, deg.
@@ -84,7 +84,7 @@ class EpisodeMetrics:
     time_in_band: float = float("nan")
     #: RMS of the true attitude error over the final window, deg (180 when diverged).
     rms_final_angle_deg: float = float("nan")
-    #: RMS of the true |Omega| over the final window, rad/s (nan when diverged).
+    #: RMS of the true ``|Omega|`` over the final window, rad/s (nan when diverged).
     rms_final_rate: float = float("nan")
 
     def __getitem__(self, key: str) -> Any:
@@ -114,7 +114,7 @@ def metrics_from_series(
     saturated_steps: int = 0,
     steady_window_s: float = STEADY_WINDOW_S,
 ) -> EpisodeMetrics:
-    """Metrics from sampled series: error angle (rad), |Omega| (rad/s), |U_applied| (N m).
+    """Metrics from sampled series: error angle (rad), ``|Omega|`` (rad/s), ``|U_applied|`` (N m).
 
     ``converged`` / ``settling_time`` are judged against the success band
     (``success_angle_deg``, ``success_rate``; default the paper's 1 deg and 0.01 rad/s) by

@@ -1,12 +1,12 @@
 """The delayed closed loop on MuJoCo: one loop for single episodes and batched sweeps.
 
 Control step k at ``t_k = k dt`` reads the measured state ``(R, Omega)(t_k)`` from MuJoCo,
-asks the controller for ``U(t_k)``, passes it through the FIFO :class:`DelayLine` and holds
+asks the controller for ``U(t_k)``, passes it through the FIFO :class:`~quadattitude.DelayLine` and holds
 the delayed torque ``U(t_k - D)`` on the body-torque actuators for one physics step. This
 is eq. (1), ``I Omega' = -Omega x I Omega + U(t - D)``, with a zero-order hold at 1 ms.
 
-:func:`simulate` runs one episode; :func:`run_batch` runs many at once on
-``mujoco.batch.Batch`` (the sweep harness uses it), and :func:`simulate` is a batch of one.
+:func:`~quadattitude.simulate` runs one episode; :func:`~quadattitude.run_batch` runs many at once on
+``mujoco.batch.Batch`` (the sweep harness uses it), and :func:`~quadattitude.simulate` is a batch of one.
 """
 
 from __future__ import annotations
@@ -33,7 +33,7 @@ from .so3 import attitude_error_angle, matrix_to_quat_wxyz
 
 __all__ = ["Trajectory", "BatchResult", "simulate", "run_batch", "controller_groups", "horizon_steps"]
 
-#: Control steps between two progress callbacks of :func:`run_batch`.
+#: Control steps between two progress callbacks of :func:`~quadattitude.run_batch`.
 PROGRESS_EVERY: int = 500
 
 
@@ -82,7 +82,7 @@ class Trajectory:
 
 @dataclass
 class BatchResult:
-    """Outcome of :func:`run_batch`: per-episode series (B, n + 1) and divergence flags.
+    """Outcome of :func:`~quadattitude.run_batch`: per-episode series (B, n + 1) and divergence flags.
 
     Rows stop at ``end[b]`` (inclusive); later samples of a diverged row repeat nothing
     and are NaN. ``R``, ``omega``, ``torque_cmd`` and ``torque_applied`` are present
@@ -145,7 +145,7 @@ def controller_groups(
     (one mapping or None per row, e.g. tuned gains per delay) override ``options`` for their
     rows; rows with different ones get different controllers. Returns ``(order, groups)``:
     ``order[i]`` is the original index of batch row i, and ``groups`` is what
-    :func:`run_batch` takes.
+    :func:`~quadattitude.run_batch` takes.
     """
     names = list(dict.fromkeys(r[0] for r in rows)) if rank is None else list(rank)
     extra = [None] * len(rows) if row_options is None else list(row_options)
@@ -224,7 +224,7 @@ def run_batch(
     """Run B delayed closed loops in lockstep on one :class:`~quadattitude.plant.BatchPlant`.
 
     Each control step: the plant senses the state, each controller group computes its
-    commands from the measured state, the :class:`DelayLine` delays them, the plant
+    commands from the measured state, the :class:`~quadattitude.DelayLine` delays them, the plant
     actuates the delayed command and reports what it applied, and the plant steps.
     Metrics come from the plant's true state and applied torque.
 
@@ -233,7 +233,7 @@ def run_batch(
     groups
         ``(controller, rows)`` pairs: the controller drives the episodes ``rows`` (indices
         into the batch) as one controller batch. Every row belongs to exactly one group
-        (:func:`controller_groups` builds them).
+        (:func:`~quadattitude.controller_groups` builds them).
     delay
         True input delay D in s, (B,) or one value.
     horizon
@@ -408,7 +408,7 @@ def simulate(
         The world: a named scenario (``quadattitude.plant.SCENARIOS``: ``"paper"``,
         ``"saturated"``, ``"motor-lag"``, ``"noisy-imu"``, ``"gusty"``, ``"rotors"``,
         ``"jitter"``, ``"realistic"``), a TOML file, or a
-        :class:`~quadattitude.Scenario`. Its effects act on the plant (with ``inertia``), and
+        :class:`~quadattitude.plant.Scenario`. Its effects act on the plant (with ``inertia``), and
         its success band judges settling.
     seed
         Seed of the episode's random effects (``SeedSequence([seed, 0])``); the env's
@@ -417,7 +417,7 @@ def simulate(
         Pre-history U(theta), theta in [-D, 0): (N, 3) in N m, oldest first; zeros if None.
     control_dt
         Control period in s; must equal the MJCF timestep (1 ms).
-    **controller_options
+    ``**controller_options``
         Options for a named controller: ``k_R``, ``k_Omega``, ``inertia_model`` (I_hat)
         and, for the predictors, ``delay_model`` (D_hat, default ``delay``).
 

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from quadattitude.analysis.ceiling import arrival_time_s, ceiling, innovation_kernels
+from quadattitude.analysis.perfect_knowledge import arrival_time_s, ceiling, innovation_kernels
 from quadattitude.model import PAPER_INERTIA
 from quadattitude.plant import SCENARIOS
 from quadattitude.plant.scenario import Scenario
@@ -54,3 +54,15 @@ def test_the_old_rate_band_was_beyond_physics_at_large_delays():
     old = dataclasses.replace(SCENARIOS["realistic"], name="old-band", success_rate_rad_s=0.05)
     assert ceiling(old, 0.3, paths=300).success_rate < 0.2
     assert ceiling(old, 0.05, paths=300).success_rate > 0.99
+
+
+def test_the_package_name_ceiling_is_the_function_whichever_name_is_loaded_first():
+    """``quadattitude.analysis.ceiling`` is the function also after its module was imported
+    (a submodule of that name would have replaced it on the package)."""
+    import subprocess
+    import sys
+
+    code = ("import inspect, quadattitude.analysis as a, quadattitude.harness.bench; a.Ceiling; "
+            "assert inspect.isfunction(a.ceiling) and a.ceiling.__name__ == 'ceiling', a.ceiling; print('ok')")
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr

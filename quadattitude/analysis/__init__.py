@@ -3,32 +3,32 @@
 Three questions behind the paper's qualitative claims ("Lee fails at 0.1 s", "robust to
 inertia variations and delay mismatch", section 5 and 6), answered with numbers:
 
-* :func:`critical_delay` / :func:`margin_table` (:mod:`.critical`): the delay at which
+* :func:`critical_delay` / :func:`margin_table` (``critical``): the delay at which
   Lee's small-angle response stops decaying on the MuJoCo plant, next to the analytic
-  margin of the linearised loop (:func:`lee_delay_margin`, :mod:`.margins`).
-* :func:`inertia_scale_map` / :func:`delay_mismatch_map` (:mod:`.robustness`): at each
+  margin of the linearised loop (:func:`~quadattitude.lee_delay_margin`, ``margins``).
+* :func:`inertia_scale_map` / :func:`delay_mismatch_map` (``robustness``): at each
   delay D, the range of inertia scale (plant / model) and of delay mismatch D_hat / D in
   which an episode from the paper's initial condition still converges.
-* :func:`monte_carlo` (:mod:`.montecarlo`): fraction converged (Wilson interval,
-  :mod:`.stats`) and settling-time distribution (median with an order-statistic interval,
+* :func:`monte_carlo` (``montecarlo``): fraction converged (Wilson interval,
+  ``stats``) and settling-time distribution (median with an order-statistic interval,
   quartiles) over random initial conditions.
-* :func:`ceiling` (:mod:`.ceiling`): the success rate of the perfect-knowledge reference in
+* ``ceiling()`` (``ceiling``): the success rate of the perfect-knowledge reference in
   a world at a delay, what no causal controller can beat; the score card shows it beside the
   entries and every named world's band is passable by it.
 
 Computation returns frozen dataclasses with ``markdown()`` and ``as_dict()``; the
-``plot_*`` functions (:mod:`quadattitude.plots.stability`) draw them and return the Figure.
-Everything runs many episodes per :func:`quadattitude.simulator.run_batch` call: the
-searches (:mod:`._search`) evaluate a whole grid of candidate values per pass ("batched
-bisection"), judged by :func:`envelope_growth_rate` (:mod:`.envelope`) for the critical
+``plot_*`` functions (``quadattitude.plots.stability``) draw them and return the Figure.
+Everything runs many episodes per :func:`quadattitude.run_batch` call: the
+searches (``_search``) evaluate a whole grid of candidate values per pass ("batched
+bisection"), judged by :func:`envelope_growth_rate` (``envelope``) for the critical
 delay.
 
-The ``margin`` command is :mod:`quadattitude.cli.margin` (``add_margin_parser`` and
+The ``margin`` command is ``quadattitude.cli.margin`` (``add_margin_parser`` and
 ``cmd_margin`` are re-exported from there).
 
 Importing this package is cheap: the names below are loaded from their submodule on first
 use (PEP 562), so neither the simulator nor matplotlib is imported until needed, and
-``quadattitude.margins`` (imported by ``quadattitude`` itself) loads only :mod:`.margins`.
+``quadattitude.margins`` (imported by ``quadattitude`` itself) loads only ``margins``.
 """
 
 from __future__ import annotations
@@ -66,7 +66,7 @@ if TYPE_CHECKING:
         inertia_scale_map,
     )
     from .stats import median_interval, wilson_interval
-    from .ceiling import Ceiling, ceiling, ceilings
+    from .perfect_knowledge import Ceiling, ceiling, ceilings
 
 __all__ = [
     "Ceiling",
@@ -116,12 +116,12 @@ _WHERE: dict[str, str] = {
         ".robustness",
     ),
     **dict.fromkeys(("median_interval", "wilson_interval"), ".stats"),
-    **dict.fromkeys(("Ceiling", "ceiling", "ceilings"), ".ceiling"),
+    **dict.fromkeys(("Ceiling", "ceiling", "ceilings"), ".perfect_knowledge"),
     "parse_gain_pair": "..grid",
     # the figures need matplotlib
     **dict.fromkeys(("plot_growth_rates", "plot_stability_region", "plot_monte_carlo"), "..plots.stability"),
 }
-_SUBMODULES = ("_common", "_search", "ceiling", "critical", "envelope", "margins", "montecarlo", "robustness", "stats")
+_SUBMODULES = ("_common", "_search", "critical", "envelope", "margins", "montecarlo", "robustness", "stats")
 
 
 def __getattr__(name: str) -> Any:

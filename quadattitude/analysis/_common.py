@@ -11,6 +11,7 @@ import numpy as np
 from .. import _validate
 from ..controllers import available_controllers
 
+#: Names of the body axes 0, 1, 2; an ``axis`` argument is one of them (any case) or the index.
 AXIS_NAMES: tuple[str, str, str] = ("x", "y", "z")
 
 #: Episodes per run_batch call at most (memory: 3 doubles per episode and sample).

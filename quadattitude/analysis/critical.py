@@ -347,7 +347,7 @@ def critical_delay(
     principal moments ``inertia`` (default the paper's; Lee's model inertia is the same).
     The motion stays about that axis, so it is the per-axis linearised loop
     ``I_i theta'' = -k_R theta(t - D) - k_Omega theta'(t - D)`` of
-    :mod:`quadattitude.margins`, plus the 1 ms zero-order hold and sin(theta).
+    ``quadattitude.margins``, plus the 1 ms zero-order hold and sin(theta).
 
     Stability is judged by the envelope of e_R about the axis (eq. 2), not by the 1 deg
     settling box (which misjudges slowly decaying responses near the margin): the growth
@@ -442,7 +442,7 @@ def margin_table(
     control_dt: float = CONTROL_DT,
     progress: ProgressCallback | None = None,
 ) -> MarginTable:
-    """Lee's analytic delay margin (:func:`~quadattitude.margins.lee_delay_margin`) next to
+    """Lee's analytic delay margin (:func:`~quadattitude.lee_delay_margin`) next to
     the simulated critical delay (:func:`critical_delay`), per gain pair and body axis.
 
     All gain pairs and axes are searched together: one run_batch call per pass and

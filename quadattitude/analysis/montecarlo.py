@@ -45,7 +45,7 @@ class MonteCarloCell:
 
 @dataclass(frozen=True)
 class MonteCarloResult:
-    """Monte Carlo over random initial conditions (:func:`quadattitude.sweep.initial_conditions`)."""
+    """Monte Carlo over random initial conditions (:func:`quadattitude.initial.initial_conditions`)."""
 
     cells: tuple[MonteCarloCell, ...]
     n_initial: int
@@ -105,12 +105,12 @@ def monte_carlo(
     """Fraction converged and settling-time distribution over random initial conditions.
 
     ``n_initial`` initial states from ``initial_conditions("random", n_initial, seed)``
-    (attitude uniform on SO(3), |Omega(0)| uniform in the 1 rad/s ball), the same for
+    (attitude uniform on SO(3), ``|Omega(0)|`` uniform in the 1 rad/s ball), the same for
     every cell (controller x delay); D_hat = D, plant inertia ``inertia_scale`` x the
     paper's. Per cell: the Wilson interval of the fraction converged and, over the
     converged episodes, the median settling time with its order-statistic interval and the
     quartiles (settling as in :mod:`quadattitude.metrics`). ``executor``
-    (:func:`~quadattitude.harness.jobs.episode_executor`) runs the episodes on worker
+    (``quadattitude.harness.jobs.episode_executor``) runs the episodes on worker
     processes or Ray; the result does not depend on it.
     """
     names = _controllers(controllers)

@@ -78,7 +78,7 @@ class RobustnessMap:
     the paper's; uniform over the axes) or ``"delay_mismatch"`` (D_hat / D, D_hat on the
     1 ms grid). An episode starts at the paper's initial condition (section 5) and counts
     as converging when :mod:`quadattitude.metrics` says ``converged`` at ``horizon_s``
-    (theta < 1 deg and |Omega| < 0.01 rad/s from the settling time to the end).
+    (theta < 1 deg and ``|Omega|`` < 0.01 rad/s from the settling time to the end).
     """
 
     kind: str
@@ -286,7 +286,7 @@ def inertia_scale_map(
     run_batch per pass, keeping the first sub-interval where the paper's episode stops
     converging within ``horizon_s``; it stops when failing / tolerated < 1 + ``rel_tol``.
     If no scale in range fails, the bound is the range edge (``Bound.failing`` None).
-    ``executor`` (:func:`~quadattitude.harness.jobs.episode_executor`) runs each pass's
+    ``executor`` (``quadattitude.harness.jobs.episode_executor``) runs each pass's
     episodes on worker processes or Ray; the map does not depend on it.
     """
     names = _controllers(controllers)

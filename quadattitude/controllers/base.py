@@ -214,7 +214,7 @@ class ControllerSpec:
     ``delay`` (s) and the control period ``control_dt`` (s) as keywords.
     ``accepts_any``: the factory takes ``**options`` beyond the declared ones.
     ``wants_limits``: the factory receives ``actuator_limits``, the world's declared torque
-    limits (:class:`~quadattitude.plant.limits.ActuatorLimits`; unlimited where the world
+    limits (:class:`~quadattitude.plant.ActuatorLimits`; unlimited where the world
     has none), as a real controller knows its motors' range.
     """
 
@@ -472,7 +472,7 @@ def make_controller(name: str, *, delay: Any = None, control_dt: float | None = 
     """Build the registered controller ``name`` with keyword ``options`` (checked against its spec).
 
     ``delay`` (the true delay, s), ``control_dt`` (s) and ``actuator_limits`` (the world's
-    :class:`~quadattitude.plant.limits.ActuatorLimits`, None: unlimited) reach the factory
+    :class:`~quadattitude.plant.ActuatorLimits`, None: unlimited) reach the factory
     when its spec wants them and are ignored otherwise.
     """
     return controller_spec(name).build(delay=delay, control_dt=control_dt, actuator_limits=actuator_limits, **options)

@@ -28,7 +28,7 @@ class Lee:
         The controller's model inertia I_hat, principal moments in kg m^2 (default: the
         paper's).
     k_I, i_limit_Nm, i_zone
-        Integral action ``-k_I int f e_R dt`` (:mod:`quadattitude.controllers.integral`), off
+        Integral action ``-k_I int f e_R dt`` (``quadattitude.controllers.integral``), off
         at ``k_I = 0`` (the default, the law above exactly); its clamp in N m and its zone.
     control_dt, actuator_limits
         The control period (s) the integral sums over, and the vehicle's declared limits its

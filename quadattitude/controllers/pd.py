@@ -19,7 +19,7 @@ class PD:
 
     Lee's law (Proposition 1) without the term Omega x I_hat Omega that cancels the
     gyroscopic torque, so it needs no model inertia; near hover, where Omega is small, the
-    two agree to second order in |Omega|. It ignores any input delay.
+    two agree to second order in ``|Omega|``. It ignores any input delay.
 
     Parameters
     ----------

@@ -60,7 +60,7 @@ class Predictor:
         (``actuator_limits``: the box clamp or the rotors' allocation) instead of the
         command (default False: the paper's model).
     actuator_limits
-        The world's :class:`~quadattitude.plant.limits.ActuatorLimits` (passed by the harness).
+        The world's :class:`~quadattitude.plant.ActuatorLimits` (passed by the harness).
     """
 
     _mode = _kernels._MODE_FULL

@@ -13,7 +13,7 @@ observer has settled is the undelayed Lee loop: zero steady attitude error. With
 d_hat(0) = 0 it is :class:`~quadattitude.controllers.predictor.Predictor` (to rounding).
 
 **Actuator-aware prediction** (``limit_in_model``): the world's declared limits
-(:class:`~quadattitude.plant.limits.ActuatorLimits`) turn each command into the torque the
+(:class:`~quadattitude.plant.ActuatorLimits`) turn each command into the torque the
 actuators will produce (the box clamp, or the rotors' allocation), and the model integrates
 that, so that the prediction and the observer see the torque that will really act. The
 motor lag, which no controller is told, is the ``tau_model_s`` option (0: none).
@@ -56,7 +56,7 @@ class PredictorDOB(Predictor):
     limit_in_model
         Model the world's declared actuator limits (``actuator_limits``).
     actuator_limits
-        The world's :class:`~quadattitude.plant.limits.ActuatorLimits` (passed by the harness).
+        The world's :class:`~quadattitude.plant.ActuatorLimits` (passed by the harness).
     """
 
     def __init__(

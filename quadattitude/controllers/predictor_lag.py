@@ -23,7 +23,7 @@ class PredictorLag(Predictor):
     The model state is (R, Omega, a), a the torque the motors produce. The controller keeps
     its estimate of a by running the lag over the commands it knows were applied (its own,
     D_hat old; zero before t = 0, when the motors rest), predicts (R, Omega, a) over the D_hat
-    horizon with the commands in flight (:mod:`quadattitude.controllers._lag_kernels`, RK4 on
+    horizon with the commands in flight (``quadattitude.controllers._lag_kernels``, RK4 on
     (Omega, a) with RKMK4 on R, as MuJoCo integrates ``dyntype="filter"`` actuators), and
     applies Lee's law to the predicted (R, Omega). In the loop with the same lag in the
     plant, the closed loop after t = D is the undelayed loop with that lag.

@@ -49,15 +49,15 @@ DEFAULT_DELAY_S: float = 0.1
 #: ``max_episode_steps`` is this over the 1 ms control period (10000 steps).
 DEFAULT_HORIZON_S: float = 10.0
 #: Torque per unit action, N m. The paper's scenario peaks at 2.17 N m (predictor at any
-#: paper delay, Lee while it is stable), and any start with |Omega| <= 1 rad/s asks Lee for at
-#: most k_R + k_Omega + |Omega x I Omega| = 3.53 N m. A power of two keeps
+#: paper delay, Lee while it is stable), and any start with ``|Omega| <= 1`` rad/s asks Lee for at
+#: most ``k_R + k_Omega + |Omega x I Omega|`` = 3.53 N m. A power of two keeps
 #: ``torque = action * scale`` exact for ``action = torque / scale``.
 DEFAULT_TORQUE_SCALE_NM: float = 4.0
-#: w in the reward, s^2 / rad^2: |Omega| = 1 rad/s costs as much as Psi = 0.1 (26 degrees).
+#: w in the reward, s^2 / rad^2: ``|Omega| = 1`` rad/s costs as much as Psi = 0.1 (26 degrees).
 DEFAULT_RATE_WEIGHT: float = 0.1
 #: c in the reward, 1 / (N m)^2: the paper's initial torque (2 N m) costs 0.04.
 DEFAULT_TORQUE_WEIGHT: float = 0.01
-#: Default bound on the random initial |Omega|, rad/s (the paper starts at 0.55 rad/s);
+#: Default bound on the random initial ``|Omega|``, rad/s (the paper starts at 0.55 rad/s);
 #: the sweep's ``--initial random:N`` uses the same bound and sampler.
 DEFAULT_INIT_MAX_RATE: float = RANDOM_RATE_MAX
 
@@ -96,29 +96,36 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
     (``models/quadrotor.xml``): one body on a ball joint, body-frame torque motors, RK4 at
     1 ms. One :meth:`step` holds the torque for one control period
     ``dt = 1 ms`` (one ``mj_step``). The input delay D of eq. (1) is
-    :class:`~quadattitude.wrappers.InputDelay`, which ``gymnasium.make`` adds from the
-    ``delay`` kwarg (:func:`make_attitude_env`).
+    :class:`~quadattitude.env.InputDelay`, which ``gymnasium.make`` adds from the
+    ``delay`` kwarg (:func:`~quadattitude.env.make_attitude_env`).
 
     **Observation** ``Box((12,), float64)`` (``dtype``), ``(12 + 3N,)`` with ``observe_in_flight``:
 
-    | index   | quantity                                                   | range       | unit  |
-    |---------|------------------------------------------------------------|-------------|-------|
-    | 0 - 8   | R, body to world, row-major: R[0,0], R[0,1], ..., R[2,2]   | [-1, 1] (1) | -     |
-    | 9 - 11  | omega_body: Omega in the body frame                        | [-200, 200] | rad/s |
-    | 12 -    | ``observe_in_flight`` only: the N = D / dt actions issued  | [-1, 1]     | (2)   |
-    |         | but not yet applied, oldest (applied next) first, 3 each   |             |       |
+    +---------+------------------------------------------------------------+-------------+---------+
+    | index   | quantity                                                   | range       | unit    |
+    +=========+============================================================+=============+=========+
+    | 0 - 8   | R, body to world, row-major: R[0,0], R[0,1], ..., R[2,2]   | [-1, 1] (1) | none    |
+    +---------+------------------------------------------------------------+-------------+---------+
+    | 9 - 11  | omega_body: Omega in the body frame                        | [-200, 200] | rad/s   |
+    +---------+------------------------------------------------------------+-------------+---------+
+    | 12 -    | ``observe_in_flight`` only: the N = D / dt actions issued  | [-1, 1]     | see (2) |
+    |         | but not yet applied, oldest (applied next) first, 3 each   |             |         |
+    +---------+------------------------------------------------------------+-------------+---------+
 
     (1) The Box admits 1e-9 beyond +-1 for the rounding of the quaternion -> matrix map.
     (2) Action units, torque / torque_scale_Nm; the pre-history before t = 0 is zeros.
+
     The delayed system's state is (R, Omega) *and* the input on ``[t - D, t)``, so only with
-    the commands in flight is the observation Markov. :func:`state_from_observation`
+    the commands in flight is the observation Markov. :func:`~quadattitude.env.state_from_observation`
     splits an observation (or a vector env's batch) into R and Omega.
 
     **Action** ``Box(-1, 1, (3,), float64)`` (``dtype``):
 
-    | index | quantity                                        | range   | unit                   |
-    |-------|-------------------------------------------------|---------|------------------------|
-    | 0 - 2 | body torque u about body x, y, z, over the step | [-1, 1] | torque_scale_Nm (N m)  |
+    +-------+-------------------------------------------------+---------+-----------------------+
+    | index | quantity                                        | range   | unit                  |
+    +=======+=================================================+=========+=======================+
+    | 0 - 2 | body torque u about body x, y, z, over the step | [-1, 1] | torque_scale_Nm (N m) |
+    +-------+-------------------------------------------------+---------+-----------------------+
 
     ``u = action * torque_scale_Nm`` with 4 N m per unit by default; the paper's scenario
     peaks at 2.17 N m. The bounds are what an agent should explore. The motors, like the
@@ -134,15 +141,15 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
 
     ``w = rate_weight`` (s^2/rad^2), ``c = torque_weight`` (1/(N m)^2). The return times
     dt (1 ms) approximates ``-integral (Psi + w |Omega|^2 + c |u|^2) dt`` over the episode.
-    Every reward is finite: on a diverged step |Omega| is capped at the observation bound
-    (200 rad/s) and |u| at the torque that reaches it in one step (I_min x 200 / dt).
+    Every reward is finite: on a diverged step ``|Omega|`` is capped at the observation bound
+    (200 rad/s) and ``|u|`` at the torque that reaches it in one step (I_min x 200 / dt).
 
-    **Observation** ``(R.ravel(), Omega)``, always inside ``observation_space``: |R_ij| <= 1
-    and |Omega| <= 2 x 100 rad/s hold for every state before divergence; the terminal state
+    **Observation** ``(R.ravel(), Omega)``, always inside ``observation_space``: ``|R_ij| <= 1``
+    and ``|Omega| <= 2 x 100`` rad/s hold for every state before divergence; the terminal state
     of a diverged episode (a huge torque, a non-finite state) is clipped into the box, and
     ``info["R_true"]`` / ``info["omega_body_true"]`` keep the state as it is.
 
-    **Episode end**: ``terminated`` when the state diverges: |Omega| > 100 rad/s
+    **Episode end**: ``terminated`` when the state diverges: ``|Omega|`` > 100 rad/s
     (:data:`quadattitude.metrics.DIVERGED_RATE`), a non-finite state, or MuJoCo rejecting
     the step (it would reset the state or zero the torque; the observation is then the
     last accepted state and ``info["mujoco_warning"]`` names the warning): the plant's
@@ -152,8 +159,8 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
     ``max_episode_steps`` to ``gymnasium.make`` for another horizon.
 
     **Info**: ``t_s`` (s), ``psi``, ``attitude_error_rad`` (theta = arccos((tr R - 1)/2)),
-    ``rate_norm_rad_s`` (|Omega|); after a step also ``cost_rate`` (w |Omega|^2),
-    ``cost_torque`` (c |u|^2), ``torque_applied_Nm`` (u, (3,)) and ``diverged``. The
+    ``rate_norm_rad_s`` (``|Omega|``); after a step also ``cost_rate`` (``w |Omega|^2``),
+    ``cost_torque`` (``c |u|^2``), ``torque_applied_Nm`` (u, (3,)) and ``diverged``. The
     delay wrapper adds ``action_issued`` and ``action_applied``.
 
     **Reset** ``options`` (all optional):
@@ -181,7 +188,7 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         record :func:`quadattitude.simulate` takes, so every plant effect reaches the env.
     scenario
         The world (a name of ``quadattitude.plant.SCENARIOS``, a TOML file or a
-        :class:`~quadattitude.Scenario`): its effects act on the plant. The observation is
+        :class:`~quadattitude.plant.Scenario`): its effects act on the plant. The observation is
         then the *measured* state (IMU errors included); ``info["R_true"]`` and
         ``info["omega_body_true"]`` hold the true one, which the reward and termination
         use. ``reset(seed=s)`` draws the noise of ``simulate(..., scenario, seed=s)``.

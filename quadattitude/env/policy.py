@@ -35,7 +35,7 @@ def state_from_observation(observation: ArrayLike) -> tuple[NDArray[np.float64],
 class ControllerPolicy:
     """Drive a quadattitude controller from the attitude env's observations.
 
-    ``policy(obs)`` splits the observation into (R, Omega) (:func:`state_from_observation`),
+    ``policy(obs)`` splits the observation into (R, Omega) (:func:`~quadattitude.env.state_from_observation`),
     asks the controller for its torque U(t) in N m and returns the action
     ``U / torque_scale_Nm``. One observation (12 + 3N,) gives an action (3,); a vector
     env's batch (B, 12 + 3N) gives (B, 3). Call :meth:`reset` at every env reset.
@@ -68,8 +68,8 @@ class ControllerPolicy:
         self._history: ArrayLike | None = None
 
     def reset(self, torque_history: ArrayLike | None = None) -> None:
-        """Reset the controller (``torque_history`` in N m, as :meth:`Controller.reset`), and
-        every sub-env's copy."""
+        """Reset the controller (``torque_history`` in N m, as
+        :meth:`quadattitude.controllers.Controller.reset`), and every sub-env's copy."""
         self.controller.reset(torque_history)
         self._history = torque_history
         self._rows = None

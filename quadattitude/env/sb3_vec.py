@@ -35,7 +35,7 @@ def _vec_env_base() -> type:
 
 
 def to_sb3(env: AttitudeVectorEnv) -> Any:
-    """Stable-Baselines3's view (a ``VecEnv``) of an :class:`AttitudeVectorEnv` made with
+    """Stable-Baselines3's view (a ``VecEnv``) of an :class:`~quadattitude.env.AttitudeVectorEnv` made with
     ``autoreset_mode="same_step"``."""
     if not isinstance(env, AttitudeVectorEnv):
         raise ValueError(f"to_sb3 needs a quadattitude AttitudeVectorEnv, got {env!r}")

@@ -92,7 +92,7 @@ class AttitudeVectorEnv(gymnasium.vector.VectorEnv):
     Parameters
     ----------
     num_envs
-        Sub-envs, 1 to :data:`MAX_NUM_ENVS`.
+        Sub-envs, 1 to ``MAX_NUM_ENVS`` (``quadattitude.env.vector``).
     max_episode_steps
         Decisions per episode before truncation (``make_vec`` passes the id's: 10,000 for
         ``Attitude-v0``, 300 for ``AttitudeTrain-v0``); default 10 s of decisions.
@@ -100,8 +100,8 @@ class AttitudeVectorEnv(gymnasium.vector.VectorEnv):
         ``"next_step"`` (default), ``"same_step"`` or ``"disabled"`` (or Gymnasium's enum).
     nthread
         Threads of the MuJoCo batch; default one per 8 sub-envs, at most the machine's cores.
-    **env_kwargs
-        The single env's, :func:`make_attitude_env`'s (delay, scenario, control_period_s,
+    ``**env_kwargs``
+        The single env's, :func:`~quadattitude.env.make_attitude_env`'s (delay, scenario, control_period_s,
         observe_in_flight, dtype, render_mode of sub-env 0, ...), validated by it.
     """
 

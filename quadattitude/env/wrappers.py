@@ -71,7 +71,7 @@ class InputDelay(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
     Notes
     -----
     ``reset(options={"action_history": h, ...})`` loads the pre-history, ``h`` of shape
-    (N, *action_shape), oldest first; the remaining options go to the inner env.
+    ``(N, *action_shape)``, oldest first; the remaining options go to the inner env.
     ``info`` gains ``"action_issued"`` (``a_k``) and ``"action_applied"`` (``a_{k-N}``).
 
     Examples
@@ -136,7 +136,7 @@ class InputDelay(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         return super().spec
 
     def in_flight(self) -> NDArray[np.float64]:
-        """Actions issued but not yet applied, oldest first, shape (N, *action_shape)."""
+        """Actions issued but not yet applied, oldest first, shape ``(N, *action_shape)``."""
         return self._line.in_flight().reshape((self.delay_steps,) + self._action_shape)
 
     def _augment(self, observation: Any) -> Any:

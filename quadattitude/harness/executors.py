@@ -245,9 +245,9 @@ def make_executor(
     """The executor for ``--executor kind``, never with more workers than ``n_batches_max``.
 
     ``"local"``: :class:`InProcess` for one job (or one batch), else a :class:`ProcessPool`
-    of at most ``jobs`` workers and at most :func:`available_cores` (the episodes are
+    of at most ``jobs`` workers and at most ``available_cores()`` (the episodes are
     CPU-bound; more processes only add start-up and switching, and the rows do not depend on
-    the count). ``"ray"``: a :class:`~quadattitude.harness.ray_executor.RayExecutor` at
+    the count). ``"ray"``: a ``quadattitude.harness.ray_executor.RayExecutor`` at
     ``ray_address`` with ``jobs`` workers (default: the cluster's CPUs).
     """
     if kind not in EXECUTORS:

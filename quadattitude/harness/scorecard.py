@@ -26,7 +26,7 @@ The ranking is by **paired comparisons** (:mod:`quadattitude.harness.ranking`): 
 runs on the same starts and noise streams, so entries are compared episode by episode
 (sign tests on success, then on the RMS error, Holm-corrected); entries no test separates
 are tied. Beside the entries, the card gives each world's **ceiling** at each delay, the
-success rate of the perfect-knowledge reference (:mod:`quadattitude.analysis.ceiling`).
+success rate of the perfect-knowledge reference (:func:`quadattitude.analysis.ceiling`).
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..analysis.ceiling import percent
+from ..analysis.perfect_knowledge import percent
 from ..metrics import DIVERGED_ANGLE_DEG
 from .._json import jsonable
 from ..analysis.stats import median_interval, wilson_interval

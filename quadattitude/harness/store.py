@@ -30,6 +30,7 @@ __all__ = [
     "prepare_output", "config_record", "OutputLock", "SWEEP_FILES", "DAMAGED_NAME",
 ]
 
+#: The columns of a sweep's ``results.csv``, in order (its header): one row per finished episode.
 CSV_COLUMNS: tuple[str, ...] = (
     "episode", "controller", "delay", "delay_model", "inertia_scale",
     "inertia_scale_x", "inertia_scale_y", "inertia_scale_z", "initial",

@@ -431,8 +431,8 @@ def _chunks(todo: list[Episode], jobs: int) -> list[list[Episode]]:
 
 
 def run_sweep(config: SweepConfig, out_dir: str | os.PathLike[str], **options: Any) -> list[dict[str, str]]:
-    """:func:`sweep_into` ``out_dir``, then all rows of its results.csv sorted by episode id
-    (for a large grid, stream them instead: :func:`~quadattitude.harness.store.iter_results`)."""
+    """``sweep_into(config, out_dir)``, then all rows of its results.csv sorted by episode id
+    (for a large grid, stream them instead: ``quadattitude.harness.store.iter_results``)."""
     csv_path = sweep_into(config, out_dir, **options)
     return sorted(read_results(csv_path), key=lambda r: int(r["episode"]))
 

@@ -2,13 +2,16 @@
 
 :class:`BatchPlant` is the only code that touches MuJoCo state during an episode; the
 batched simulator (:func:`quadattitude.run_batch`), the sweep harness and the Gymnasium env
-all drive it. :class:`PlantParams` is its validated, frozen per-vehicle record.
+all drive it. :class:`PlantParams` is its validated, frozen per-vehicle record;
+:class:`ActuatorLimits` what a controller is told of the vehicle's actuators.
 """
 
 from __future__ import annotations
 
+from .limits import ActuatorLimits
 from .mujoco_plant import NOT_ENDED, BatchPlant
 from .params import DIVERGED_RATE, PlantParams, episode_seed
 from .scenario import SCENARIOS, Scenario, scenario, scenario_names
 
-__all__ = ["BatchPlant", "PlantParams", "Scenario", "SCENARIOS", "scenario", "scenario_names", "episode_seed", "DIVERGED_RATE", "NOT_ENDED"]
+__all__ = ["BatchPlant", "PlantParams", "Scenario", "SCENARIOS", "scenario", "scenario_names", "episode_seed", "DIVERGED_RATE", "NOT_ENDED",
+           "ActuatorLimits"]

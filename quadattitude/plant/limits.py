@@ -38,7 +38,7 @@ class ActuatorLimits:
     """The torque a commanded body torque becomes: ``kind`` ``"none"``, ``"box"`` or ``"rotors"``.
 
     ``torque_limit_Nm``: the box's per-axis limit (N m). ``allocator``: the rotors' ``(M, n,
-    s_hover, T_max)`` (:func:`quadattitude.plant.rotors.allocator`).
+    s_hover, T_max)`` (``quadattitude.plant.rotors.allocator``).
     """
 
     kind: str = "none"
@@ -87,7 +87,7 @@ class ActuatorLimits:
 
     @functools.cached_property
     def max_torque_norm_Nm(self) -> float:
-        """The largest |tau| the actuators produce in any direction, N m (inf: unlimited):
+        """The largest ``|tau|`` the actuators produce in any direction, N m (inf: unlimited):
         over the body axes and 2,000 directions of a Fibonacci sphere (to 0.5 %)."""
         if self.kind == "none":
             return math.inf

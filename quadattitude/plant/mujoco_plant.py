@@ -105,7 +105,7 @@ class BatchPlant:
     Parameters
     ----------
     params
-        One :class:`PlantParams` per vehicle (a single one means a batch of one).
+        One :class:`~quadattitude.plant.PlantParams` per vehicle (a single one means a batch of one).
     control_dt
         Control period in s; must equal the MJCF timestep (1 ms, ``models/README.md``).
     nthread
@@ -117,7 +117,7 @@ class BatchPlant:
         The true state read by the last :meth:`sense`: (B, 3, 3) body-to-world and (B, 3)
         rad/s. Metrics use these.
     end
-        (B,) the last valid sample of each row, :data:`NOT_ENDED` while it runs.
+        (B,) the last valid sample of each row, ``NOT_ENDED`` while it runs.
     alive
         (B,) rows still stepping.
     """
@@ -200,9 +200,9 @@ class BatchPlant:
         """Start every row at ``quat_wxyz`` (B, 4), body to world, and ``omega_body`` (B, 3) rad/s.
 
         ``seeds``: one ``SeedSequence`` per row for its random effects (noise, bias, gusts;
-        default :func:`episode_seed(0, b) <quadattitude.plant.params.episode_seed>`). Each row's
+        default :func:`episode_seed(0, b) <quadattitude.plant.episode_seed>`). Each row's
         generator first draws its gyro bias (3 normals), then chunks of
-        :data:`NOISE_CHUNK` samples x 9 normals (gyro noise, attitude noise, gust). Inputs
+        ``NOISE_CHUNK`` samples x 9 normals (gyro noise, attitude noise, gust). Inputs
         are trusted (validate at the caller); the step count restarts at 0.
         """
         B = self.batch_size
@@ -233,7 +233,7 @@ class BatchPlant:
 
         ``quat_wxyz`` (n, 4), ``omega_body`` (n, 3) and ``seeds`` (n) are for those n rows in
         row order. A restarted row runs exactly as after :meth:`reset` with its seed; its
-        samples count from :attr:`start` ``[b]`` (the step count now), and ``end[b]`` stays on
+        samples count from ``start[b]`` (the step count now), and ``end[b]`` stays on
         the plant's count. The vector env's autoreset of one sub-env.
         """
         mask = np.asarray(rows, dtype=bool)
@@ -318,9 +318,9 @@ class BatchPlant:
         last sense measured and their noise streams where they were: the first sample of rows
         just restarted by :meth:`reset_rows`, while the others have sensed this step already.
 
-        The true state is in :attr:`R` and :attr:`omega_body`; the measured one (returned,
-        also :attr:`R_measured`, :attr:`omega_measured`) adds the IMU errors of the
-        :class:`PlantParams`, and is the true state itself for perfect sensors (do not
+        The true state is in ``R`` and ``omega_body``; the measured one (returned,
+        also ``R_measured``, ``omega_measured``) adds the IMU errors of the
+        :class:`~quadattitude.plant.PlantParams`, and is the true state itself for perfect sensors (do not
         modify the arrays). Rows whose state is non-finite or
         spins faster than the bound stop at this sample; rows for which MuJoCo warned
         during the last :meth:`step` (it replaced their state or control) get the state

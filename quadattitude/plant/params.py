@@ -57,7 +57,7 @@ def episode_seed(seed: int, episode: int = 0, stream: int = STREAM_EVALUATE) -> 
     the same start (common random numbers) and the numbers do not depend on the executor,
     the batch or ``--jobs``; ``simulate(..., seed=s)`` and the env's ``reset(seed=s)`` use
     episode 0. The delay process draws from the child ``spawn_key + (1,)``
-    (:func:`quadattitude.simulator.make_delay_line`), which no stream's own key equals.
+    (``quadattitude.simulator.make_delay_line``), which no stream's own key equals.
     """
     key = () if stream == STREAM_EVALUATE else (int(stream),)
     return np.random.SeedSequence([int(seed), int(episode)], spawn_key=key)
@@ -79,19 +79,19 @@ class PlantParams:
         Principal moments of inertia (kg m^2) about the body axes, the I of eq. (1);
         default the paper's diag(0.082, 0.0845, 0.1377) (section 5).
     diverged_rate_rad_s
-        |Omega| above which the episode counts as diverged and stops (default 100 rad/s).
+        ``|Omega|`` above which the episode counts as diverged and stops (default 100 rad/s).
     torque_limit_Nm
-        Per-axis box |u_i| <= limit, N m (MuJoCo's ``ctrlrange``); None: unlimited.
+        Per-axis box ``|u_i| <= limit``, N m (MuJoCo's ``ctrlrange``); None: unlimited.
     actuation
         ``"torque"``: body-torque motors (``models/quadrotor.xml``). ``"rotors"``: four
         thrust motors of an X airframe clipped to [0, T_max] (``models/quadrotor_rotors.xml``,
-        :mod:`quadattitude.plant.rotors`); the lag then acts on each rotor's thrust.
+        ``quadattitude.plant.rotors``); the lag then acts on each rotor's thrust.
     motor_tau_s
         Time constant of a first-order lag between command and torque, s; 0: none; else at
         least 0.359 ms, the shortest lag the model's RK4 at 1 ms integrates stably.
     gyro_noise_density
         White gyro noise, rad/s/sqrt(Hz); the per-sample sigma at 1 kHz is
-        ``density * sqrt(1000)`` (:func:`gyro_sigma_per_sample`).
+        ``density * sqrt(1000)`` (``gyro_sigma_per_sample``).
     gyro_bias_sigma
         Standard deviation of a constant turn-on gyro bias per axis, drawn per episode, rad/s.
     attitude_noise_rad

@@ -41,7 +41,7 @@ _PLANT_FIELDS = (
 class Scenario:
     """A world to run episodes in: the plant's effects and what counts as success.
 
-    The effect fields are those of :class:`PlantParams` (same names, units and defaults:
+    The effect fields are those of :class:`~quadattitude.plant.PlantParams` (same names, units and defaults:
     all off). The delay process: the true lag of each step lies in
     ``[D + delay_min_s, D + delay_max_s]`` (whole control periods, at least 0) around the
     episode's nominal delay D, the one delay-compensating controllers are told; it is drawn
@@ -49,7 +49,7 @@ class Scenario:
     (:class:`~quadattitude.delay.JitterDelayLine`). ``delay_hold_prob = 1`` is one random
     delay per episode; the defaults are the constant FIFO delay D. ``success_angle_deg`` and ``success_rate_rad_s`` are the settling band: an
     episode has settled at t_s when the true attitude error stays below the angle and the
-    true |Omega| below the rate from t_s to the end (``paper``: 1 deg, 0.01 rad/s).
+    true ``|Omega|`` below the rate from t_s to the end (``paper``: 1 deg, 0.01 rad/s).
     ``sources`` and ``band_reason`` document the numbers.
     """
 

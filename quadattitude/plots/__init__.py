@@ -5,12 +5,12 @@ Every ``plot_*`` function takes a result object and returns the matplotlib
 separate: pass ``path`` (``out_dir`` for :func:`plot_paper_figures`) to write a PNG there,
 which closes the figure, or call :func:`save_figure` yourself.
 
-* :mod:`.trajectories`: :func:`plot_trajectories`, :func:`plot_paper_figures` (episodes);
-* :mod:`.heatmaps`: :func:`plot_settling_heatmaps` (a sweep);
-* :mod:`.scorecard`: :func:`plot_scorecard` (a bench score card);
-* :mod:`.stability`: :func:`plot_growth_rates`, :func:`plot_stability_region`,
+* ``trajectories``: :func:`plot_trajectories`, :func:`plot_paper_figures` (episodes);
+* ``heatmaps``: :func:`plot_settling_heatmaps` (a sweep);
+* ``scorecard``: :func:`plot_scorecard` (a bench score card);
+* ``stability``: :func:`plot_growth_rates`, :func:`plot_stability_region`,
   :func:`plot_monte_carlo` (the results of :mod:`quadattitude.analysis`);
-* :mod:`._style`: colours, :func:`save_figure`, :func:`warm_up`.
+* ``_style``: colours, :func:`save_figure`, :func:`warm_up`.
 """
 
 from __future__ import annotations

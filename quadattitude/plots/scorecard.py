@@ -18,7 +18,7 @@ def plot_scorecard(card: Any, path: str | Path | None = None) -> Figure:
     perfect-knowledge ceiling, dashed (top), and the
     median settling time with its 95 % interval (bottom), one line per controller.
 
-    ``card`` is a :class:`~quadattitude.harness.scorecard.ScoreCard`. A median that is not
+    ``card`` is a ``quadattitude.harness.scorecard.ScoreCard``. A median that is not
     settled (half or more episodes never settled) is drawn as a hollow marker on the
     horizon line, an interval end that is not settled as an arrow up to it, so no point
     leaves the plot silently. Returns the Figure; with ``path`` it is written there and closed.

@@ -4,15 +4,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..simulator import Trajectory  # loaded already (by quadattitude); at run time so the API reference resolves the hints
 from ..so3 import psi
 from ._style import Figure, _colour, plt, save_figure
-
-if TYPE_CHECKING:
-    from ..simulator import Trajectory
 
 __all__ = ["plot_trajectories", "plot_paper_figures"]
 
@@ -118,7 +115,7 @@ def plot_paper_figures(
 
     Returns the three Figures, in that order. With ``out_dir`` each is also written there
     (``fig1_attitude.png``, ``fig2_angular_velocity.png``, ``fig3_control_input.png``, PNG,
-    120 dpi; see :data:`PAPER_FIGURES`) and closed. ``delay`` (s) goes into the titles;
+    120 dpi; see ``PAPER_FIGURES``) and closed. ``delay`` (s) goes into the titles;
     by default it is the trajectories' common ``delay`` (left out if they differ).
     """
     if delay is None:

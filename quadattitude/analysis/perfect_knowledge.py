@@ -30,7 +30,7 @@ the torque acting at step m is the part of g_j0 .. g_m-1 due to z after j0, so
 
 and delta_theta_m, its running sum times dt (N = L / dt, kick = sigma sqrt(1 - phi^2)). For
 D = 0.3 s in ``realistic`` (L = 0.32 s) the per-axis rate spread is 0.041 / 0.040 / 0.024
-rad/s. :func:`ceiling` draws these stationary processes from arrival to the horizon and
+rad/s. ``ceiling()`` draws these stationary processes from arrival to the horizon and
 judges them by the world's own rule (:mod:`quadattitude.metrics`: a first dwell of W s, or
 in the band at the end). Sensor errors do not enter: the reference sees the true state.
 
@@ -224,5 +224,5 @@ def _paths(w: Scenario, N: int, L: int, wn: int, paths: int, seed: int, dt: floa
 
 
 def ceilings(world: str | Scenario, delays_s: tuple[float, ...] | list[float], **kw: Any) -> list[Ceiling]:
-    """:func:`ceiling` at each delay."""
+    """``ceiling()`` at each delay."""
     return [ceiling(world, d, **kw) for d in delays_s]
