@@ -1,4 +1,4 @@
-"""Third-party controllers: an installed distribution's entry point, ``--plugin``, the README's example.
+"""Third-party controllers: an installed distribution's entry point and ``--plugin`` (also from the current directory).
 
 The distribution is built (a wheel) and installed (``pip install --target``) in a temporary
 directory by the test itself, then found by ``quadattitude sweep`` through the entry-point group
