@@ -64,6 +64,7 @@ sphinx_gallery_conf = {
     "remove_config_comments": True,
     "abort_on_example_error": True,
     "within_subsection_order": "FileNameSortKey",
+    "run_stale_examples": True,  # every build runs every example, so a build proves they run
 }
 os.environ.setdefault("MPLBACKEND", "Agg")
 
