@@ -3,7 +3,7 @@
 - ```` ```python ```` blocks run in one namespace per page, in order, as a reader pastes them; a
   block that contains ``>>>`` is a doctest, so its printed output is compared (``...`` elides).
 - ```` ```console ```` blocks are shell sessions: each ``$ command`` runs in bash and the lines
-  after it, up to the next ``$``, are the output it must print (``...`` on a line of its own
+  after it, up to the next ``$``, are the output it must print (none: it prints nothing) (``...`` on a line of its own
   elides any number of lines, and within a line any text).
 - ```` ```bash ```` blocks run whole (``set -euo pipefail``) and must exit 0.
 
@@ -80,7 +80,7 @@ def evaluate_console(example) -> str | None:
         while expected and not expected[-1].strip():
             expected.pop()
         actual = proc.stdout.rstrip("\n").splitlines() if proc.stdout.strip() else []
-        if expected and not _matches(expected, actual):
+        if not _matches(expected, actual):  # no lines shown: it must print nothing
             return (f"$ {command}\n--- the page shows ---\n" + "\n".join(expected)
                     + "\n--- it printed ---\n" + "\n".join(actual))
     return None
