@@ -28,7 +28,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     )
     b.add_argument("--suite", default="quadattitude-bench/2",
                    help="the suite by id: quadattitude-bench/2 (default) or quadattitude-bench/1, the first suite (short: 2, 1)")
-    b.add_argument("--quick", action="store_true", help="the suite's reduced variant, <id>-quick (suite 2: D = 0.1, 0.3 s; 8 starts; about two minutes)")
+    b.add_argument("--quick", action="store_true", help="the suite's reduced variant, <id>-quick (suite 2: D = 0.1, 0.3 s; 8 starts per cell; 432 episodes)")
     b.add_argument("--untuned", action="store_true", help="run every entry without a --tuned file with its defaults, not with the suite's tuned options")
     b.add_argument("--controllers", default=None, help="comma list of registered controllers instead of the suite's (id becomes +custom); see --plugin")
     b.add_argument("--scenarios", default=None, help="comma list of scenarios or TOML files instead of the suite's (id becomes +custom)")
