@@ -94,20 +94,38 @@ def evaluate_bash(example) -> str | None:
     return None
 
 
-def _setup(namespace: dict) -> None:
+def _registry_state() -> tuple:
     from quadattitude.controllers import base
 
-    namespace["__registry__"] = dict(base._REGISTRY)  # each page registers as in a fresh interpreter
+    return dict(base._REGISTRY), base._ENTRY_POINTS_LOADED, dict(base._ENTRY_POINT_ERRORS)
+
+
+def _set_registry_state(state: tuple) -> None:
+    from quadattitude.controllers import base
+
+    registry, loaded, errors = state
+    base._REGISTRY.clear()
+    base._REGISTRY.update(registry)
+    base._ENTRY_POINTS_LOADED = loaded
+    base._ENTRY_POINT_ERRORS.clear()
+    base._ENTRY_POINT_ERRORS.update(errors)
+
+
+# The controller registry as a fresh interpreter has it (the built-ins), taken before any test
+# module registers its own: each page starts from it and leaves the registry as it found it.
+_FRESH_REGISTRY = _registry_state()
+
+
+def _setup(namespace: dict) -> None:
+    namespace["__registry__"] = _registry_state()
+    _set_registry_state(_FRESH_REGISTRY)
     namespace["__cwd__"] = tempfile.mkdtemp(prefix="quadattitude-docs-")
     namespace["__previous_cwd__"] = os.getcwd()
     os.chdir(namespace["__cwd__"])  # the python blocks write where the shell blocks do
 
 
 def _teardown(namespace: dict) -> None:
-    from quadattitude.controllers import base
-
-    base._REGISTRY.clear()
-    base._REGISTRY.update(namespace["__registry__"])
+    _set_registry_state(namespace["__registry__"])
     os.chdir(namespace["__previous_cwd__"])
     shutil.rmtree(namespace["__cwd__"], ignore_errors=True)
     import matplotlib.pyplot as plt

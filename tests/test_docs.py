@@ -72,7 +72,7 @@ def built_docs(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, subproce
     env = dict(os.environ, MPLBACKEND="Agg")
     done = subprocess.run([sys.executable, "-m", "sphinx", "-W", "--keep-going", "-n", "-q", "-b", "html",
                            "-d", str(out / "doctrees"), str(REPO / "docs"), str(out / "html")],
-                          cwd=REPO, env=env, capture_output=True, text=True, timeout=1800)
+                          cwd=out, env=env, capture_output=True, text=True, timeout=1800)  # not the checkout: the installed package
     return out / "html", done
 
 
