@@ -4,7 +4,7 @@ API, and the example gallery runs as shipped.
 The build is ``python -m sphinx -W --keep-going -n -b html docs OUT`` (the ``docs`` extra):
 ``-n`` makes every unresolved cross reference a warning, ``-W`` every warning an error, and
 sphinx-gallery executes every ``examples/plot_*.py`` and ``examples/run_*.py`` during the build.
-The code blocks of the pages themselves run through Sybil (``conftest.py`` at the root).
+The code blocks of the pages themselves run through Sybil (``tests/docs_blocks.py``).
 """
 
 from __future__ import annotations

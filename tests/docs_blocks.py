@@ -1,4 +1,6 @@
-"""Every code block of the README and of the docs runs as a test (Sybil).
+"""Every code block of the README and of the docs runs as a test (Sybil), a pytest plugin
+loaded by ``-p docs_blocks`` (pyproject.toml), so that no conftest puts the checkout on
+``sys.path`` and the tests import the installed package.
 
 - ```` ```python ```` blocks run in one namespace per page, in order, as a reader pastes them; a
   block that contains ``>>>`` is a doctest, so its printed output is compared (``...`` elides).
@@ -27,7 +29,7 @@ from pathlib import Path
 from sybil import Sybil
 from sybil.parsers.myst import CodeBlockParser, PythonCodeBlockParser, SkipParser
 
-REPO = Path(__file__).resolve().parent
+REPO = Path(__file__).resolve().parents[1]
 SHELL_TIMEOUT_S = 600
 
 
@@ -35,9 +37,11 @@ def _environment(cwd: str) -> dict[str, str]:
     env = dict(os.environ)
     env["PATH"] = os.pathsep.join([str(Path(sys.executable).parent), env.get("PATH", "")])
     env["MPLBACKEND"] = "Agg"
-    env["QUADATTITUDE_DOCS_REPO"] = str(REPO)  # where a page finds the checkout's examples/
     env.pop("PYTHONHASHSEED", None)
     return env
+
+
+os.environ["QUADATTITUDE_DOCS_REPO"] = str(REPO)  # where a page finds the checkout's files (examples/, benchmarks/)
 
 
 def _matches(expected: list[str], actual: list[str]) -> bool:
@@ -140,6 +144,7 @@ pytest_collect_file = Sybil(
         CodeBlockParser("bash", evaluate_bash),
         SkipParser(),
     ],
+    path=str(REPO),
     patterns=["README.md", "docs/*.md", "docs/**/*.md"],
     excludes=["docs/_build/**", "docs/auto_examples/**"],
     setup=_setup,
@@ -148,17 +153,11 @@ pytest_collect_file = Sybil(
 
 
 def pytest_collection_modifyitems(items) -> None:
-    """A page's shell blocks start interpreters and run commands: they are ``slow`` (the quick
-    check ``pytest -m "not slow"`` keeps the python blocks)."""
+    """The pages' blocks are ``slow``: a page is a sequence (a python block may read what a
+    console block wrote), so it runs whole, in ``pytest`` and in ``pytest README.md docs``, and
+    the quick check ``pytest -m "not slow"`` leaves it out."""
     import pytest
 
-    def evaluator(item):
-        return getattr(getattr(getattr(item, "example", None), "region", None), "evaluator", None)
-
-    for item, following in zip(items, items[1:] + [None]):
-        if evaluator(item) in (evaluate_console, evaluate_bash):
-            item.add_marker(pytest.mark.slow)
-        # a skip directive goes with the block it skips, or it would skip the next one run
-        if (following is not None and "skip" in type(evaluator(item)).__name__.lower()
-                and evaluator(following) in (evaluate_console, evaluate_bash)):
+    for item in items:
+        if getattr(item, "example", None) is not None and hasattr(item.example, "region"):
             item.add_marker(pytest.mark.slow)
