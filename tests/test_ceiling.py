@@ -66,3 +66,12 @@ def test_the_package_name_ceiling_is_the_function_whichever_name_is_loaded_first
             "assert inspect.isfunction(a.ceiling) and a.ceiling.__name__ == 'ceiling', a.ceiling; print('ok')")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0 and done.stdout.strip() == "ok", done.stderr
+
+
+def test_the_gusty_band_reason_quotes_the_rate_spread_the_kernel_gives():
+    """The prose behind ``gusty``'s rate band cites the per-axis rate sd at D = 0.3 s that the
+    perfect-knowledge reference cannot remove: it is the kernel's, to the digits quoted."""
+    sd = ceiling("gusty", 0.3).rate_sd
+    quoted = " / ".join(f"{s:.3f}" for s in sd)
+    assert quoted == "0.038 / 0.036 / 0.022"
+    assert f"sd {quoted} rad/s about x / y / z at D = 0.3 s" in SCENARIOS["gusty"].band_reason
