@@ -2,8 +2,9 @@
 loaded by ``-p docs_blocks`` (pyproject.toml), so that no conftest puts the checkout on
 ``sys.path`` and the tests import the installed package.
 
-- ```` ```python ```` blocks run in one namespace per page, in order, as a reader pastes them; a
-  block that contains ``>>>`` is a doctest, so its printed output is compared (``...`` elides).
+- ```` ```pycon ```` blocks are interpreter sessions (doctests): each ``>>>`` line runs and its
+  printed output is compared (``...`` elides); ```` ```python ```` blocks are scripts. Both run in
+  one namespace per page, in order, as a reader pastes them.
 - ```` ```console ```` blocks are shell sessions: each ``$ command`` runs in bash and the lines
   after it, up to the next ``$``, are the output it must print (none: it prints nothing) (``...`` on a line of its own
   elides any number of lines, and within a line any text).
@@ -33,7 +34,7 @@ REPO = Path(__file__).resolve().parents[1]
 SHELL_TIMEOUT_S = 600
 
 
-def _environment(cwd: str) -> dict[str, str]:
+def _environment() -> dict[str, str]:
     env = dict(os.environ)
     env["PATH"] = os.pathsep.join([str(Path(sys.executable).parent), env.get("PATH", "")])
     env["MPLBACKEND"] = "Agg"
@@ -61,7 +62,7 @@ def _matches(expected: list[str], actual: list[str]) -> bool:
 def _run(command: str, namespace: dict, strict: bool) -> subprocess.CompletedProcess[str]:
     script = ("set -euo pipefail\n" if strict else "") + command
     return subprocess.run(["bash", "-c", script], cwd=namespace["__cwd__"],
-                          env=_environment(namespace["__cwd__"]), capture_output=True, text=True,
+                          env=_environment(), capture_output=True, text=True,
                           timeout=SHELL_TIMEOUT_S)
 
 
@@ -137,9 +138,21 @@ def _teardown(namespace: dict) -> None:
     plt.close("all")
 
 
+class SessionBlockParser(PythonCodeBlockParser):
+    """```` ```pycon ```` blocks, the interpreter sessions, read as doctests like a python block
+    that starts with ``>>>``."""
+
+    def __init__(self, doctest_optionflags: int) -> None:
+        super().__init__(doctest_optionflags=doctest_optionflags)
+        self.codeblock_parser.language = "pycon"  # the same lexers and evaluator, another fence
+
+
+DOCTEST_FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE
+
 pytest_collect_file = Sybil(
     parsers=[
-        PythonCodeBlockParser(doctest_optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE),
+        PythonCodeBlockParser(doctest_optionflags=DOCTEST_FLAGS),
+        SessionBlockParser(doctest_optionflags=DOCTEST_FLAGS),
         CodeBlockParser("console", evaluate_console),
         CodeBlockParser("bash", evaluate_bash),
         SkipParser(),
