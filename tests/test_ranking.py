@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from quadattitude.harness.ranking import compare, rank_entries, sign_test_p, starts_to_separate
+from quadattitude.harness.ranking import compare, min_discordant_pairs, rank_entries, sign_test_p, starts_to_separate
 from quadattitude.initial import initial_conditions
 from quadattitude.plant.params import STREAM_TUNE, episode_seed
 
@@ -47,6 +47,24 @@ def test_starts_to_separate_follows_the_paired_design_formula():
     n = (1.959963984540054 * math.sqrt(0.06) + 0.8416212335729143 * math.sqrt(0.06 - 0.0004)) ** 2 / 0.0004
     assert what == "success" and starts == math.ceil(n / 4)
     assert starts_to_separate(compare("x", "y", _episodes([1] * 5, [1] * 5), _episodes([1] * 5, [1] * 5)), 1) == ("none", None)
+
+
+def test_starts_to_separate_never_asks_for_fewer_pairs_than_the_exact_test_can_decide_on():
+    assert min_discordant_pairs() == 6  # 2 / 2**6 = 0.031 <= 5 % < 2 / 2**5
+    assert sign_test_p(6, 0) <= 0.05 < sign_test_p(5, 0)
+    # every pair discordant and one-sided: the normal formula gives 1.96^2 = 3.84 -> 4 pairs,
+    # on which the exact test cannot reject (p = 0.125); the floor asks for 6
+    c = compare("x", "y", _episodes([1] * 10, [1] * 10), _episodes([0] * 10, [1] * 10))
+    assert starts_to_separate(c, n_delays=1) == ("success", 6)
+    assert starts_to_separate(c, n_delays=4) == ("success", 2)  # 6 pairs over 4 delays
+    # 8 of 10 pairs discordant, one way: the formula's 6.83 pairs hold 5.5 discordant ones in
+    # expectation; 6 / 0.8 = 7.5 -> 8
+    c = compare("x", "y", _episodes([1] * 10, [1] * 10), _episodes([0] * 8 + [1] * 2, [1] * 10))
+    assert (1.959963984540054 * math.sqrt(0.8) + 0.8416212335729143 * math.sqrt(0.8 - 0.64)) ** 2 / 0.64 < 7
+    assert starts_to_separate(c, n_delays=1) == ("success", 8)
+    # RMS error, every pair differing one way: 6 pairs, not the formula's 4
+    c = compare("x", "y", _episodes([1] * 10, [1.0] * 10), _episodes([1] * 10, [2.0] * 10))
+    assert starts_to_separate(c, n_delays=1) == ("RMS error", 6)
 
 
 @settings(max_examples=25, deadline=None)

@@ -19,6 +19,10 @@ separate them, from the observed paired effect, for a two-sided 5 % test with 80
 ``n = (z_a sqrt(p_d) + z_b sqrt(p_d - delta^2))^2 / delta^2`` discordant-pair design
 (Connor 1987) for success, ``n = (z_a / 2 + z_b sqrt(p (1 - p)))^2 / (p - 1/2)^2`` over the
 pairs that differ for the RMS error (``p`` the share one entry wins), divided by the delays.
+Both are normal approximations, which can ask for fewer pairs than the exact test can ever
+decide on: a two-sided sign test at 5 % needs at least 6 one-sided discordant pairs
+(``2 / 2**6 = 0.031``; 5 give 0.0625), so the count is raised to give that many discordant
+pairs in expectation (:func:`min_discordant_pairs`).
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-__all__ = ["Comparison", "Ranking", "sign_test_p", "compare", "rank_entries", "starts_to_separate", "ALPHA"]
+__all__ = ["Comparison", "Ranking", "sign_test_p", "compare", "rank_entries", "starts_to_separate", "min_discordant_pairs", "ALPHA"]
 
 #: Family-wise error rate of the ranking's tests.
 ALPHA: float = 0.05
@@ -119,19 +123,30 @@ def rank_entries(episodes: Mapping[str, Mapping[tuple[object, ...], Episode]], a
     return Ranking(ranks, comps, decided)
 
 
+def min_discordant_pairs(alpha: float = ALPHA) -> int:
+    """The fewest discordant pairs on which the exact two-sided sign test can reject at
+    ``alpha`` (all of them one way): 6 at 5 %."""
+    m = 1
+    while sign_test_p(m, 0) > alpha:
+        m += 1
+    return m
+
+
 def starts_to_separate(c: Comparison, n_delays: int) -> tuple[str, int | None]:
     """``(criterion, starts per cell)`` that would separate the two entries of ``c`` with
-    80 % power at two-sided 5 %, from the effect observed; ``None`` when no difference was
-    observed on either criterion."""
+    80 % power at two-sided 5 %, from the effect observed, and never fewer than give the
+    exact test :func:`min_discordant_pairs` discordant pairs in expectation; ``None`` when no
+    difference was observed on either criterion."""
     n_delays = max(1, n_delays)
+    floor = min_discordant_pairs()
     if c.pairs and c.success_wins != c.success_losses:
         p_d = (c.success_wins + c.success_losses) / c.pairs
         delta = abs(c.success_wins - c.success_losses) / c.pairs
         n = (_Z_ALPHA * math.sqrt(p_d) + _Z_BETA * math.sqrt(max(p_d - delta * delta, 0.0))) ** 2 / (delta * delta)
-        return "success", math.ceil(n / n_delays)
+        return "success", math.ceil(max(n, floor / p_d) / n_delays)
     differ = c.rms_wins + c.rms_losses
     if differ and c.rms_wins != c.rms_losses:
         p = c.rms_wins / differ
         n = (_Z_ALPHA * 0.5 + _Z_BETA * math.sqrt(p * (1 - p))) ** 2 / (p - 0.5) ** 2
-        return "RMS error", math.ceil(n * c.pairs / differ / n_delays)
+        return "RMS error", math.ceil(max(n, floor) * c.pairs / differ / n_delays)
     return "none", None
