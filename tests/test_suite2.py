@@ -93,6 +93,16 @@ def test_tune_suite_tunes_every_entry_alike_and_resumes_to_the_same_files(tmp_pa
     assert "already holds a tune-suite run" in capsys.readouterr().err
     assert main([*argv[:4], "3", *argv[5:], "--resume"]) == 2
     assert "differs in budget" in capsys.readouterr().err
+    # the budget per searched option: lee's two options get 2 x 1, pd-i's four 4 x 1, each start kept
+    per = tmp_path / "per-option"
+    assert main(["tune-suite", "--controllers", "lee,pd-i", "--budget-per-option", "1", "--initial", "random:2", "--jobs", "1",
+                 "--quiet", "--out", str(per)]) == 0
+    assert json.loads((per / "tune-suite.json").read_text())["plan"]["budget_per_option"] == 1
+    assert load_tuned(str(per / "lee-rotors.json"))["budget"] == 2 and load_tuned(str(per / "pd-i-rotors.json"))["budget"] == 4
+    with pytest.raises(SystemExit) as exc:
+        main(["tune-suite", "--budget", "2", "--budget-per-option", "1", "--out", str(tmp_path / "both")])
+    assert exc.value.code == 2 and "--budget-per-option: not allowed with argument --budget" in capsys.readouterr().err
+    assert not (tmp_path / "both").exists()
     # and the suite takes the files
     sources = bench_configs(suite_by_id("2", quick=True), [str(out / n) for n in files[:-1]])
     assert sources["rotors"][1]["pd-i"].startswith("tuned: ") and sources["paper"][1]["pd-i"] == "defaults"

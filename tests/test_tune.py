@@ -32,15 +32,44 @@ def test_tuned_lee_at_the_paper_delay_has_margin_and_converges(monkeypatch):
     assert qa.lee_delay_margin(gains["k_R"], gains["k_Omega"], qa.PAPER_INERTIA).min() > 0.1
     assert qa.simulate("lee", 0.1, **gains).metrics().converged
     # the defaults settle none of the 3 starts at 0.1 s, the centre of the box (log midpoints) does:
-    # two probes outside the budget, and the search starts at the centre
+    # two probes outside the budget, and the search starts at the centre; the centre is the
+    # first generation's first member (24 slots, 23 simulated: the probe's value is reused)
     assert seen[0] == {"k_R": 2.0, "k_Omega": 1.5} and seen[1] == pytest.approx({"k_R": math.sqrt(0.05 * 50), "k_Omega": 1.0})
     assert result.per_delay[0.1]["start"] == "centre of the search box"
-    assert len(seen) == 2 + 24 and result.per_delay[0.1]["evaluations"] == 24
+    assert len(seen) == 2 + 23 and result.per_delay[0.1]["evaluations"] == 24
     spec = qa.controller_spec("lee")
     for cand in seen:  # never outside the declared search ranges
         for name, value in cand.items():
             lo, hi = spec.option(name).search
             assert lo <= value <= hi
+
+
+def test_each_delay_starts_from_an_evaluated_incumbent_and_never_ends_worse(monkeypatch):
+    calls = []
+    evaluate = tune_mod._evaluate
+
+    def recording(controller, cands, fixed, delay, *args, **kw):
+        J, k = evaluate(controller, cands, fixed, delay, *args, **kw)
+        calls.append((round(delay, 9), [dict(c) for c in cands], J))
+        return J, k
+
+    monkeypatch.setattr(tune_mod, "_evaluate", recording)
+    # a budget of 3 per delay on 2 starts of 2 s: CMA-ES's samples around a start are mostly worse than it
+    result = tune_mod.tune("pd", [0.05, 0.1, 0.15], n_initial=2, budget=3, horizon_s=2.0, seed=3)
+    by_delay = {}
+    for d, cands, J in calls:
+        for c, j in zip(cands, J):
+            by_delay.setdefault(d, []).append((c, j))
+    for prev, d in ((0.05, 0.1), (0.1, 0.15)):
+        start, j_start = by_delay[d][0]  # the first candidate simulated at d: the previous delay's best
+        assert start == pytest.approx(result.options_for(prev))
+        assert result.per_delay[d]["objective"] <= j_start
+        # the best is the smallest objective of everything evaluated at d
+        assert result.per_delay[d]["objective"] == min(j for _, j in by_delay[d])
+    # at the first delay the probe (the defaults, which settle here) is a candidate as well
+    assert by_delay[0.05][0][0] == {"k_R": 2.0, "k_Omega": 1.5}
+    assert result.per_delay[0.05]["objective"] == min(j for _, j in by_delay[0.05])
+    assert all(e["evaluations"] == 3 for e in result.per_delay.values())
 
 
 @pytest.mark.slow
@@ -109,8 +138,9 @@ def test_tune_resume_after_a_kill_ends_at_the_uninterrupted_result(tmp_path):
     whole = tmp_path / "whole"
     assert tune(out=whole).returncode == 0
     lines = (whole / "evaluations.jsonl").read_text().splitlines(keepends=True)
-    # the header, the two start probes (the defaults settle none of the 2 starts at 0.1 s), then every evaluation
-    assert len(lines) == 1 + 2 + 16 and all(json.loads(x).get("probe") for x in lines[1:3])
+    # the header, the two start probes (the defaults settle none of the 2 starts at 0.1 s), then every
+    # evaluation: 8 per delay, less the first delay's start, which is the centre probe's value
+    assert len(lines) == 1 + 2 + 15 and all(json.loads(x).get("probe") for x in lines[1:3])
     killed = tmp_path / "killed"
     killed.mkdir()
     # a kill during the first delay's search: the probes and four evaluations kept, a fifth torn

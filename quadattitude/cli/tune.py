@@ -71,7 +71,7 @@ def run(a: argparse.Namespace) -> int:
         c.refuse_existing([target, out / "tuned.md", log_path], a.force)
     header = {"controller": spec.name, "scenario": world.as_dict(), "delays_s": [round(float(d), 9) for d in delays], "n_initial": n,
               "seed": a.seed, "budget": a.budget, "horizon_s": a.horizon, "fixed_options": fixed, "robust_delay": a.robust_delay,
-              "robust_inertia": a.robust_inertia, "stream": "tune"}
+              "robust_inertia": a.robust_inertia, "stream": "tune", "keep_start": True}
     kind, address, jobs = c.executor_choice(a)
     bar = c.Progress("tune", a.quiet, unit=" evaluations")
     with OutputLock(out):  # one tune writes into --out at a time; a refused run leaves no new directory

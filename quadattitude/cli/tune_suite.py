@@ -1,4 +1,4 @@
-"""``quadattitude tune-suite``: every entry of a bench suite tuned for each ranked world, with one budget."""
+"""``quadattitude tune-suite``: every entry of a bench suite tuned for each ranked world, with one budget rule."""
 
 from __future__ import annotations
 
@@ -16,14 +16,19 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     t = sub.add_parser(
         "tune-suite",
         help="tune every entry of a bench suite for each of its ranked worlds and delays, alike (needs quadattitude[tune])",
-        description="One quadattitude tune run per ranked world and entry of the suite, all with the same budget, starts, seed and "
+        description="One quadattitude tune run per ranked world and entry of the suite, all with the same budget (or budget per searched option), starts, seed and "
         "robust objective, into OUT/runs/<entry>-<world>/; the tuned files are copied to OUT/<entry>-<world>.json (what "
         "quadattitude/tuned/bench-2 ships) and OUT/tune-suite.json records the plan and each run's time. --resume goes on "
         "after a kill (finished runs are kept, a killed one replays its evaluations.jsonl) and ends at the same files.",
     )
     t.add_argument("--suite", default="quadattitude-bench/2", help="the suite by id (default quadattitude-bench/2; short: 2)")
     t.add_argument("--controllers", default=None, help="comma list: tune only these entries of the suite")
-    t.add_argument("--budget", type=c.positive_int, default=None, help="candidate evaluations per world, entry and delay (default 30, the suite's)")
+    budget = t.add_mutually_exclusive_group()
+    budget.add_argument("--budget", type=c.positive_int, default=None,
+                        help="candidate evaluations per world, entry and delay (default 30, the shipped files')")
+    budget.add_argument("--budget-per-option", type=c.positive_int, default=None, metavar="N",
+                        help="instead: candidate evaluations per world, entry and delay per searched option of the entry "
+                        "(15: 30 for two options, 60 for four)")
     c.add_initial(t, "'random:N': the tuning starts every candidate runs from (default random:16, the suite's)")
     t.set_defaults(initial="random:16")
     c.add_executor(t)
@@ -71,7 +76,8 @@ def run(a: argparse.Namespace) -> int:
     with OutputLock(out):
         try:
             with episode_executor(list(suite.controllers), (), jobs=jobs, kind=executor_kind, ray_address=address) as executor:
-                record = tune_suite(suite, out, budget=a.budget or SUITE_BUDGET, n_initial=n, seed=a.seed, resume=a.resume,
+                record = tune_suite(suite, out, budget=None if a.budget_per_option else (a.budget or SUITE_BUDGET),
+                                    budget_per_option=a.budget_per_option, n_initial=n, seed=a.seed, resume=a.resume,
                                     executor=executor, only=only, progress=progress, notify=None if a.quiet else c.notice)
         finally:
             for bar in bars.values():

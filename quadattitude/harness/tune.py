@@ -30,7 +30,14 @@ delay before it: the optimum moves continuously with D. The first starts from th
 defaults, unless they settle none of the tuning starts there and the centre of the search box
 (the midpoint of every (log) range) settles some: from a start where nothing settles, the
 objective is nearly flat (PX4's defaults, made for a vehicle without a delay, are unstable at
-D = 0.05 s). The two probes are outside the budget; every entry gets them. The same seed
+D = 0.05 s). The two probes are outside the budget; every entry gets them, and they are
+candidates for the first delay's best.
+
+**Never worse than the start.** Each delay's start (the first delay's probe, then the previous
+delay's best) is injected, unchanged, into the search's first generation: it is evaluated at
+the new delay, competes for the best and is ranked by CMA-ES with the samples drawn around it.
+A continuation step that lands only on worse points thus keeps the options it started from
+instead of returning the least bad of them. It takes one slot of the budget. The same seed
 gives the same ``tuned.json``.
 """
 
@@ -104,6 +111,8 @@ class TuneResult:
     robust_inertia: float = 0.0
     #: the bench suite this was tuned for (``quadattitude tune-suite``), None for a lone tune
     suite_id: str | None = None
+    #: each delay's start a member of its first generation, the probes candidates (:func:`tune`)
+    keep_start: bool = True
 
     def options_for(self, delay_s: float) -> dict[str, Any]:
         """The tuned options at ``delay_s`` (a delay that was tuned, to 1 us)."""
@@ -123,13 +132,16 @@ class TuneResult:
                          f"not settled = horizon {self.horizon_s:g} s + {self.penalty_s:g} s x RMS attitude error over the horizon / 180 deg "
                          "(diverged: 180 deg after it stopped); start i runs robust condition i mod K (true delay factor, plant inertia scale) "
                          f"of {robust_conditions(self.robust_delay, self.robust_inertia)}; "
-                         "delays in increasing order, each started from the previous delay's best",
+                         "delays in increasing order, each started from the previous delay's best"
+                         + ("; every delay's start is a member of its first generation, and the start probes are candidates"
+                            if self.keep_start else ""),
             "stream": "tune",
             "robust": {"delay": self.robust_delay, "inertia": self.robust_inertia,
                        "conditions": [list(c) for c in robust_conditions(self.robust_delay, self.robust_inertia)]},
             "n_initial": self.n_initial,
             "seed": self.seed,
             "budget": self.budget,
+            **({"keep_start": True} if self.keep_start else {}),
             "horizon_s": self.horizon_s,
             "penalty_s": self.penalty_s,
             "fixed_options": self.fixed_options,
@@ -190,6 +202,7 @@ def tune(
     robust_delay: float = ROBUST_DELAY,
     robust_inertia: float = ROBUST_INERTIA,
     log: EvaluationLog | None = None,
+    keep_start: bool = True,
 ) -> TuneResult:
     """Tune ``controller``'s tunable options for ``scenario``, separately at each delay.
 
@@ -204,7 +217,10 @@ def tune(
     episode at the nominal point). ``log`` (an :class:`EvaluationLog`) keeps every evaluation
     as it is made and supplies the ones it already holds: CMA-ES, seeded, asks for the same
     candidates again, so a run resumed from a killed one's log replays it without simulating
-    and ends at the same result as one never interrupted.
+    and ends at the same result as one never interrupted. ``keep_start`` (default) makes each
+    delay's start a member of its first generation and the probes candidates (module
+    docstring: never worse than the start); ``False`` is the protocol without it, which the
+    files of ``quadattitude-bench/2`` were tuned with.
     """
     cma = require_cma()
     spec = controller_spec(controller)
@@ -250,8 +266,10 @@ def tune(
     # starts and the centre of the search box does: a start from which nothing settles gives
     # CMA-ES a flat objective to climb out of (two probes, outside the budget)
     start = "defaults"
+    probed = [x0]
     if probe(delays[0], x0)[1] == 0:
         centre = [0.5 * (a + b) for a, b in zip(lo, hi)]
+        probed.append(centre)
         if probe(delays[0], centre)[1] > 0:
             x0, start = centre, "centre of the search box"
     prev: float | None = None
@@ -263,7 +281,17 @@ def tune(
             x0, sigma0, {"bounds": [lo, hi], "CMA_stds": widths, "seed": seed + 1, "popsize": popsize or 4 + int(3 * math.log(len(opts))),
                          "verbose": -9},
         )
+        # the start is a member of the first generation (injected as is): it is evaluated at
+        # this delay, so the result is never worse than the options it started from, and CMA-ES
+        # ranks it with the samples around it
         best: tuple[float, dict[str, float], int] | None = None
+        if keep_start:
+            es.inject([x0], force=True)
+        if keep_start and prev == delays[0]:  # the probes are candidates too
+            for x in probed:
+                j, k = probe(d, x)
+                if best is None or j < best[0]:
+                    best = (j, _decode(opts, x), k)
         used = 0
         while used < budget:
             X = es.ask()
@@ -294,7 +322,7 @@ def tune(
         per_delay[d] = {"options": {**fixed, **best[1]}, "objective": best[0], "converged": best[2], "evaluations": used,
                         "start": start if prev == delays[0] else "the previous delay's best"}
     return TuneResult(controller, world, per_delay, n_initial, seed, budget, horizon_s, penalty, dict(fixed),
-                      float(robust_delay), float(robust_inertia))
+                      float(robust_delay), float(robust_inertia), keep_start=keep_start)
 
 
 def searched_options(spec: Any, fixed_options: Mapping[str, Any] | None) -> tuple[dict[str, Any], list[Option]]:

@@ -1,7 +1,7 @@
 """``quadattitude tune-suite``: every entry of a bench suite tuned for every ranked world, alike.
 
 One :func:`~quadattitude.harness.tune.tune` run per (ranked world, entry), all with the same
-budget, starts, seed, horizon and robust spread, each into ``OUT/runs/<entry>-<world>/``
+budget rule, starts, seed, horizon and robust spread, each into ``OUT/runs/<entry>-<world>/``
 (``tuned.json``, ``tuned.md``, ``evaluations.jsonl``), its result copied to
 ``OUT/<entry>-<world>.json``: the files a suite ships (``quadattitude/tuned/<dir>``). Every
 file records the suite id and the fingerprint of its world. ``OUT/tune-suite.json`` records
@@ -27,12 +27,29 @@ from ..plant.scenario import scenario as as_scenario
 from .suites import BenchSuite
 from .tune import ROBUST_DELAY, ROBUST_INERTIA, EvaluationLog, tune
 
-__all__ = ["tune_suite", "SUITE_BUDGET", "SUITE_STARTS", "suite_runs"]
+__all__ = ["tune_suite", "SUITE_BUDGET", "SUITE_BUDGET_PER_OPTION", "SUITE_STARTS", "suite_runs", "suite_budget"]
 
-#: The budget every entry gets per world and delay (candidate evaluations), and the starts each
-#: evaluation runs: the same for all, so that no entry wins by being tuned harder.
+#: The budget every entry of ``quadattitude-bench/2``'s shipped files got per world and delay:
+#: 30 candidate evaluations, whatever its number of options, without ``keep_start``.
 SUITE_BUDGET: int = 30
+#: The budget rule of the suite's next files: candidate evaluations per searched option,
+#: the convention of black-box optimiser benchmarks (COCO: budgets in evaluations per
+#: dimension, Hansen et al., "COCO: a platform for comparing continuous optimizers in a
+#: black-box setting", Optim. Methods Softw. 36, 2021). 15 per option gives lee's and pd's two
+#: gains 30 evaluations (5 CMA-ES generations of 6), predictor-lag's three 45 (6 of 7) and the
+#: four of lee-i, pd-i, px4 and predictor-dob 60 (7 of 8): the same search depth, so that no
+#: entry wins by having fewer knobs to find, nor by being tuned harder.
+SUITE_BUDGET_PER_OPTION: int = 15
+#: The tuning starts each evaluation runs.
 SUITE_STARTS: int = 16
+
+
+def suite_budget(controller: str, per_option: int = SUITE_BUDGET_PER_OPTION) -> int:
+    """The evaluations per delay ``controller`` gets in a suite: ``per_option`` x its searched options."""
+    from ..controllers import controller_spec
+    from .tune import searched_options
+
+    return per_option * len(searched_options(controller_spec(controller), None)[1])
 
 
 def suite_runs(suite: BenchSuite, only: Sequence[str] | None = None) -> list[tuple[str, str]]:
@@ -45,7 +62,9 @@ def tune_suite(
     suite: BenchSuite,
     out_dir: str | Path,
     *,
-    budget: int = SUITE_BUDGET,
+    budget: int | None = SUITE_BUDGET,
+    budget_per_option: int | None = None,
+    keep_start: bool = False,
     n_initial: int = SUITE_STARTS,
     seed: int = 0,
     resume: bool = False,
@@ -60,13 +79,17 @@ def tune_suite(
     finished or kept run. Refuses (``ValueError``) a directory holding another suite's runs.
     """
     out = Path(out_dir)
-    budget = _validate.integer(budget, "--budget", low=1, high=100_000)
+    if (budget is None) == (budget_per_option is None):
+        raise ValueError("tune-suite: give one of --budget and --budget-per-option")
+    if budget is not None:
+        budget = _validate.integer(budget, "--budget", low=1, high=100_000)
+    per_option = None if budget_per_option is None else _validate.integer(budget_per_option, "--budget-per-option", low=1, high=10_000)
     runs = suite_runs(suite, only)
     if not runs:
         raise ValueError(f"suite {suite.suite_id} has no ranked world or no entry to tune" + (f" among {', '.join(only)}" if only else ""))
     delays = [round(float(d), 9) for d in suite.delays_s]
-    plan = {"suite": suite.suite_id, "delays_s": delays, "budget": budget, "n_initial": n_initial, "seed": seed,
-            "horizon_s": suite.horizon_s, "robust_delay": ROBUST_DELAY, "robust_inertia": ROBUST_INERTIA}
+    plan = {"suite": suite.suite_id, "delays_s": delays, **({"budget": budget} if per_option is None else {"budget_per_option": per_option}),
+            **({"keep_start": True} if keep_start else {}), "n_initial": n_initial, "seed": seed, "horizon_s": suite.horizon_s, "robust_delay": ROBUST_DELAY, "robust_inertia": ROBUST_INERTIA}
     record_path = out / "tune-suite.json"
     record: dict[str, Any] = {"plan": plan, "runs": {}}
     if record_path.is_file():
@@ -92,16 +115,17 @@ def tune_suite(
                 notify(f"{key}: kept (tuned in {record['runs'][key]['wall_s']:.0f} s)")
             continue
         world = as_scenario(world_name)
+        run_budget = budget if per_option is None else suite_budget(controller, per_option)
         header = {"controller": controller, "scenario": world.as_dict(), "delays_s": delays, "n_initial": n_initial, "seed": seed,
-                  "budget": budget, "horizon_s": suite.horizon_s, "fixed_options": {}, "robust_delay": ROBUST_DELAY,
+                  "budget": run_budget, **({"keep_start": True} if keep_start else {}), "horizon_s": suite.horizon_s, "fixed_options": {}, "robust_delay": ROBUST_DELAY,
                   "robust_inertia": ROBUST_INERTIA, "stream": "tune"}
         run_dir.mkdir(parents=True, exist_ok=True)
         log_path = run_dir / "evaluations.jsonl"
         log = EvaluationLog.open(log_path, header, resume=log_path.is_file())
         t0 = time.perf_counter()
         tick = None if progress is None else (lambda d, t, _k=key: progress(_k, d, t))
-        result = tune(controller, suite.delays_s, scenario=world, n_initial=n_initial, seed=seed, budget=budget,
-                      horizon_s=suite.horizon_s, progress=tick, executor=executor, log=log)
+        result = tune(controller, suite.delays_s, scenario=world, n_initial=n_initial, seed=seed, budget=run_budget,
+                      horizon_s=suite.horizon_s, progress=tick, executor=executor, log=log, keep_start=keep_start)
         result = dataclasses.replace(result, suite_id=suite.suite_id)
         text = json.dumps(result.as_dict(), indent=1) + "\n"
         write_text_atomic(run_dir / "tuned.md", f"# {controller} tuned for {world_name} ({suite.suite_id})\n\n{result.as_dict()['objective']}\n\n{result.markdown()}\n")
