@@ -86,7 +86,7 @@ def sweep_end_to_end(w: Workload, out: Path) -> tuple[float, int]:
 
 def sweep_in_process(out: Path) -> float:
     """Wall time of run_sweep (defaults, all cores) in a warm process: no start-up, no plots."""
-    from quadattitude.sweep import SweepConfig, run_sweep
+    from quadattitude.harness import SweepConfig, run_sweep
 
     t0 = time.perf_counter()
     run_sweep(SweepConfig(), out, jobs=len(os.sched_getaffinity(0)))
@@ -144,7 +144,7 @@ def breakdown() -> dict[str, float]:
     from quadattitude.controllers.predictor import Predictor
     from quadattitude.delay import DelayLine
     from quadattitude.plant.mujoco_plant import BatchPlant
-    from quadattitude.sweep import SweepConfig, run_sweep
+    from quadattitude.harness import SweepConfig, run_sweep
 
     acc: dict[str, float] = {}
     saved = []

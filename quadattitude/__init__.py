@@ -38,13 +38,13 @@ with _gc_paused():  # the imports build ~1e5 long-lived objects: no collection w
         register,
     )
     from .delay import DelayLine
-    from .margins import lee_delay_margin
+    from .analysis.margins import lee_delay_margin
     from .metrics import EpisodeMetrics
     from .model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0, load_model, model_path
     from .plant import SCENARIOS, BatchPlant, PlantParams, Scenario
     from .simulator import Trajectory, controller_groups, run_batch, simulate
     from .env import AttitudeEnv, ControllerPolicy, register_envs
-    from .wrappers import InputDelay
+    from .env.wrappers import InputDelay
 
 register_envs()
 

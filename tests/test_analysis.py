@@ -13,7 +13,9 @@ import pytest
 import quadattitude as qa
 from quadattitude import analysis as an
 from quadattitude.so3 import exp_so3
-from quadattitude.sweep import initial_conditions
+from quadattitude.cli.margin import add_margin_parser, cmd_margin
+from quadattitude.harness.grid import parse_gain_pair
+from quadattitude.initial import initial_conditions
 
 #: Gain pairs whose analytic margins are all >= 57 ms: the 0.5 ms the zero-order hold adds
 #: is then < 1 % of the margin, and the 2 % agreement is a statement about the envelope.
@@ -233,8 +235,8 @@ def test_monte_carlo_intervals_are_sane_and_reproducible():
         (lambda: an.monte_carlo(delays_s=[0.1, 0.1]), "repeated"),
         (lambda: an.wilson_interval(5, 3), "successes"),
         (lambda: an.median_interval([]), "one or more"),
-        (lambda: an.parse_gain_pair("2"), "k_R,k_Omega"),
-        (lambda: an.parse_gain_pair("2,x"), "not a number"),
+        (lambda: parse_gain_pair("2"), "k_R,k_Omega"),
+        (lambda: parse_gain_pair("2,x"), "not a number"),
         (lambda: an.critical_delay(axis=True), "axis must be"),
     ],
 )
@@ -270,7 +272,7 @@ def test_scalar_checks_name_the_argument_and_the_value(call, name, value):
 def margin_args(argv):
     parser = argparse.ArgumentParser(prog="quadattitude")
     sub = parser.add_subparsers(dest="command", required=True)
-    an.add_margin_parser(sub)
+    add_margin_parser(sub)
     return parser.parse_args(["margin", *argv])
 
 
@@ -279,7 +281,7 @@ def test_cmd_margin_json_files_and_small_robustness_run(tmp_path, capsys):
     out = tmp_path / "m"
     args = margin_args(["--json", "--quiet", "--out", str(out), "--robustness", "scale", "--controllers", "lee",
                         "--delays", "0.1", "--initial", "random:2"])
-    assert an.cmd_margin(args) == 0
+    assert cmd_margin(args) == 0
     record = json.loads(capsys.readouterr().out)
     assert [(r["k_R"], r["k_Omega"], r["axis_name"]) for r in record["margin_table"]["rows"]] == [(2.0, 1.5, a) for a in "xyz"]
     assert record["robustness"]["inertia_scale"]["cells"][0]["nominal_converged"] is False
@@ -302,7 +304,7 @@ def test_cmd_margin_json_files_and_small_robustness_run(tmp_path, capsys):
 )
 def test_cmd_margin_bad_input(tmp_path, argv, message):
     with pytest.raises(ValueError) as info:
-        an.cmd_margin(margin_args([*argv, "--out", str(tmp_path / "x"), "--quiet"]))
+        cmd_margin(margin_args([*argv, "--out", str(tmp_path / "x"), "--quiet"]))
     assert message in str(info.value)
 
 

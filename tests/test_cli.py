@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from quadattitude.sweep import CSV_COLUMNS
+from quadattitude.harness.store import CSV_COLUMNS
 
 SMALL = ["--delays", "0.05,0.1", "--inertia-scales", "0.9,1.1", "--horizon", "2"]
 

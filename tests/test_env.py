@@ -30,7 +30,7 @@ from quadattitude.env import (
     state_from_observation,
 )
 from quadattitude.so3 import attitude_error_angle, matrix_to_quat_wxyz
-from quadattitude.wrappers import InputDelay
+from quadattitude.env.wrappers import InputDelay
 
 REPO = Path(__file__).resolve().parents[1]
 

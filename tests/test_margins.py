@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import quadattitude as qa
-from quadattitude.margins import crossover_frequency
+from quadattitude.analysis.margins import crossover_frequency
 from quadattitude.analysis import margins as analysis_margins
 
 

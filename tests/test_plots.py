@@ -138,8 +138,8 @@ def test_analysis_re_exports_the_stability_plots():
 @pytest.mark.slow
 def test_importing_the_analysis_does_not_load_matplotlib():
     code = (
-        "import sys, quadattitude.analysis as an, quadattitude.margins\n"
-        "assert an.margin_table and an.monte_carlo and an.cmd_margin\n"
+        "import sys, quadattitude, quadattitude.analysis as an\n"
+        "assert an.margin_table and an.monte_carlo and an.lee_delay_margin\n"
         "assert 'matplotlib' not in sys.modules, 'matplotlib loaded'\n"
         "assert an.plot_growth_rates and 'matplotlib' in sys.modules\n"
         "import matplotlib; assert matplotlib.get_backend().lower() == 'agg'\n"

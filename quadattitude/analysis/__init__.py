@@ -23,12 +23,11 @@ searches (``_search``) evaluate a whole grid of candidate values per pass ("batc
 bisection"), judged by :func:`envelope_growth_rate` (``envelope``) for the critical
 delay.
 
-The ``margin`` command is ``quadattitude.cli.margin`` (``add_margin_parser`` and
-``cmd_margin`` are re-exported from there).
+The ``margin`` command is ``quadattitude.cli.margin``.
 
 Importing this package is cheap: the names below are loaded from their submodule on first
 use (PEP 562), so neither the simulator nor matplotlib is imported until needed, and
-``quadattitude.margins`` (imported by ``quadattitude`` itself) loads only ``margins``.
+``quadattitude`` itself, which imports :func:`lee_delay_margin`, loads only ``margins``.
 """
 
 from __future__ import annotations
@@ -39,10 +38,8 @@ from typing import TYPE_CHECKING, Any
 from .margins import crossover_frequency, lee_delay_margin
 
 if TYPE_CHECKING:
-    from ..grid import parse_gain_pair
     from ..plots.stability import plot_growth_rates, plot_monte_carlo, plot_stability_region
     from ._common import AXIS_NAMES, DEFAULT_DELAYS, MAX_BATCH, ProgressCallback
-    from ..cli.margin import add_margin_parser, cmd_margin
     from .critical import (
         CRITICAL_AMPLITUDE_DEG,
         CRITICAL_PERIODS,
@@ -92,17 +89,13 @@ __all__ = [
     "plot_growth_rates",
     "plot_stability_region",
     "plot_monte_carlo",
-    "parse_gain_pair",
-    "add_margin_parser",
-    "cmd_margin",
 ]
 
 #: Where each lazily loaded name lives (module relative to this package). Besides
 #: __all__, the constants, ProgressCallback and (imported above) lee_delay_margin and
-#: crossover_frequency are importable from here, as before the split.
+#: crossover_frequency are importable from here.
 _WHERE: dict[str, str] = {
     **dict.fromkeys(("AXIS_NAMES", "DEFAULT_DELAYS", "MAX_BATCH", "ProgressCallback"), "._common"),
-    **dict.fromkeys(("add_margin_parser", "cmd_margin"), "..cli.margin"),
     **dict.fromkeys(
         ("CRITICAL_AMPLITUDE_DEG", "CRITICAL_PERIODS", "POINTS_PER_PASS", "CriticalDelay", "MarginTable",
          "critical_delay", "critical_delays", "margin_table"),
@@ -117,7 +110,6 @@ _WHERE: dict[str, str] = {
     ),
     **dict.fromkeys(("median_interval", "wilson_interval"), ".stats"),
     **dict.fromkeys(("Ceiling", "ceiling", "ceilings"), ".perfect_knowledge"),
-    "parse_gain_pair": "..grid",
     # the figures need matplotlib
     **dict.fromkeys(("plot_growth_rates", "plot_stability_region", "plot_monte_carlo"), "..plots.stability"),
 }

@@ -347,7 +347,7 @@ def critical_delay(
     principal moments ``inertia`` (default the paper's; Lee's model inertia is the same).
     The motion stays about that axis, so it is the per-axis linearised loop
     ``I_i theta'' = -k_R theta(t - D) - k_Omega theta'(t - D)`` of
-    ``quadattitude.margins``, plus the 1 ms zero-order hold and sin(theta).
+    ``quadattitude.analysis.margins``, plus the 1 ms zero-order hold and sin(theta).
 
     Stability is judged by the envelope of e_R about the axis (eq. 2), not by the 1 deg
     settling box (which misjudges slowly decaying responses near the margin): the growth

@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from .. import _validate
-from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, uses_delay_model
+from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, controller_spec
 from ..initial import initial_conditions
 from ..model import CONTROL_DT
 from ..harness.executors import Executor
@@ -128,7 +128,7 @@ def monte_carlo(
     w0 = np.array([w for _, _, w in ics])
     eps = []
     for name in names:
-        model = uses_delay_model(name, control_dt)
+        model = controller_spec(name).compensates_delay
         for d in delays:
             n_d = _validate.delay_steps(d, control_dt)
             eps += [(name, n_d, scale, n_d if model else None)] * len(ics)

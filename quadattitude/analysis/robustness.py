@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import _validate
-from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, controller_spec, uses_delay_model
+from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, controller_spec
 from ..model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0
 from ..plant import SCENARIOS, Scenario
 from ..plant.scenario import scenario as as_scenario
@@ -198,13 +198,13 @@ def _robustness(
 ) -> RobustnessMap:
     dt = control_dt
     cells = [_Cell(c, _validate.delay_steps(d, dt)) for c in controllers for d in delays_s]
-    uses_model = {c: uses_delay_model(c, dt) for c in controllers}
+    compensates = {c: controller_spec(c).compensates_delay for c in controllers}
 
     def episode(cell: _Cell, x: float) -> tuple[str, int, float, int | None]:
         if kind == "inertia_scale":
             # the scale exactly as reported (4 significant digits), so a re-run reproduces it
             scale = float(f"{math.exp(x):.4g}")
-            return (cell.controller, cell.delay_steps, scale, cell.delay_steps if uses_model[cell.controller] else None)
+            return (cell.controller, cell.delay_steps, scale, cell.delay_steps if compensates[cell.controller] else None)
         return (cell.controller, cell.delay_steps, 1.0, int(x))
 
     nominal = 0.0 if kind == "inertia_scale" else None
@@ -325,7 +325,7 @@ def delay_mismatch_map(
     """
     names = _controllers(controllers)
     for n in names:
-        if not uses_delay_model(n, control_dt):
+        if not controller_spec(n).compensates_delay:
             raise ValueError(f"controller {n!r} has no model delay D_hat, so no delay mismatch; use a predictor")
     delays = _delays(delays_s, control_dt, positive=True)
     k_R, k_Omega = _gain_pair((k_R, k_Omega), "(k_R, k_Omega)")

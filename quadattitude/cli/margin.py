@@ -213,7 +213,7 @@ def _report(
         "## Lee's delay margin: analytic vs simulated",
         "",
         (
-            f"Inertia {I} kg m^2. Analytic D*: linearised loop (quadattitude.margins). Simulated D_c: "
+            f"Inertia {I} kg m^2. Analytic D*: linearised loop (quadattitude.analysis.margins). Simulated D_c: "
             f"{table.amplitude_deg:g} deg initial rotation about the axis, zero rate; zero of the envelope growth "
             "rate of e_R (peaks per crossover period, slow trend removed), between the two adjacent 1 ms grid delays "
             "of the bracket (stable, unstable), interpolated linearly. The 1 ms zero-order hold adds about 0.5 ms of "

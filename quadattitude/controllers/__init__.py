@@ -20,7 +20,6 @@ from .base import (
     load_plugin,
     make_controller,
     register,
-    uses_delay_model,
 )
 from .lee import Lee
 from .pd import PD
@@ -50,7 +49,6 @@ __all__ = [
     "controller_spec",
     "available_controllers",
     "load_plugin",
-    "uses_delay_model",
     "DEFAULT_K_R",
     "DEFAULT_K_OMEGA",
 ]

@@ -45,13 +45,12 @@ __all__ = [
     "available_controllers",
     "load_plugin",
     "as_batch",
-    "uses_delay_model",
     "DEFAULT_K_R",
     "DEFAULT_K_OMEGA",
 ]
 
 #: Default attitude gain k_R (N m per unit of e_R). With k_Omega below, Lee's linearised
-#: delay margin is 0.0817 s about x (quadattitude.margins): below the paper's D = 0.1 s.
+#: delay margin is 0.0817 s about x (quadattitude.analysis.margins): below the paper's D = 0.1 s.
 DEFAULT_K_R: float = 2.0
 #: Default rate gain k_Omega (N m s / rad).
 DEFAULT_K_OMEGA: float = 1.5
@@ -476,11 +475,6 @@ def make_controller(name: str, *, delay: Any = None, control_dt: float | None = 
     when its spec wants them and are ignored otherwise.
     """
     return controller_spec(name).build(delay=delay, control_dt=control_dt, actuator_limits=actuator_limits, **options)
-
-
-def uses_delay_model(name: str, control_dt: float = 0.001) -> bool:  # control_dt: kept for compatibility
-    """Whether registered controller ``name`` compensates a model delay D_hat (its spec says so)."""
-    return controller_spec(name).compensates_delay
 
 
 def as_batch(R: ArrayLike, omega_body: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

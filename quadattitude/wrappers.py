@@ -1,5 +1,0 @@
-"""Compatibility: :class:`InputDelay` lives in :mod:`quadattitude.env.wrappers`."""
-
-from .env.wrappers import InputDelay
-
-__all__ = ["InputDelay"]
