@@ -187,7 +187,8 @@ STARTUP_PHASES = {
     "interpreter start and exit (the command's exit: quadattitude._startup.freeze_for_exit)": "import time; t0 = time.perf_counter()",
     "imports before the workers fork (quadattitude.cli.sweep)": "import quadattitude.cli.sweep",
     "a worker's set-up before its first episode (numba's target context, the cached kernels)":
-        "from quadattitude.harness.jobs import prepare_worker; prepare_worker((), ())",
+        "import importlib.util as u, importlib as i; "
+        "i.import_module('quadattitude.runner' if u.find_spec('quadattitude.runner') else 'quadattitude.harness.jobs').prepare_worker((), ())",
     "matplotlib and its fonts (imported while the workers run)": "from quadattitude.plots import warm_up; warm_up()",
     "the heatmap, drawn and written after the last episode":
         "from quadattitude.plots import plot_settling_heatmaps; import numpy as np; "

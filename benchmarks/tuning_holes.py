@@ -19,7 +19,7 @@ from importlib import resources
 
 import numpy as np
 
-from quadattitude.harness.tune import ROBUST_DELAY, ROBUST_INERTIA, _evaluate, robust_conditions
+from quadattitude.harness.tune import ROBUST_DELAY, ROBUST_INERTIA, evaluate_candidates, robust_conditions
 from quadattitude.initial import initial_conditions
 from quadattitude.plant.params import STREAM_TUNE
 from quadattitude.plant.scenario import scenario as as_scenario
@@ -38,7 +38,7 @@ def main() -> None:
     world = as_scenario("rotors")
 
     def score(entry: str, options: dict[str, float], d: float) -> str:
-        (j,), (k,) = _evaluate(entry, [options], {}, d, world, R0, w0, 10.0, 10.0, 0, None, conditions)
+        (j,), (k,) = evaluate_candidates(entry, [options], {}, d, world, R0, w0, 10.0, 10.0, 0, None, conditions)
         return f"{j:.2f} / {k} of 16"
 
     pd, pd_i, px4 = tuned("pd", "rotors"), tuned("pd-i", "rotors"), tuned("px4", "rotors")

@@ -20,6 +20,7 @@ __all__ = [
     "PAPER_R0",
     "PAPER_OMEGA0",
     "CONTROL_DT",
+    "STANDARD_DELAYS",
     "model_dir",
     "model_path",
     "load_model",
@@ -34,6 +35,9 @@ PAPER_R0: NDArray[np.float64] = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [-1.
 PAPER_OMEGA0: NDArray[np.float64] = np.array([0.2, 0.1, 0.5])
 #: Control period in s: the MJCF timestep, one physics step per control step.
 CONTROL_DT: float = 0.001
+#: The delays of the paper's claim, D = 0.05 to 0.3 s (abstract, section 6), in its steps of
+#: 0.05 s: the default grid of sweeps, the bench suites, the robustness maps and the Monte Carlo.
+STANDARD_DELAYS: tuple[float, ...] = (0.05, 0.10, 0.15, 0.20, 0.25, 0.30)
 
 
 def model_dir() -> Path:

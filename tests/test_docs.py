@@ -23,7 +23,7 @@ REPO = Path(__file__).resolve().parents[1]
 # Every public name of these modules has an entry in the API reference.
 DOCUMENTED_MODULES = (
     "quadattitude", "quadattitude.controllers", "quadattitude.plant", "quadattitude.env", "quadattitude.env.sb3_vec",
-    "quadattitude.harness", "quadattitude.analysis", "quadattitude.plots", "quadattitude.so3", "quadattitude.model",
+    "quadattitude.harness", "quadattitude.runner", "quadattitude.analysis", "quadattitude.plots", "quadattitude.so3", "quadattitude.model",
     "quadattitude.video", "quadattitude.delay", "quadattitude.simulator", "quadattitude.metrics", "quadattitude.initial",
 )
 

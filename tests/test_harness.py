@@ -55,7 +55,7 @@ def test_a_custom_executor_gives_the_rows_of_the_built_in_ones(tmp_path):
 def test_never_more_workers_than_episodes():
     assert isinstance(make_executor(1, 100), InProcess)
     assert isinstance(make_executor(64, 1), InProcess)
-    from quadattitude.harness.executors import available_cores
+    from quadattitude.runner import available_cores
 
     cores = available_cores()
     pool = make_executor(64, 3)

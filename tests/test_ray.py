@@ -157,7 +157,7 @@ def test_a_killed_worker_is_retried_and_every_row_is_there_once(cluster, tmp_pat
 
 KILL_WITHOUT_RETRIES = r"""
 import os, signal, subprocess, sys, threading, time
-from quadattitude.harness.ray_executor import RayExecutor
+from quadattitude.runner.ray import RayExecutor
 from quadattitude.harness.sweep import SweepConfig, sweep_into
 
 def kill_one():
@@ -437,7 +437,7 @@ def test_a_head_lost_mid_sweep_ends_in_bounded_time_with_one_line_and_resume_fin
     seconds (Ray alone waits 60 s and exits 1), exit 2, its last stderr line the one error that
     names the head and ``--resume``; the rows written are kept and a local ``--resume``
     finishes the sweep to the rows of a local run."""
-    from quadattitude.harness.ray_executor import HEAD_LOST_AFTER_S
+    from quadattitude.runner.ray import HEAD_LOST_AFTER_S
 
     # the cluster fixture set the token every Ray process of these tests shares; this head's
     # temp dir is short (a Unix socket path has at most 107 bytes)

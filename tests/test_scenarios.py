@@ -200,9 +200,9 @@ def test_sweep_scenario_axis_is_reproducible_and_recorded(tmp_path):
     from quadattitude.harness import episodes
 
     row = next(r for r in one if r["scenario"] == "noisy-imu" and r["controller"] == "lee")
-    ep = next(e for e in episodes(config) if e.index == int(row["episode"]))
+    ep = next(e for e in episodes(config) if e.key == int(row["episode"]))
     world = config.worlds()["noisy-imu"]
-    res = qa.run_batch([(qa.Lee(), [0])], 0.1, 1.0, ep.R0[None], ep.omega0[None], [config.plant_for(world, ep.scale)],
+    res = qa.run_batch([(qa.Lee(), [0])], 0.1, 1.0, ep.R0[None], ep.omega0[None], [world.plant_for(ep.inertia_scale, config.plant)],
                        seeds=[episode_seed(config.seed, ep.seed_id)], success_band=(3.0, 0.05), success_dwell_s=1.0)
     m = res.metrics(0)
     assert repr(m.rms_angle_deg) == row["rms_angle_deg"] and repr(m.final_rate) == row["final_rate"]

@@ -19,13 +19,13 @@ pytest.importorskip("cma", reason="the tuner needs the optimiser extra: pip inst
 @pytest.mark.slow
 def test_tuned_lee_at_the_paper_delay_has_margin_and_converges(monkeypatch):
     seen = []
-    evaluate = tune_mod._evaluate
+    evaluate = tune_mod.evaluate_candidates
 
     def recording(controller, cands, *args, **kw):
         seen.extend(cands)
         return evaluate(controller, cands, *args, **kw)
 
-    monkeypatch.setattr(tune_mod, "_evaluate", recording)
+    monkeypatch.setattr(tune_mod, "evaluate_candidates", recording)
     result = tune_mod.tune("lee", [0.1], n_initial=3, budget=24, horizon_s=8.0, seed=0)
     gains = result.options_for(0.1)
     # the default gains' margin is 0.082 s < 0.1 s; the tuned ones clear the paper's delay
@@ -46,14 +46,14 @@ def test_tuned_lee_at_the_paper_delay_has_margin_and_converges(monkeypatch):
 
 def test_each_delay_starts_from_an_evaluated_incumbent_and_never_ends_worse(monkeypatch):
     calls = []
-    evaluate = tune_mod._evaluate
+    evaluate = tune_mod.evaluate_candidates
 
     def recording(controller, cands, fixed, delay, *args, **kw):
         J, k = evaluate(controller, cands, fixed, delay, *args, **kw)
         calls.append((round(delay, 9), [dict(c) for c in cands], J))
         return J, k
 
-    monkeypatch.setattr(tune_mod, "_evaluate", recording)
+    monkeypatch.setattr(tune_mod, "evaluate_candidates", recording)
     # a budget of 3 per delay on 2 starts of 2 s: CMA-ES's samples around a start are mostly worse than it
     result = tune_mod.tune("pd", [0.05, 0.1, 0.15], n_initial=2, budget=3, horizon_s=2.0, seed=3)
     by_delay = {}

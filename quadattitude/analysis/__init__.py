@@ -39,7 +39,7 @@ from .margins import crossover_frequency, lee_delay_margin
 
 if TYPE_CHECKING:
     from ..plots.stability import plot_growth_rates, plot_monte_carlo, plot_stability_region
-    from ._common import AXIS_NAMES, DEFAULT_DELAYS, MAX_BATCH, ProgressCallback
+    from ._common import AXIS_NAMES, ProgressCallback
     from .critical import (
         CRITICAL_AMPLITUDE_DEG,
         CRITICAL_PERIODS,
@@ -95,7 +95,7 @@ __all__ = [
 #: __all__, the constants, ProgressCallback and (imported above) lee_delay_margin and
 #: crossover_frequency are importable from here.
 _WHERE: dict[str, str] = {
-    **dict.fromkeys(("AXIS_NAMES", "DEFAULT_DELAYS", "MAX_BATCH", "ProgressCallback"), "._common"),
+    **dict.fromkeys(("AXIS_NAMES", "ProgressCallback"), "._common"),
     **dict.fromkeys(
         ("CRITICAL_AMPLITUDE_DEG", "CRITICAL_PERIODS", "POINTS_PER_PASS", "CriticalDelay", "MarginTable",
          "critical_delay", "critical_delays", "margin_table"),

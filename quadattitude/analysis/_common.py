@@ -14,10 +14,6 @@ from ..controllers import available_controllers
 #: Names of the body axes 0, 1, 2; an ``axis`` argument is one of them (any case) or the index.
 AXIS_NAMES: tuple[str, str, str] = ("x", "y", "z")
 
-#: Episodes per run_batch call at most (memory: 3 doubles per episode and sample).
-MAX_BATCH: int = 256
-#: Default delays of the robustness maps and the Monte Carlo (the sweep's standard grid).
-DEFAULT_DELAYS: tuple[float, ...] = (0.05, 0.1, 0.15, 0.2, 0.25, 0.3)
 
 ProgressCallback = Callable[[float], None]
 """Called with the estimated fraction of the work done, in [0, 1]."""

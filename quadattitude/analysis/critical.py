@@ -15,7 +15,8 @@ from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, Controller, Lee
 from ..model import CONTROL_DT, PAPER_INERTIA
 from ..simulator import run_batch
 from ..so3 import exp_so3
-from ._common import AXIS_NAMES, MAX_BATCH, ProgressCallback, _axis, _check_points, _gain_pair, _plain
+from ..runner import MAX_BATCH
+from ._common import AXIS_NAMES, ProgressCallback, _axis, _check_points, _gain_pair, _plain
 from ._search import _Side, _search
 from .envelope import SKIP_PERIODS, envelope_growth_rate
 from .margins import crossover_frequency, lee_delay_margin

@@ -11,9 +11,9 @@ import numpy as np
 from .. import _validate
 from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, controller_spec
 from ..initial import initial_conditions
-from ..model import CONTROL_DT
-from ..harness.executors import Executor
-from ._common import DEFAULT_DELAYS, ProgressCallback, _controllers, _delays, _gain_pair, _horizon, _plain
+from ..model import CONTROL_DT, STANDARD_DELAYS
+from ..runner import Executor
+from ._common import ProgressCallback, _controllers, _delays, _gain_pair, _horizon, _plain
 from ..plant.scenario import Scenario
 from ..plant.scenario import scenario as as_scenario
 from .robustness import _converged, _options
@@ -87,7 +87,7 @@ class MonteCarloResult:
 
 def monte_carlo(
     controllers: Sequence[str] = ("predictor", "predictor-omega", "lee"),
-    delays_s: Sequence[float] = DEFAULT_DELAYS,
+    delays_s: Sequence[float] = STANDARD_DELAYS,
     n_initial: int = 50,
     seed: int = 0,
     *,
@@ -110,7 +110,7 @@ def monte_carlo(
     paper's. Per cell: the Wilson interval of the fraction converged and, over the
     converged episodes, the median settling time with its order-statistic interval and the
     quartiles (settling as in :mod:`quadattitude.metrics`). ``executor``
-    (``quadattitude.harness.jobs.episode_executor``) runs the episodes on worker
+    (``quadattitude.runner.episode_executor``) runs the episodes on worker
     processes or Ray; the result does not depend on it.
     """
     names = _controllers(controllers)

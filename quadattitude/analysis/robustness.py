@@ -12,13 +12,11 @@ from numpy.typing import NDArray
 
 from .. import _validate
 from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, controller_spec
-from ..model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0
+from ..model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0, STANDARD_DELAYS
 from ..plant import SCENARIOS, Scenario
 from ..plant.scenario import scenario as as_scenario
-from ..harness.executors import Executor
-from ..harness.jobs import EpisodeItem, run_items
+from ..runner import Episode, Executor, run_episodes
 from ._common import (
-    DEFAULT_DELAYS,
     ProgressCallback,
     _check_points,
     _controllers,
@@ -157,9 +155,9 @@ def _converged(
 ) -> list[Any]:
     """Metrics of episodes (controller, D steps, inertia scale, D_hat steps or None).
 
-    Lockstep batches of at most 256 episodes (one controller object per name with
-    per-row D_hat), in this process or on ``executor``
-    (:func:`~quadattitude.harness.jobs.run_items`); R0 / omega0 per episode or the paper's.
+    The runner's lockstep batches (one controller object per name with per-row D_hat), in
+    this process or on ``executor`` (:func:`~quadattitude.runner.run_episodes`); R0 /
+    omega0 per episode or the paper's.
     Random effects: ``episode_seed(seed, id)``, id = the initial condition's index (one
     stream per start, the same in every cell whatever else shares the run).
     """
@@ -169,14 +167,15 @@ def _converged(
     for n, opts in (controller_options or {}).items():
         if n in options:
             options[n].update(opts)
-    items = [
-        EpisodeItem(
-            k, e[0], e[1] * control_dt, None if e[3] is None else e[3] * control_dt, tuple(e[2] * PAPER_INERTIA),
+    eps = [
+        Episode(
+            k, e[0], e[1] * control_dt, None if e[3] is None else e[3] * control_dt, (float(e[2]),) * 3,
             PAPER_R0 if R0 is None else R0[k], PAPER_OMEGA0 if omega0 is None else omega0[k], 0 if seed_ids is None else seed_ids[k],
+            scenario=w.name,
         )
         for k, e in enumerate(episodes)
     ]
-    out = run_items(items, w, horizon_s, seed, options, control_dt=control_dt, executor=executor, done=done)
+    out = run_episodes(eps, w, horizon_s, seed, options, control_dt=control_dt, executor=executor, done=done)
     return [out[k] for k in range(len(episodes))]
 
 
@@ -263,7 +262,7 @@ def _robustness(
 
 def inertia_scale_map(
     controllers: Sequence[str] = ("predictor", "predictor-omega", "lee"),
-    delays_s: Sequence[float] = DEFAULT_DELAYS,
+    delays_s: Sequence[float] = STANDARD_DELAYS,
     *,
     scale_range: tuple[float, float] = SCALE_RANGE,
     rel_tol: float = SCALE_REL_TOL,
@@ -286,7 +285,7 @@ def inertia_scale_map(
     run_batch per pass, keeping the first sub-interval where the paper's episode stops
     converging within ``horizon_s``; it stops when failing / tolerated < 1 + ``rel_tol``.
     If no scale in range fails, the bound is the range edge (``Bound.failing`` None).
-    ``executor`` (``quadattitude.harness.jobs.episode_executor``) runs each pass's
+    ``executor`` (``quadattitude.runner.episode_executor``) runs each pass's
     episodes on worker processes or Ray; the map does not depend on it.
     """
     names = _controllers(controllers)
@@ -300,7 +299,7 @@ def inertia_scale_map(
 
 def delay_mismatch_map(
     controllers: Sequence[str] = ("predictor", "predictor-omega"),
-    delays_s: Sequence[float] = DEFAULT_DELAYS,
+    delays_s: Sequence[float] = STANDARD_DELAYS,
     *,
     mismatch_range: tuple[float, float] = MISMATCH_RANGE,
     horizon_s: float = 10.0,

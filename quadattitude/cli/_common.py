@@ -227,15 +227,15 @@ def executor_choice(args: argparse.Namespace) -> tuple[str, str | None, int | No
     address = getattr(args, "ray_address", None)
     jobs = getattr(args, "jobs", None)
     if kind == "ray":
-        from ..harness.ray_executor import require_ray
+        from ..runner.ray import require_ray
 
         require_ray()
         if address is not None and not str(address).strip():
             raise ValueError("--ray-address: give an address (auto, HOST:PORT, ray://HOST:PORT or local), got an empty one")
         if address not in (None, "local"):
-            from ..harness.ray_executor import _check_reachable
+            from ..runner.ray import check_reachable
 
-            _check_reachable(address)  # before anything is written or computed
+            check_reachable(address)  # before anything is written or computed
         return kind, address, jobs
     if address is not None:
         raise ValueError(f"--ray-address {one_line(str(address))} is for --executor ray; add --executor ray or drop it")
@@ -290,7 +290,7 @@ def controller_options(args: argparse.Namespace, controllers: Sequence[str], wha
 
 def default_jobs() -> int:
     """All the cores this process may use."""
-    from ..harness.executors import available_cores
+    from ..runner.executors import available_cores
 
     return available_cores()
 

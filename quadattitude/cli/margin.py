@@ -138,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
         table = margin_table(pairs, inertia, amplitude_deg=amplitude, progress=tick)
     finally:
         bar.close()
-    from ..harness.jobs import episode_executor
+    from ..runner import episode_executor
 
     maps: list[RobustnessMap] = []
     mc = None

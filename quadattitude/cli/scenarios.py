@@ -26,7 +26,7 @@ def run(a: argparse.Namespace) -> int:
     ceilings: dict[str, list] = {}
     if a.ceiling:
         from ..analysis.perfect_knowledge import ceilings as compute
-        from ..harness.sweep import STANDARD_DELAYS
+        from ..model import STANDARD_DELAYS
 
         ceilings = {w.name: compute(w, STANDARD_DELAYS) for w in worlds}
     if a.json:

@@ -40,7 +40,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 def run(a: argparse.Namespace) -> int:
     from ..controllers import controller_spec
     from ..harness.grid import parse_initial, parse_numbers, parse_set
-    from ..harness.jobs import episode_executor
+    from ..runner import episode_executor
     from ..harness.store import OutputLock
     from ..harness.tune import tune
 

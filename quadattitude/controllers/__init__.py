@@ -27,9 +27,27 @@ from .predictor import Predictor, PredictorOmega
 from .predictor_lag import PredictorLag
 from .px4 import PX4
 from .predictor_dob import PredictorDOB
+from ._kernels import LANES as PREDICTOR_LANES
 from .base import _freeze_builtins
 
 _freeze_builtins()  # the names above are built-ins: replacing one takes shadow_builtin=True
+
+
+def warm_up_kernels(names: object = ()) -> None:
+    """Compile (or load from cache) the kernels of the built-in laws: always Lee's and the
+    predictor's, ``predictor-lag``'s and ``predictor-dob``'s when ``names`` has them."""
+    from . import _kernels
+
+    _kernels.warm_up()
+    wanted = set(names)  # type: ignore[call-overload]
+    if "predictor-lag" in wanted:
+        from . import _lag_kernels
+
+        _lag_kernels.warm_up()
+    if "predictor-dob" in wanted:
+        from . import _dob_kernels
+
+        _dob_kernels.warm_up()
 
 __all__ = [
     "Controller",
@@ -51,4 +69,6 @@ __all__ = [
     "load_plugin",
     "DEFAULT_K_R",
     "DEFAULT_K_OMEGA",
+    "PREDICTOR_LANES",
+    "warm_up_kernels",
 ]

@@ -409,6 +409,14 @@ def register_spec(spec: ControllerSpec) -> None:
     _REGISTRY[spec.name] = spec
 
 
+def ensure_registered(spec: ControllerSpec) -> None:
+    """Register ``spec`` unless its name already has it (the same factory): what a worker
+    does with the specs its parent sends, so that run-time registrations reach it."""
+    known = _REGISTRY.get(spec.name)
+    if known is None or known.factory is not spec.factory:
+        register_spec(spec)
+
+
 _ENTRY_POINT_ERRORS: dict[str, str] = {}
 
 

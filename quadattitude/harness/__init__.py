@@ -1,22 +1,22 @@
-"""The benchmark harness: grid parsing, the sweep, its store, executors and report tables.
+"""The benchmark harness: grid parsing, the sweep, its store, report tables, tuning and the score card.
 
-Modules: ``grid`` (axes and ``--set`` parsing), ``sweep`` (configuration, episodes, the
-batched run), ``store`` (config.json, the durable CSV, resume), ``executors`` (where batches
-run: in process, a process pool, or your own class), ``report`` (summary tables).
+Modules: ``grid`` (axes and ``--set`` parsing), ``sweep`` (configuration and its episodes),
+``store`` (config.json, the durable CSV, resume), ``report`` (summary tables), ``tune``,
+``tune_suite``, ``suites``, ``bench``, ``scorecard`` and ``ranking``. Every study runs its
+episodes through :mod:`quadattitude.runner`, whose executors (in process, a process pool,
+Ray, or your own class) this package re-exports.
 """
 
 from __future__ import annotations
 
-from .executors import BatchJob, Executor, InProcess, ProcessPool, make_executor
+from ..runner import BatchJob, Episode, Executor, InProcess, ProcessPool, make_executor
 from .store import CSV_COLUMNS, SweepRefused, read_results
-from .sweep import Episode, SweepConfig, SweepJob, episodes, run_episodes, run_sweep
+from .sweep import SweepConfig, episodes, run_sweep
 
 __all__ = [
     "SweepConfig",
     "Episode",
-    "SweepJob",
     "episodes",
-    "run_episodes",
     "run_sweep",
     "read_results",
     "CSV_COLUMNS",

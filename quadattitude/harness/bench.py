@@ -19,16 +19,13 @@ records the axes actually run.
 from __future__ import annotations
 
 import contextlib
-import dataclasses
 import json
 import os
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from .. import _validate
-from ..controllers import controller_spec
 from ..plant.scenario import defining_fields
 from ..plant.scenario import scenario as as_scenario
 from .scorecard import ScoreCard, score_card
@@ -142,7 +139,7 @@ def run_bench(
         # the run's directory and every scenario's sweep stay ours until the card is scored
         locks.enter_context(OutputLock(out))
         if executor == "ray":
-            from .ray_executor import ray_session
+            from ..runner.ray import ray_session
 
             locks.enter_context(ray_session(ray_address, jobs, plugins))
         elif ray_address is not None:

@@ -282,7 +282,8 @@ _HELD_PATHS: dict[str, list[int]] = {}
 
 
 def close_inherited_locks() -> None:
-    """In a forked worker: close the inherited lock descriptors."""
+    """In a forked child: close the inherited lock descriptors (a forked worker must not
+    keep a sweep's --out lock alive). Registered to run after every fork."""
     for fd in list(_HELD_LOCKS):
         try:
             os.close(fd)
@@ -290,6 +291,10 @@ def close_inherited_locks() -> None:
             pass
     _HELD_LOCKS.clear()
     _HELD_PATHS.clear()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=close_inherited_locks)
 
 
 def prepare_output(

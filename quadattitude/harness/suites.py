@@ -29,7 +29,7 @@ from .. import _validate
 from ..controllers import controller_spec
 from ..plant.limits import ActuatorLimits
 from ..plant.scenario import scenario as as_scenario
-from .sweep import STANDARD_DELAYS
+from ..model import STANDARD_DELAYS
 
 __all__ = ["BenchSuite", "SUITES", "DEFAULT_SUITE", "MAX_BENCH_EPISODES", "STANDARD_DELAYS", "packaged_tuned", "suite_by_id"]
 

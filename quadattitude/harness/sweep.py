@@ -1,63 +1,52 @@
 """The benchmark harness: a grid of episodes over controller x delay x inertia x initial state.
 
 A :class:`SweepConfig` names the grid (and each controller's options); :func:`episodes`
-expands it; :func:`run_sweep` splits the episodes into lockstep batches, hands them to an
-executor (:mod:`quadattitude.harness.executors`), and appends one durable CSV row per
-finished episode (:mod:`quadattitude.harness.store`); ``resume=True`` finishes a killed
-sweep. Each batch runs through :func:`quadattitude.simulator.run_batch`, the loop of
-:func:`quadattitude.simulate`.
+expands it into :class:`~quadattitude.runner.Episode` s; :func:`run_sweep` runs them through
+the one episode pipeline (:func:`quadattitude.runner.run_episodes`: lockstep batches on an
+executor) and appends one durable CSV row per finished episode
+(:mod:`quadattitude.harness.store`); ``resume=True`` finishes a killed sweep.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import os
-import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from .. import _validate
-from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, _kernels, controller_spec, load_plugin, make_controller
-from ..controllers.base import ControllerSpec
+from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, controller_spec, load_plugin, make_controller
 from ..initial import RANDOM_RATE_MAX, initial_conditions
 from ..metrics import EpisodeMetrics
-from ..model import CONTROL_DT
-from ..plant import SCENARIOS, PlantParams, Scenario, episode_seed
+from ..model import CONTROL_DT, STANDARD_DELAYS
+from ..plant import PlantParams, Scenario
 from ..plant.scenario import scenario as as_scenario
-from ..plant.limits import ActuatorLimits
-from ..simulator import controller_groups, horizon_steps, run_batch
-from .executors import Executor, make_executor
+from ..runner import BatchDone, Episode, EpisodesJob, Executor, make_executor, run_episodes
+from ..simulator import horizon_steps
 from .grid import check_scales
 from .store import CSV_COLUMNS, OutputLock, ResultsCsv, SweepRefused, prepare_output, read_results
 
 __all__ = [
     "SweepConfig",
     "Episode",
-    "SweepJob",
     "RANDOM_RATE_MAX",
     "STANDARD_DELAYS",
     "STANDARD_SCALES",
     "CSV_COLUMNS",
     "initial_conditions",
     "episodes",
-    "run_episodes",
     "run_sweep",
     "sweep_into",
     "read_results",
     "SweepRefused",
 ]
 
-STANDARD_DELAYS: tuple[float, ...] = (0.05, 0.10, 0.15, 0.20, 0.25, 0.30)
 STANDARD_SCALES: tuple[float, ...] = (0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3)
-#: Episodes per lockstep batch at most: bounds the work a kill can lose.
-MAX_BATCH: int = 64
 
 _Options = tuple[tuple[str, tuple[tuple[str, Any], ...]], ...]
 
@@ -144,13 +133,6 @@ class SweepConfig:
     def worlds(self) -> dict[str, Scenario]:
         """The scenarios by name (a TOML file's name is its stem), read from their specs."""
         return dict(_worlds(self.scenarios))
-
-    def plant_for(self, world: Scenario, scale: tuple[float, float, float]) -> PlantParams:
-        """The plant of an episode: the base plant, scaled, with the world's effects."""
-        inertia = np.asarray(scale) * self.plant.inertia_array
-        if world == SCENARIOS["paper"]:
-            return dataclasses.replace(self.plant, inertia=inertia)
-        return world.plant_params(inertia=inertia, diverged_rate_rad_s=self.plant.diverged_rate_rad_s)
 
     def load_plugins(self) -> None:
         """Import the ``plugins`` modules (they register controllers)."""
@@ -250,26 +232,9 @@ def _json_default(obj: Any) -> Any:
     raise TypeError(f"{obj!r} is not JSON data")
 
 
-@dataclass(frozen=True)
-class Episode:
-    """One cell of the grid with its initial state."""
-
-    index: int
-    controller: str
-    delay: float
-    delay_model: float | None  # None for controllers without a model delay
-    scale: tuple[float, float, float]
-    initial: str
-    R0: NDArray[np.float64] = field(repr=False, compare=False)
-    omega0: NDArray[np.float64] = field(repr=False, compare=False)
-    scenario: str = "paper"
-    #: the index of its initial condition, which also names its random streams: every
-    #: controller, delay and inertia of the grid sees the same noise from the same start
-    seed_id: int = 0
-
-
 def episodes(config: SweepConfig) -> list[Episode]:
-    """All episodes of the grid, in a fixed order; ``index`` is the row's id."""
+    """All episodes of the grid, in a fixed order; ``key`` is the row's id (0, 1, ...), and a
+    controller tuned at a delay carries its tuned options there."""
     config.load_plugins()
     ics = initial_conditions(config.initial, config.n_initial, config.seed)
     out: list[Episode] = []
@@ -279,11 +244,12 @@ def episodes(config: SweepConfig) -> list[Episode]:
             mismatches: Sequence[float | None] = config.delay_mismatch if controller_spec(name).compensates_delay else (None,)
             for d in config.delays:
                 delay = _validate.delay_steps(d, dt) * dt
+                tuned = config.tuned_for(name, delay) if config.tuned else None
                 for m in mismatches:
                     d_model = None if m is None else round(m * delay / dt) * dt
                     for scale in config.inertia_scales:
                         for i, (ic_id, R0, w0) in enumerate(ics):
-                            out.append(Episode(len(out), name, delay, d_model, scale, ic_id, R0, w0, world, i))
+                            out.append(Episode(len(out), name, delay, d_model, scale, R0, w0, i, tuned, world, ic_id))
     return out
 
 
@@ -292,16 +258,17 @@ def _fmt(x: float | None) -> str:
 
 
 def _row(ep: Episode, m: EpisodeMetrics, wall_s: float, band: tuple[float, float], dwell_s: float | None, seed: int) -> dict[str, str]:
-    uniform = ep.scale[0] == ep.scale[1] == ep.scale[2]
+    scale = ep.inertia_scale
+    uniform = scale[0] == scale[1] == scale[2]
     return {
-        "episode": str(ep.index),
+        "episode": str(ep.key),
         "controller": ep.controller,
-        "delay": _fmt(ep.delay),
-        "delay_model": _fmt(ep.delay_model),
-        "inertia_scale": _fmt(ep.scale[0]) if uniform else "",
-        "inertia_scale_x": _fmt(ep.scale[0]),
-        "inertia_scale_y": _fmt(ep.scale[1]),
-        "inertia_scale_z": _fmt(ep.scale[2]),
+        "delay": _fmt(ep.delay_s),
+        "delay_model": _fmt(ep.delay_model_s),
+        "inertia_scale": _fmt(scale[0]) if uniform else "",
+        "inertia_scale_x": _fmt(scale[0]),
+        "inertia_scale_y": _fmt(scale[1]),
+        "inertia_scale_z": _fmt(scale[2]),
         "initial": ep.initial,
         "converged": str(m.converged).lower(),
         "settling_time": _fmt(m.settling_time),
@@ -325,109 +292,6 @@ def _row(ep: Episode, m: EpisodeMetrics, wall_s: float, band: tuple[float, float
         "rms_final_rate": _fmt(m.rms_final_rate),
         "noise_seed": f"{seed}:{ep.seed_id}",
     }
-
-
-def run_episodes(
-    config: SweepConfig,
-    batch: Sequence[Episode],
-    progress: Callable[[int], None] | None = None,
-    worlds: Mapping[str, Scenario] | None = None,
-) -> list[dict[str, str]]:
-    """Run ``batch`` in lockstep (one plant batch, one controller per name); CSV rows.
-
-    ``wall_s`` of each row is the batch's wall time divided by its number of episodes.
-    """
-    t0 = time.perf_counter()
-    names = {e.scenario for e in batch}
-    if len(names) != 1:
-        raise ValueError(f"a lockstep batch runs in one scenario, got {sorted(names)}")
-    world = (config.worlds() if worlds is None else worlds)[names.pop()]
-    options = {name: config.options_for(name) for name in dict.fromkeys(e.controller for e in batch)}
-    order, groups = controller_groups(
-        [(e.controller, e.delay, e.delay_model) for e in batch], options, control_dt=config.control_dt, rank=config.controllers,
-        row_options=[config.tuned_for(e.controller, e.delay) for e in batch] if config.tuned else None,
-        actuator_limits=ActuatorLimits.of(world.plant_params()),
-    )
-    eps = [batch[i] for i in order]
-    plants: dict[tuple[float, float, float], PlantParams] = {}
-    for e in eps:
-        if e.scale not in plants:
-            plants[e.scale] = config.plant_for(world, e.scale)
-    res = run_batch(
-        groups,
-        np.array([e.delay for e in eps]),
-        config.horizon,
-        np.array([e.R0 for e in eps]),
-        np.array([e.omega0 for e in eps]),
-        [plants[e.scale] for e in eps],
-        control_dt=config.control_dt,
-        progress=progress,
-        seeds=[episode_seed(config.seed, e.seed_id) for e in eps],
-        success_band=(world.success_angle_deg, world.success_rate_rad_s),
-        delay_process=world.delay_process,
-        success_dwell_s=world.success_dwell_s,
-    )
-    wall = (time.perf_counter() - t0) / len(eps)
-    return [_row(ep, res.metrics(b), wall, res.success_band, world.success_dwell_s, config.seed) for b, ep in enumerate(eps)]
-
-
-@dataclass(frozen=True)
-class SweepJob:
-    """The picklable :class:`~quadattitude.harness.executors.BatchJob` of a sweep.
-
-    It carries the configuration and the specs of its controllers, so a worker started
-    with ``spawn`` knows controllers registered at run time; ``prepare`` imports the
-    plugins and loads the compiled kernels.
-    """
-
-    config: SweepConfig
-    specs: tuple[ControllerSpec, ...] = ()
-    #: the scenarios as resolved when the sweep started (TOML files are not read again)
-    worlds: tuple[tuple[str, Scenario], ...] = ()
-
-    def prepare(self) -> None:
-        from .jobs import prepare_worker
-
-        prepare_worker(self.config.plugins, self.specs)
-
-    def __call__(self, batch: Sequence[Episode], tick: Callable[[int], None] | None) -> list[dict[str, str]]:
-        return run_episodes(self.config, batch, tick, dict(self.worlds) or None)
-
-
-def _chunks(todo: list[Episode], jobs: int) -> list[list[Episode]]:
-    """Split episodes into lockstep batches with balanced work, at most MAX_BATCH each.
-
-    Predictor episodes go in pieces of one (controller, D_hat) cell, up to LANES long, so a
-    piece fills one vector block of the predictor with a single horizon; pieces are dealt
-    longest horizon first to the batch with the least horizon work (LPT). The other
-    episodes are then dealt round-robin in order of (controller, delay), so that similar
-    ones spread evenly, which balances physics without a cost model (a Lee episode's
-    length depends on when it diverges, unknown in advance).
-    """
-    n_batches = min(len(todo), max(jobs, math.ceil(len(todo) / MAX_BATCH)))
-    out: list[list[Episode]] = [[] for _ in range(n_batches)]
-    horizon_work = [0] * n_batches
-    cells: dict[tuple[str, float], list[Episode]] = {}
-    others = []
-    for e in todo:
-        if e.delay_model is None:
-            others.append(e)
-        else:
-            cells.setdefault((e.controller, e.delay_model), []).append(e)
-    pieces = [eps[i : i + _kernels.LANES] for eps in cells.values() for i in range(0, len(eps), _kernels.LANES)]
-    for piece in sorted(pieces, key=lambda p: -(p[0].delay_model or 0.0)):
-        fits = [i for i in range(n_batches) if len(out[i]) + len(piece) <= MAX_BATCH] or list(range(n_batches))
-        i = min(fits, key=lambda j: (horizon_work[j], len(out[j])))
-        out[i].extend(piece)
-        horizon_work[i] += round((piece[0].delay_model or 0.0) / CONTROL_DT)
-    # similar episodes (same controller and delay) alternate between batches; an odd one
-    # goes to the batch with less predictor work
-    dealt = [0] * n_batches
-    for e in sorted(others, key=lambda e: (e.controller, e.delay, e.index)):
-        i = min(range(n_batches), key=lambda j: (dealt[j], horizon_work[j], len(out[j])))
-        out[i].append(e)
-        dealt[i] += 1
-    return [sorted(c, key=lambda e: e.index) for c in out if c]
 
 
 def run_sweep(config: SweepConfig, out_dir: str | os.PathLike[str], **options: Any) -> list[dict[str, str]]:
@@ -460,21 +324,21 @@ def sweep_into(
     same names already in ``out_dir``. One run owns ``out_dir`` at a time
     (:class:`~quadattitude.harness.store.OutputLock`). ``executor`` runs the batches
     (default: in this process for ``jobs=1``, else a process pool of ``jobs`` workers with
-    ``start_method``): an :class:`~quadattitude.harness.executors.Executor`, or its name,
+    ``start_method``): an :class:`~quadattitude.runner.Executor`, or its name,
     ``"local"`` or ``"ray"`` (Ray tasks at ``ray_address``, with ``jobs`` workers; see
-    :mod:`~quadattitude.harness.ray_executor`); the rows are the same on any of them.
+    :mod:`~quadattitude.runner.ray`); the rows are the same on any of them.
     ``while_waiting()`` runs once in this process while workers compute
     (the CLI loads matplotlib there).
     """
     config.validate()
     jobs = None if jobs is None else _validate.positive_int(jobs, "--jobs")
     if isinstance(executor, str):
-        from .executors import EXECUTORS
+        from ..runner.executors import EXECUTORS
 
         if executor not in EXECUTORS:
             raise ValueError(f"--executor must be one of {', '.join(EXECUTORS)}, got {executor!r}")
         if executor == "ray":
-            from .ray_executor import require_ray
+            from ..runner.ray import require_ray
 
             require_ray()  # before anything is written
     out = Path(out_dir)
@@ -501,15 +365,15 @@ def _belongs(all_eps: Sequence[Episode], config: SweepConfig) -> Callable[[dict[
         try:
             same = (
                 row["controller"] == e.controller and row["scenario"] == e.scenario and row["initial"] == e.initial
-                and abs(float(row["delay"]) - e.delay) < 1e-9
-                and all(abs(float(row[f"inertia_scale_{a}"]) - s) < 1e-9 for a, s in zip("xyz", e.scale))
-                and (e.delay_model is None) == (row["delay_model"] == "")
-                and (e.delay_model is None or abs(float(row["delay_model"]) - e.delay_model) < 1e-9)
+                and abs(float(row["delay"]) - e.delay_s) < 1e-9
+                and all(abs(float(row[f"inertia_scale_{a}"]) - s) < 1e-9 for a, s in zip("xyz", e.inertia_scale))
+                and (e.delay_model_s is None) == (row["delay_model"] == "")
+                and (e.delay_model_s is None or abs(float(row["delay_model"]) - e.delay_model_s) < 1e-9)
             )
         except ValueError:
             same = False
         if not same:
-            return f"episode {i} is not this sweep's episode {i} ({e.controller}, D = {e.delay:g} s, {e.initial}, {e.scenario})"
+            return f"episode {i} is not this sweep's episode {i} ({e.controller}, D = {e.delay_s:g} s, {e.initial}, {e.scenario})"
         world = worlds[e.scenario]
         try:
             band = (float(row["success_angle_deg"]), float(row["success_rate"]))
@@ -530,7 +394,8 @@ def _run_locked(
     while_waiting: Callable[[], None] | None, executor: Executor | str | None, start_method: str, force: bool,
     notify: Callable[[str], None] | None, ray_address: str | None = None,
 ) -> Path:
-    job = SweepJob(config, tuple(controller_spec(n) for n in config.controllers), tuple(config.worlds().items()))
+    worlds = config.worlds()  # resolved once: TOML files are not read again, the batches carry them
+    job = EpisodesJob(config.plugins, tuple(controller_spec(n) for n in config.controllers))
 
     # a resume reads the episodes done first, to size the pool (never more workers than
     # batches); a fresh sweep starts its workers (or connects to Ray) before it writes
@@ -553,7 +418,8 @@ def _run_locked(
             done = prepare_output(config, out, False, force=force, notify=notify)
         if all_eps is None:
             all_eps = episodes(config)
-        todo = [e for e in all_eps if e.index not in done]
+        todo = [e for e in all_eps if e.key not in done]
+        by_key = {e.key: e for e in todo}
         csv_path = out / "results.csv"
         n_steps = horizon_steps(config.horizon, config.control_dt)
         total = len(todo) * n_steps
@@ -566,14 +432,23 @@ def _run_locked(
                 progress(min(total, max(ticked, finished)), total)
 
         with ResultsCsv(csv_path) as sink:
-            if todo:
-                # one scenario per lockstep batch (one MuJoCo model each)
-                batches = [b for w in config.worlds() for b in _chunks([e for e in todo if e.scenario == w], executor.workers)]
-                for rows in executor.run(batches, progress=tick, idle=while_waiting):
-                    sink.append(rows)
-                    finished += len(rows) * n_steps
-                    if progress:
-                        progress(min(total, max(ticked, finished)), total)
+
+            def write(batch: BatchDone) -> None:
+                nonlocal finished
+                wall = batch.wall_s / len(batch.metrics)
+                rows = []
+                for key, m in batch.metrics:
+                    e = by_key[key]
+                    w = worlds[e.scenario]
+                    rows.append(_row(e, m, wall, (w.success_angle_deg, w.success_rate_rad_s), w.success_dwell_s, config.seed))
+                sink.append(sorted(rows, key=lambda r: int(r["episode"])))
+                finished += len(rows) * n_steps
+                if progress:
+                    progress(min(total, max(ticked, finished)), total)
+
+            run_episodes(todo, worlds, config.horizon, config.seed, {n: config.options_for(n) for n in config.controllers},
+                         control_dt=config.control_dt, executor=executor, base_plant=config.plant, rank=config.controllers,
+                         on_batch=write, tick=tick, idle=while_waiting)
         if progress:
             progress(total, total)
     finally:

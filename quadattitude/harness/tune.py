@@ -57,15 +57,14 @@ from .. import _validate
 from ..controllers import controller_spec
 from ..controllers.base import Option
 from ..initial import initial_conditions
-from ..model import CONTROL_DT, PAPER_INERTIA
+from ..model import CONTROL_DT
 from ..plant import Scenario
 from ..plant.params import STREAM_TUNE
 from ..plant.scenario import scenario as as_scenario
-from .executors import Executor
-from .jobs import EpisodeItem, run_items
+from ..runner import Episode, Executor, run_episodes
 from .scorecard import DIVERGED_ANGLE_DEG, charged_rms_deg
 
-__all__ = ["TuneResult", "EvaluationLog", "tune", "require_cma", "objective", "load_tuned", "check_tuned_world", "robust_conditions", "TUNED_FORMAT", "ROBUST_DELAY", "ROBUST_INERTIA"]
+__all__ = ["TuneResult", "EvaluationLog", "tune", "require_cma", "objective", "load_tuned", "check_tuned_world", "robust_conditions", "evaluate_candidates", "TUNED_FORMAT", "ROBUST_DELAY", "ROBUST_INERTIA"]
 
 #: Identifies the file format of tuned.json.
 TUNED_FORMAT: str = "quadattitude-tuned/1"
@@ -211,7 +210,7 @@ def tune(
     options' defaults, and at each further delay at the previous delay's best, with a step
     of a quarter of each option's (log) search range; ``seed`` seeds it, the initial conditions
     and the episodes' noise. ``progress(done, total)`` counts evaluations. ``executor``
-    (:func:`~quadattitude.harness.jobs.episode_executor`) runs each generation's episodes on
+    (:func:`~quadattitude.runner.episode_executor`) runs each generation's episodes on
     worker processes or Ray; the result does not depend on it. ``robust_delay`` and
     ``robust_inertia`` set the robust objective's spread (module docstring; 0 and 0: every
     episode at the nominal point). ``log`` (an :class:`EvaluationLog`) keeps every evaluation
@@ -256,7 +255,7 @@ def tune(
         """One point's objective and settled count at ``d`` (from the log when it holds it)."""
         key = (round(d, 9), tuple(float(v) for v in x))
         if key not in known:
-            (j,), (k,) = _evaluate(controller, [_decode(opts, x)], fixed, d, world, R0, w0, horizon_s, penalty, seed, executor, conditions)
+            (j,), (k,) = evaluate_candidates(controller, [_decode(opts, x)], fixed, d, world, R0, w0, horizon_s, penalty, seed, executor, conditions)
             known[key] = (j, k)
             if log is not None:
                 log.append([{"delay_s": key[0], "x": list(key[1]), "objective": j, "converged": k, "probe": True}])
@@ -300,7 +299,7 @@ def tune(
             keys = [(round(d, 9), tuple(float(v) for v in x)) for x in X]
             todo = [i for i, key in enumerate(keys) if key not in known]
             if todo:
-                Jn, cn = _evaluate(controller, [cands[i] for i in todo], fixed, d, world, R0, w0, horizon_s, penalty, seed, executor, conditions)
+                Jn, cn = evaluate_candidates(controller, [cands[i] for i in todo], fixed, d, world, R0, w0, horizon_s, penalty, seed, executor, conditions)
                 for i, j, k in zip(todo, Jn, cn):
                     known[keys[i]] = (j, k)
                 if log is not None:
@@ -339,7 +338,7 @@ def searched_options(spec: Any, fixed_options: Mapping[str, Any] | None) -> tupl
     return fixed, opts
 
 
-def _evaluate(
+def evaluate_candidates(
     controller: str, cands: list[dict[str, float]], fixed: Mapping[str, Any], delay: float, world: Scenario,
     R0: np.ndarray, w0: np.ndarray, horizon_s: float, penalty_s: float, seed: int, executor: Executor | None = None,
     conditions: Sequence[tuple[float, float]] = ((1.0, 1.0),),
@@ -347,19 +346,18 @@ def _evaluate(
     """Objective and number settled for each candidate: its episodes from every initial
     condition, start i under robust condition ``i mod len(conditions)`` (true delay factor,
     plant inertia scale; the controller is told ``delay`` and the model inertia), in
-    lockstep batches of at most 256 (split across ``executor``'s workers), on the tuning
+    lockstep batches of the runner (split across ``executor``'s workers), on the tuning
     stream."""
     n = len(R0)
     compensates = controller_spec(controller).compensates_delay
-    items = []
+    eps = []
     for c_i, cand in enumerate(cands):
         for i in range(n):
             factor, scale = conditions[i % len(conditions)]
             true_delay = round(factor * delay / CONTROL_DT) * CONTROL_DT
-            inertia = tuple(float(scale * v) for v in PAPER_INERTIA)
-            items.append(EpisodeItem((c_i, i), controller, true_delay, delay if compensates else None, inertia,
-                                     R0[i], w0[i], i, {**fixed, **cand}))
-    metrics = run_items(items, world, horizon_s, seed, executor=executor, stream=STREAM_TUNE)
+            eps.append(Episode((c_i, i), controller, true_delay, delay if compensates else None, (float(scale),) * 3,
+                               R0[i], w0[i], i, {**fixed, **cand}, world.name))
+    metrics = run_episodes(eps, world, horizon_s, seed, executor=executor, stream=STREAM_TUNE)
     J: list[float] = []
     conv: list[int] = []
     for c_i in range(len(cands)):

@@ -13,5 +13,13 @@ from .mujoco_plant import NOT_ENDED, BatchPlant
 from .params import DIVERGED_RATE, PlantParams, episode_seed
 from .scenario import SCENARIOS, Scenario, scenario, scenario_names
 
+
+def warm_up_kernels() -> None:
+    """Compile (or load from cache) every plant kernel once (before a worker's first batch)."""
+    from . import _kernels
+
+    _kernels.warm_up()
+
+
 __all__ = ["BatchPlant", "PlantParams", "Scenario", "SCENARIOS", "scenario", "scenario_names", "episode_seed", "DIVERGED_RATE", "NOT_ENDED",
-           "ActuatorLimits"]
+           "ActuatorLimits", "warm_up_kernels"]

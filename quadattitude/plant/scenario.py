@@ -21,6 +21,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .. import _validate
 from ..model import CONTROL_DT
 from .params import PlantParams
@@ -110,9 +112,27 @@ class Scenario:
             return None
         return (self.delay_min_s, self.delay_max_s, self.delay_hold_prob)
 
+    def run_terms(self) -> dict[str, Any]:
+        """What this world sets in :func:`~quadattitude.run_batch` besides the plants: the
+        success band, its dwell and the delay process (keyword arguments). Every study
+        turns a world into a run here, and nowhere else."""
+        return {"success_band": (self.success_angle_deg, self.success_rate_rad_s), "delay_process": self.delay_process,
+                "success_dwell_s": self.success_dwell_s}
+
     def plant_params(self, **kw: Any) -> PlantParams:
         """The :class:`PlantParams` of this world (``kw``: inertia, diverged_rate_rad_s)."""
         return PlantParams(**{f: getattr(self, f) for f in _PLANT_FIELDS}, **kw)
+
+    def plant_for(self, inertia_scale: Any, base: PlantParams | None = None) -> PlantParams:
+        """The plant of one episode: the base plant's inertia times ``inertia_scale`` (per
+        axis, plant / model), with this world's effects. The ``paper`` world keeps the base
+        plant's own effects (a user's :class:`PlantParams`); the others replace them and keep
+        its divergence threshold. ``base`` defaults to ``PlantParams()``."""
+        base = PlantParams() if base is None else base
+        inertia = np.asarray(inertia_scale, dtype=float) * base.inertia_array
+        if self == SCENARIOS["paper"]:
+            return dataclasses.replace(base, inertia=inertia)
+        return self.plant_params(inertia=inertia, diverged_rate_rad_s=base.diverged_rate_rad_s)
 
     def defining(self) -> dict[str, Any]:
         """What defines the world, as JSON data: every field but the prose (``description``,

@@ -1,10 +1,10 @@
-"""Executors: where the batches of a sweep run. Writing, resuming and progress stay in the harness.
+"""Executors: where the batches of a study run. Writing, resuming and progress stay with the study.
 
-The protocol is small. The harness builds a :class:`BatchJob` (a picklable callable that
-runs one batch of episodes and returns its CSV rows, plus ``prepare()`` to run once per
-worker), hands it to :meth:`Executor.start` as early as it can (workers then warm up while
-the harness prepares its output directory), and iterates :meth:`Executor.run` over the
-batches, writing each batch's rows as they arrive, in any order.
+The protocol is small. The runner hands a :class:`BatchJob` (a picklable callable that runs
+one batch of episodes and returns its result, plus ``prepare()`` to run once per worker) to
+:meth:`Executor.start` as early as it can (workers then warm up while a sweep prepares its
+output directory), and iterates :meth:`Executor.run` over the batches, taking each batch's
+result as it arrives, in any order.
 
 * :class:`InProcess`: the batches one after another in this process (``--jobs 1``);
 * :class:`ProcessPool`: a ``concurrent.futures`` process pool (``--jobs N``), start method
@@ -12,12 +12,15 @@ batches, writing each batch's rows as they arrive, in any order.
   controllers' specs and the ``--plugin`` modules) is sent to every worker, so controllers
   registered at run time, by a plugin or by an entry point all reach it.
 
-* :class:`~quadattitude.harness.ray_executor.RayExecutor`: Ray tasks on a cluster
-  (``--executor ray``, the extra ``quadattitude[ray]``).
+* :class:`~quadattitude.runner.ray.RayExecutor`: Ray tasks on a cluster (``--executor
+  ray``, the extra ``quadattitude[ray]``), found by name in :data:`EXECUTORS`: this module
+  does not import it.
 
 A new executor is one class with ``workers``, ``start``, ``run`` and ``close``; ``run`` may
 be called several times between ``start`` and ``close`` (a tune runs one call per CMA-ES
-generation). A job's result is whatever it returns for a batch (a sweep's: its CSV rows).
+generation). A job's result is whatever it returns for a batch (the runner's: a
+:class:`~quadattitude.runner.episodes.BatchDone`). A new executor kind is one entry of
+:data:`EXECUTORS`, ``"module:Class"`` with the constructor of :class:`~quadattitude.runner.ray.RayExecutor`.
 """
 
 from __future__ import annotations
@@ -32,9 +35,9 @@ from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any, Protocol
 
-__all__ = ["BatchJob", "Executor", "InProcess", "ProcessPool", "make_executor", "available_cores", "START_METHODS", "EXECUTORS"]
+__all__ = ["BatchJob", "Executor", "InProcess", "ProcessPool", "make_executor", "executor_class", "available_cores", "START_METHODS",
+           "EXECUTORS"]
 
-Rows = list[dict[str, str]]
 #: Start methods a :class:`ProcessPool` accepts.
 START_METHODS: tuple[str, ...] = ("fork", "spawn", "forkserver")
 
@@ -54,7 +57,7 @@ class BatchJob(Protocol):
 class Executor(Protocol):
     """Runs the batches of a :class:`BatchJob` and yields each batch's rows as it finishes."""
 
-    #: How many batches it runs at once (the harness splits the work accordingly).
+    #: How many batches it runs at once (the runner splits the work accordingly).
     workers: int
 
     def start(self, job: BatchJob) -> None:
@@ -127,9 +130,6 @@ def _die_with_parent(parent_pid: int | None) -> None:
 def _init_worker(job: BatchJob, counter: Any, parent_pid: int | None = None) -> None:
     global _worker_job, _worker_counter
     _die_with_parent(parent_pid)  # with forkserver the parent is the server, which exits with us
-    from .store import close_inherited_locks
-
-    close_inherited_locks()  # a forked worker must not keep the sweep's --out lock alive
     _worker_job, _worker_counter = job, counter
     job.prepare()
 
@@ -235,8 +235,17 @@ def available_cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-#: Executors by name (the CLI's ``--executor``).
-EXECUTORS: tuple[str, ...] = ("local", "ray")
+#: Executors by name (the CLI's ``--executor``): ``local`` is this module's (:func:`make_executor`),
+#: the others are ``"module:Class"``, imported only when asked for.
+EXECUTORS: dict[str, str | None] = {"local": None, "ray": "quadattitude.runner.ray:RayExecutor"}
+
+
+def executor_class(kind: str) -> Any:
+    """The class of a non-local executor kind (its module imported now)."""
+    import importlib
+
+    module, _, name = str(EXECUTORS[kind]).partition(":")
+    return getattr(importlib.import_module(module), name)
 
 
 def make_executor(
@@ -247,15 +256,14 @@ def make_executor(
     ``"local"``: :class:`InProcess` for one job (or one batch), else a :class:`ProcessPool`
     of at most ``jobs`` workers and at most ``available_cores()`` (the episodes are
     CPU-bound; more processes only add start-up and switching, and the rows do not depend on
-    the count). ``"ray"``: a ``quadattitude.harness.ray_executor.RayExecutor`` at
-    ``ray_address`` with ``jobs`` workers (default: the cluster's CPUs).
+    the count). Any other kind (``"ray"``: :class:`~quadattitude.runner.ray.RayExecutor`) is
+    its class from :data:`EXECUTORS`, at ``ray_address`` with ``jobs`` workers (default: the
+    cluster's CPUs).
     """
     if kind not in EXECUTORS:
         raise ValueError(f"--executor must be one of {', '.join(EXECUTORS)}, got {kind!r}")
-    if kind == "ray":
-        from .ray_executor import RayExecutor
-
-        return RayExecutor(ray_address, workers=jobs, max_workers=int(n_batches_max))
+    if EXECUTORS[kind] is not None:
+        return executor_class(kind)(ray_address, workers=jobs, max_workers=int(n_batches_max))  # type: ignore[no-any-return]
     if ray_address is not None:
         raise ValueError("--ray-address is for --executor ray")
     workers = min(int(jobs or available_cores()), int(n_batches_max), available_cores())

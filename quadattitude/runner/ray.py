@@ -1,7 +1,7 @@
 """The Ray executor: the batches of a sweep, a bench, a tune or a margin map as Ray tasks.
 
 Install with ``pip install "quadattitude[ray]"``. Each Ray task runs one batch through the
-same batched simulator as the local executors (:class:`~quadattitude.harness.executors.BatchJob`);
+same batched simulator as the local executors (:class:`~quadattitude.runner.executors.BatchJob`);
 the driver keeps everything else: the durable fsync'd CSV, ``--resume`` and the progress bar.
 At most ``workers`` tasks are in flight (``--jobs N``: N at once; default: the cluster's
 CPUs) and results are taken as tasks finish, so the driver's memory does not grow with
@@ -43,7 +43,7 @@ import uuid
 from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
-__all__ = ["RayExecutor", "connect", "ray_session", "require_ray", "RAY_INSTALL_HINT"]
+__all__ = ["RayExecutor", "connect", "ray_session", "require_ray", "check_reachable", "RAY_INSTALL_HINT"]
 
 #: The one line printed when Ray is asked for but not installed.
 RAY_INSTALL_HINT = '--executor ray needs Ray: pip install "quadattitude[ray]"'
@@ -151,7 +151,7 @@ def _plugins_of(job: Any) -> tuple[str, ...]:
 _H2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n"
 
 
-def _check_reachable(address: str, timeout_s: float = 10.0) -> None:
+def check_reachable(address: str, timeout_s: float = 10.0) -> None:
     """``ValueError`` naming ``address`` when nothing there completes a gRPC (HTTP/2)
     handshake within ``timeout_s``: nothing listening, or a server that is not Ray's (Ray
     itself would retry a wrong address for minutes, or hang on a plain HTTP server).
@@ -229,7 +229,7 @@ def connect(address: str | None = None, cpus: int | None = None, py_modules: Seq
     if py_modules:
         quiet["runtime_env"] = {"py_modules": list(py_modules)}
     if address not in (None, "local"):
-        _check_reachable(address)
+        check_reachable(address)
         _check_is_ray(address)
         ray.init(address=address, **quiet)
         return False
@@ -266,7 +266,7 @@ class RayExecutor:
     address
         Where to connect (see the module docstring); ``None`` finds or starts one.
     workers
-        Batches to run at once, which the harness splits the work into; default: the
+        Batches to run at once, which the runner splits the work into; default: the
         cluster's CPUs. A local instance started for the run gets this many CPUs.
     max_retries
         Times Ray re-runs a task whose worker process died (default 3, Ray's own); a batch
