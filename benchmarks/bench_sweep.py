@@ -142,7 +142,7 @@ def breakdown() -> dict[str, float]:
     (the step loop, recording, setup). Timers wrap the methods; they add ~0.1 us per call."""
     from quadattitude.controllers.lee import Lee
     from quadattitude.controllers.predictor import Predictor
-    from quadattitude.delay import DelayLine
+    from quadattitude.sim.delay import DelayLine
     from quadattitude.plant.mujoco_plant import BatchPlant
     from quadattitude.harness import SweepConfig, run_sweep
 

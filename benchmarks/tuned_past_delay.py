@@ -19,11 +19,11 @@ from pathlib import Path
 import numpy as np
 
 from quadattitude.controllers import controller_spec
-from quadattitude.initial import initial_conditions
+from quadattitude.sim.initial import initial_conditions
 from quadattitude.plant import episode_seed
 from quadattitude.plant.limits import ActuatorLimits
 from quadattitude.plant.scenario import scenario as as_scenario
-from quadattitude.simulator import controller_groups, run_batch
+from quadattitude.sim import controller_groups, run_batch
 
 
 def main() -> int:

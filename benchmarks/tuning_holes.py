@@ -20,7 +20,7 @@ from importlib import resources
 import numpy as np
 
 from quadattitude.harness.tune import ROBUST_DELAY, ROBUST_INERTIA, evaluate_candidates, robust_conditions
-from quadattitude.initial import initial_conditions
+from quadattitude.sim.initial import initial_conditions
 from quadattitude.plant.params import STREAM_TUNE
 from quadattitude.plant.scenario import scenario as as_scenario
 

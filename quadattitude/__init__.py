@@ -9,15 +9,15 @@ from __future__ import annotations
 
 import os as _os
 import sys as _sys
-from importlib.metadata import PackageNotFoundError, version
 
 # MuJoCo picks its OpenGL backend when it is first imported. With no display and no choice
-# made, take offscreen EGL, so the env's rgb_array mode and quadattitude.video render on a
+# made, take offscreen EGL, so the env's rgb_array mode and quadattitude.plots.video render on a
 # headless machine (a missing EGL leaves MuJoCo importable; only rendering then fails).
 if _sys.platform.startswith("linux") and not _os.environ.get("MUJOCO_GL") and not _os.environ.get("DISPLAY") and "mujoco" not in _sys.modules:
     _os.environ["MUJOCO_GL"] = "egl"
 
 from ._startup import gc_paused as _gc_paused
+from ._version import __version__
 
 with _gc_paused():  # the imports build ~1e5 long-lived objects: no collection walks them meanwhile
     from .controllers import (
@@ -37,21 +37,16 @@ with _gc_paused():  # the imports build ~1e5 long-lived objects: no collection w
         make_controller,
         register,
     )
-    from .delay import DelayLine
+    from .sim.delay import DelayLine
     from .analysis.margins import lee_delay_margin
-    from .metrics import EpisodeMetrics
+    from .sim.metrics import EpisodeMetrics
     from .model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0, load_model, model_path
     from .plant import SCENARIOS, BatchPlant, PlantParams, Scenario
-    from .simulator import Trajectory, controller_groups, run_batch, simulate
+    from .sim import Trajectory, controller_groups, run_batch, simulate
     from .env import AttitudeEnv, ControllerPolicy, register_envs
     from .env.wrappers import InputDelay
 
 register_envs()
-
-try:
-    __version__ = version("quadattitude")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0.0.0+source"
 
 __all__ = [
     "simulate",

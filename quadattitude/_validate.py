@@ -273,3 +273,8 @@ def writable_dir(path: Path, option: str = "--out") -> Path:
     except OSError as exc:
         raise ValueError(f"{option} {path} is not writable: {exc.strerror or exc}") from None
     return path
+
+
+def confidence(value: object, name: str = "confidence") -> float:
+    """A confidence level strictly between 0 and 1."""
+    return number(value, name, low=0.0, high=1.0, low_open=True, high_open=True)

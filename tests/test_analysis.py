@@ -15,7 +15,7 @@ from quadattitude import analysis as an
 from quadattitude.so3 import exp_so3
 from quadattitude.cli.margin import add_margin_parser, cmd_margin
 from quadattitude.harness.grid import parse_gain_pair
-from quadattitude.initial import initial_conditions
+from quadattitude.sim.initial import initial_conditions
 
 #: Gain pairs whose analytic margins are all >= 57 ms: the 0.5 ms the zero-order hold adds
 #: is then < 1 % of the margin, and the 2 % agreement is a statement about the envelope.

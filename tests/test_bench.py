@@ -20,7 +20,7 @@ from quadattitude.harness.scorecard import (
     score_cell,
     summarise,
 )
-from quadattitude.initial import initial_conditions
+from quadattitude.sim.initial import initial_conditions
 from quadattitude.plant import SCENARIOS
 
 

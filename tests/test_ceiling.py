@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from quadattitude.analysis.perfect_knowledge import arrival_time_s, ceiling, innovation_kernels
+from quadattitude.sim.ceiling import arrival_time_s, ceiling, innovation_kernels
 from quadattitude.model import PAPER_INERTIA
 from quadattitude.plant import SCENARIOS
 from quadattitude.plant.scenario import Scenario

@@ -24,7 +24,8 @@ REPO = Path(__file__).resolve().parents[1]
 DOCUMENTED_MODULES = (
     "quadattitude", "quadattitude.controllers", "quadattitude.plant", "quadattitude.env", "quadattitude.env.sb3_vec",
     "quadattitude.harness", "quadattitude.runner", "quadattitude.analysis", "quadattitude.plots", "quadattitude.so3", "quadattitude.model",
-    "quadattitude.video", "quadattitude.delay", "quadattitude.simulator", "quadattitude.metrics", "quadattitude.initial",
+    "quadattitude.plots.video", "quadattitude.sim", "quadattitude.sim.delay", "quadattitude.sim.metrics", "quadattitude.sim.initial",
+    "quadattitude.stats",
 )
 
 

@@ -19,7 +19,7 @@ from quadattitude.controllers import make_controller
 from quadattitude.controllers.px4 import PX4_RATE_I, PX4_RATE_P, attitude_rate_setpoint
 from quadattitude.plant import BatchPlant, Scenario, scenario
 from quadattitude.plant.limits import ActuatorLimits
-from quadattitude.simulator import run_batch
+from quadattitude.sim import run_batch
 from quadattitude.so3 import exp_so3
 
 CONST = Scenario(name="const", disturbance_torque_Nm=(0.05, 0.0, 0.0))

@@ -20,9 +20,9 @@ import pytest
 import quadattitude as qa
 from quadattitude import _validate
 from quadattitude.cli import main
-from quadattitude.delay import DelayLine
+from quadattitude.sim.delay import DelayLine
 from quadattitude.harness.sweep import SweepConfig
-from quadattitude.initial import initial_conditions
+from quadattitude.sim.initial import initial_conditions
 
 SMALL = ["--delays", "0.05,0.1", "--inertia-scales", "0.9,1.1", "--horizon", "2"]
 
@@ -801,7 +801,7 @@ def test_outputs_appear_whole_or_not_at_all(tmp_path, monkeypatch):
 
 def test_an_interrupted_video_leaves_no_file(tmp_path):
     pytest.importorskip("imageio", reason="the video extra is optional")
-    from quadattitude.video import write_video
+    from quadattitude.plots.video import write_video
 
     def frames():
         for _ in range(3):

@@ -97,7 +97,7 @@ def test_runtime_registered_controller_reaches_spawned_workers(tmp_path):
 def test_analysis_passes_controller_options_to_the_factory():
     """monte_carlo(controller_options=...) runs what simulate runs with the same options."""
     from quadattitude.analysis import monte_carlo
-    from quadattitude.initial import initial_conditions
+    from quadattitude.sim.initial import initial_conditions
 
     mc = monte_carlo(["lee"], [0.05], 2, seed=1, horizon_s=10.0, controller_options={"lee": {"k_R": 1.0}})
     expected = []

@@ -14,7 +14,7 @@ from quadattitude import analysis as an
 from quadattitude import plots
 from quadattitude.analysis import Bound, CriticalDelay, MarginTable, MonteCarloCell, MonteCarloResult, RobustnessCell, RobustnessMap
 
-plt = plots.plt
+from quadattitude.plots._style import plt
 
 
 @pytest.fixture(autouse=True)
@@ -128,20 +128,19 @@ def test_save_figure_writes_a_png_and_closes(tmp_path):
     plots.warm_up()
 
 
-def test_analysis_re_exports_the_stability_plots():
-    assert an.plot_growth_rates is plots.plot_growth_rates
-    assert an.plot_stability_region is plots.plot_stability_region
-    assert an.plot_monte_carlo is plots.plot_monte_carlo
-    assert {"plot_settling_heatmaps", "plot_trajectories", "plot_paper_figures", "save_figure", "warm_up"} <= set(plots.__all__)
+def test_the_figures_live_in_plots_alone():
+    assert not hasattr(an, "plot_growth_rates")  # the analysis computes; quadattitude.plots draws
+    assert {"plot_settling_heatmaps", "plot_trajectories", "plot_paper_figures", "plot_growth_rates", "save_figure", "warm_up"} <= set(plots.__all__)
+    assert all(callable(getattr(plots, name)) for name in plots.__all__)
 
 
 @pytest.mark.slow
 def test_importing_the_analysis_does_not_load_matplotlib():
     code = (
-        "import sys, quadattitude, quadattitude.analysis as an\n"
-        "assert an.margin_table and an.monte_carlo and an.lee_delay_margin\n"
+        "import sys, quadattitude, quadattitude.analysis as an, quadattitude.plots.video as video, quadattitude.plots as plots\n"
+        "assert an.margin_table and an.monte_carlo and an.lee_delay_margin and video.write_video\n"
         "assert 'matplotlib' not in sys.modules, 'matplotlib loaded'\n"
-        "assert an.plot_growth_rates and 'matplotlib' in sys.modules\n"
+        "assert plots.plot_growth_rates and 'matplotlib' in sys.modules\n"
         "import matplotlib; assert matplotlib.get_backend().lower() == 'agg'\n"
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from quadattitude.harness.ranking import compare, min_discordant_pairs, rank_entries, sign_test_p, starts_to_separate
-from quadattitude.initial import initial_conditions
+from quadattitude.sim.initial import initial_conditions
 from quadattitude.plant.params import STREAM_TUNE, episode_seed
 
 

@@ -318,7 +318,7 @@ def test_the_rotor_plant_applies_the_allocation_and_counts_what_it_reduced():
 
 
 def test_jitter_lags_stay_in_range_in_order_and_reduce_to_the_fifo():
-    from quadattitude.delay import DelayLine, JitterDelayLine
+    from quadattitude.sim.delay import DelayLine, JitterDelayLine
 
     line = JitterDelayLine([90, 60], [120, 60], 0.9, n_inputs=1, batch_size=2)
     line.reset([np.random.default_rng(s) for s in (1, 2)])
@@ -341,7 +341,7 @@ def test_jitter_lags_stay_in_range_in_order_and_reduce_to_the_fifo():
 
 
 def test_per_episode_delay_is_constant_within_and_varies_between_episodes():
-    from quadattitude.delay import JitterDelayLine
+    from quadattitude.sim.delay import JitterDelayLine
 
     line = JitterDelayLine(50, 150, 1.0, n_inputs=1, batch_size=64)
     line.reset([np.random.default_rng(episode_seed(0, e)) for e in range(64)])
@@ -365,7 +365,7 @@ def test_jitter_scenario_applies_earlier_commands_within_its_range():
 @pytest.mark.slow
 def test_monte_carlo_runs_in_a_scenario_with_the_episode_seeds():
     from quadattitude.analysis import monte_carlo
-    from quadattitude.initial import initial_conditions
+    from quadattitude.sim.initial import initial_conditions
 
     mc = monte_carlo(["lee"], [0.05], 2, seed=1, horizon_s=10.0, scenario="noisy-imu")
     _, R0, w0 = initial_conditions("random", 2, 1)[0]
@@ -507,7 +507,7 @@ def test_correlated_attitude_estimate_error_has_its_first_order_spectrum():
 
 
 def test_dwell_rule_settles_at_the_first_dwell_and_ignores_the_horizon():
-    from quadattitude.metrics import metrics_from_series
+    from quadattitude.sim.metrics import metrics_from_series
 
     t = np.arange(0, 6.001, 0.001)
     rate = np.full(t.shape, 0.001)
@@ -527,7 +527,7 @@ def test_dwell_rule_settles_at_the_first_dwell_and_ignores_the_horizon():
 
 @pytest.mark.slow
 def test_noisy_settling_times_do_not_move_with_the_horizon():
-    from quadattitude.initial import initial_conditions
+    from quadattitude.sim.initial import initial_conditions
 
     ics = initial_conditions("random", 6, 4)
     R0 = np.array([r for _, r, _ in ics])

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import quadattitude as qa
-from quadattitude.metrics import CONVERGED_ANGLE_DEG, CONVERGED_RATE
+from quadattitude.sim.metrics import CONVERGED_ANGLE_DEG, CONVERGED_RATE
 
 PAPER_DELAYS = [0.05, 0.1, 0.2, 0.3]
 
@@ -109,7 +109,7 @@ def test_diverging_episode_is_a_result_not_an_exception():
     assert m.diverged and not m.converged
     assert np.isfinite(traj.omega).all()
     assert traj.t[-1] == m.end_time < 10.0
-    assert np.linalg.norm(traj.omega[-1]) > qa.metrics.DIVERGED_RATE
+    assert np.linalg.norm(traj.omega[-1]) > qa.sim.metrics.DIVERGED_RATE
 
 
 def test_metrics_definitions():

@@ -20,7 +20,7 @@ from gymnasium.vector import AutoresetMode
 
 import quadattitude  # noqa: F401  (registers the ids)
 from quadattitude import Predictor
-from quadattitude.delay import DelayLine, JitterDelayLine
+from quadattitude.sim.delay import DelayLine, JitterDelayLine
 from quadattitude.env import ENV_ID, TRAIN_ENV_ID, ControllerPolicy
 from quadattitude.env.vector import MAX_NUM_ENVS, AttitudeVectorEnv
 from quadattitude.plant import BatchPlant

@@ -85,7 +85,7 @@ def test_render_fps_is_the_rate_of_the_frames_the_env_makes():
 def test_an_mp4_without_its_index_is_refused_and_a_whole_one_passes(tmp_path):
     """The check behind a full disk's MP4: a file cut before ffmpeg wrote ``moov`` (or cut
     mid-box) is an ``OSError``; the whole file passes."""
-    from quadattitude.video import _check_mp4, write_video
+    from quadattitude.plots.video import _check_mp4, write_video
 
     frames = [np.full((32, 48, 3), 40 * i, dtype=np.uint8) for i in range(5)]
     whole = tmp_path / "whole.mp4"

@@ -38,7 +38,6 @@ from typing import TYPE_CHECKING, Any
 from .margins import crossover_frequency, lee_delay_margin
 
 if TYPE_CHECKING:
-    from ..plots.stability import plot_growth_rates, plot_monte_carlo, plot_stability_region
     from ._common import AXIS_NAMES, ProgressCallback
     from .critical import (
         CRITICAL_AMPLITUDE_DEG,
@@ -62,8 +61,8 @@ if TYPE_CHECKING:
         delay_mismatch_map,
         inertia_scale_map,
     )
-    from .stats import median_interval, wilson_interval
-    from .perfect_knowledge import Ceiling, ceiling, ceilings
+    from ..stats import median_interval, wilson_interval
+    from ..sim.ceiling import Ceiling, ceiling, ceilings
 
 __all__ = [
     "Ceiling",
@@ -86,9 +85,6 @@ __all__ = [
     "monte_carlo",
     "wilson_interval",
     "median_interval",
-    "plot_growth_rates",
-    "plot_stability_region",
-    "plot_monte_carlo",
 ]
 
 #: Where each lazily loaded name lives (module relative to this package). Besides
@@ -108,12 +104,11 @@ _WHERE: dict[str, str] = {
          "delay_mismatch_map", "inertia_scale_map"),
         ".robustness",
     ),
-    **dict.fromkeys(("median_interval", "wilson_interval"), ".stats"),
-    **dict.fromkeys(("Ceiling", "ceiling", "ceilings"), ".perfect_knowledge"),
+    **dict.fromkeys(("median_interval", "wilson_interval"), "..stats"),
+    **dict.fromkeys(("Ceiling", "ceiling", "ceilings"), "..sim.ceiling"),
     # the figures need matplotlib
-    **dict.fromkeys(("plot_growth_rates", "plot_stability_region", "plot_monte_carlo"), "..plots.stability"),
 }
-_SUBMODULES = ("_common", "_search", "critical", "envelope", "margins", "montecarlo", "robustness", "stats")
+_SUBMODULES = ("_common", "_search", "checks", "critical", "envelope", "margins", "montecarlo", "robustness")
 
 
 def __getattr__(name: str) -> Any:

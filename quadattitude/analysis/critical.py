@@ -13,9 +13,10 @@ from numpy.typing import ArrayLike, NDArray
 from .. import _validate
 from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, Controller, Lee
 from ..model import CONTROL_DT, PAPER_INERTIA
-from ..simulator import run_batch
+from ..sim.loop import run_batch
 from ..so3 import exp_so3
 from ..runner import MAX_BATCH
+from . import checks
 from ._common import AXIS_NAMES, ProgressCallback, _axis, _check_points, _gain_pair, _plain
 from ._search import _Side, _search
 from .envelope import SKIP_PERIODS, envelope_growth_rate
@@ -30,13 +31,6 @@ CRITICAL_AMPLITUDE_DEG: float = 5.0
 CRITICAL_PERIODS: float = 16.0
 #: Candidate values evaluated per search and per pass (one run_batch call per pass).
 POINTS_PER_PASS: int = 12
-
-
-def _amplitude(amplitude_deg: object) -> float:
-    a = _validate.gain(amplitude_deg, "amplitude_deg")
-    if a > 10.0:
-        raise ValueError(f"amplitude_deg must be a small angle in (0, 10] deg for the linearised margin, got {a:g}")
-    return a
 
 
 class _ErrorProbe:
@@ -311,7 +305,7 @@ def critical_delays(
 
 
 def _check_search_options(amplitude_deg: object, search_range_s: Any, periods: object, points_per_pass: object, control_dt: float) -> None:
-    _amplitude(amplitude_deg)
+    checks.small_angle_deg(amplitude_deg)
     _validate.control_period(control_dt)
     if search_range_s is not None:
         try:

@@ -10,14 +10,15 @@ import numpy as np
 
 from .. import _validate
 from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, controller_spec
-from ..initial import initial_conditions
+from ..sim.initial import initial_conditions
 from ..model import CONTROL_DT, STANDARD_DELAYS
 from ..runner import Executor
-from ._common import ProgressCallback, _controllers, _delays, _gain_pair, _horizon, _plain
+from . import checks
+from ._common import ProgressCallback, _gain_pair, _plain
 from ..plant.scenario import Scenario
 from ..plant.scenario import scenario as as_scenario
 from .robustness import _converged, _options
-from .stats import _confidence, median_interval, wilson_interval
+from ..stats import median_interval, wilson_interval
 
 __all__ = ["MonteCarloCell", "MonteCarloResult", "monte_carlo"]
 
@@ -45,7 +46,7 @@ class MonteCarloCell:
 
 @dataclass(frozen=True)
 class MonteCarloResult:
-    """Monte Carlo over random initial conditions (:func:`quadattitude.initial.initial_conditions`)."""
+    """Monte Carlo over random initial conditions (:func:`quadattitude.sim.initial.initial_conditions`)."""
 
     cells: tuple[MonteCarloCell, ...]
     n_initial: int
@@ -109,18 +110,18 @@ def monte_carlo(
     every cell (controller x delay); D_hat = D, plant inertia ``inertia_scale`` x the
     paper's. Per cell: the Wilson interval of the fraction converged and, over the
     converged episodes, the median settling time with its order-statistic interval and the
-    quartiles (settling as in :mod:`quadattitude.metrics`). ``executor``
+    quartiles (settling as in :mod:`quadattitude.sim.metrics`). ``executor``
     (``quadattitude.runner.episode_executor``) runs the episodes on worker
     processes or Ray; the result does not depend on it.
     """
-    names = _controllers(controllers)
-    delays = _delays(delays_s, control_dt)
+    names = checks.controller_names(controllers)
+    delays = checks.delay_grid(delays_s, control_dt)
     _validate.positive_int(n_initial, "n_initial")
     _validate.integer(seed, "seed")
     k_R, k_Omega = _gain_pair((k_R, k_Omega), "(k_R, k_Omega)")
-    conf = _confidence(confidence)
+    conf = _validate.confidence(confidence)
     scale = _validate.gain(inertia_scale, "inertia_scale")
-    horizon = _horizon(horizon_s, control_dt)
+    horizon = checks.horizon(horizon_s, control_dt)
     options = _options(names, controller_options)
     world = as_scenario(scenario)
     ics = initial_conditions("random", int(n_initial), int(seed))

@@ -16,15 +16,8 @@ from ..model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0, STANDARD_
 from ..plant import SCENARIOS, Scenario
 from ..plant.scenario import scenario as as_scenario
 from ..runner import Episode, Executor, run_episodes
-from ._common import (
-    ProgressCallback,
-    _check_points,
-    _controllers,
-    _delays,
-    _gain_pair,
-    _horizon,
-    _plain,
-)
+from . import checks
+from ._common import ProgressCallback, _check_points, _gain_pair, _plain
 from ._search import _Side, _search
 
 __all__ = ["Bound", "RobustnessCell", "RobustnessMap", "inertia_scale_map", "delay_mismatch_map"]
@@ -75,7 +68,7 @@ class RobustnessMap:
     ``kind`` is ``"inertia_scale"`` (plant inertia = scale x the controller's model inertia,
     the paper's; uniform over the axes) or ``"delay_mismatch"`` (D_hat / D, D_hat on the
     1 ms grid). An episode starts at the paper's initial condition (section 5) and counts
-    as converging when :mod:`quadattitude.metrics` says ``converged`` at ``horizon_s``
+    as converging when :mod:`quadattitude.sim.metrics` says ``converged`` at ``horizon_s``
     (theta < 1 deg and ``|Omega|`` < 0.01 rad/s from the settling time to the end).
     """
 
@@ -288,13 +281,13 @@ def inertia_scale_map(
     ``executor`` (``quadattitude.runner.episode_executor``) runs each pass's
     episodes on worker processes or Ray; the map does not depend on it.
     """
-    names = _controllers(controllers)
-    delays = _delays(delays_s, control_dt)
+    names = checks.controller_names(controllers)
+    delays = checks.delay_grid(delays_s, control_dt)
     k_R, k_Omega = _gain_pair((k_R, k_Omega), "(k_R, k_Omega)")
-    lo, hi = _scale_range(scale_range)
+    lo, hi = checks.scale_range(scale_range)
     tol = _validate.gain(rel_tol, "rel_tol")
     _check_points(points_per_pass)
-    return _robustness("inertia_scale", names, delays, (lo, hi), tol, _horizon(horizon_s, control_dt), k_R, k_Omega, int(points_per_pass), control_dt, progress, _options(names, controller_options), as_scenario(scenario), executor)
+    return _robustness("inertia_scale", names, delays, (lo, hi), tol, checks.horizon(horizon_s, control_dt), k_R, k_Omega, int(points_per_pass), control_dt, progress, _options(names, controller_options), as_scenario(scenario), executor)
 
 
 def delay_mismatch_map(
@@ -322,39 +315,15 @@ def delay_mismatch_map(
     model delay (``delay_model``) qualify: Lee has none. ``executor`` as for
     :func:`inertia_scale_map`.
     """
-    names = _controllers(controllers)
+    names = checks.controller_names(controllers)
     for n in names:
         if not controller_spec(n).compensates_delay:
             raise ValueError(f"controller {n!r} has no model delay D_hat, so no delay mismatch; use a predictor")
-    delays = _delays(delays_s, control_dt, positive=True)
+    delays = checks.delay_grid(delays_s, control_dt, positive=True)
     k_R, k_Omega = _gain_pair((k_R, k_Omega), "(k_R, k_Omega)")
-    lo, hi = _mismatch_range(mismatch_range)
+    lo, hi = checks.mismatch_range(mismatch_range)
     _check_points(points_per_pass)
-    return _robustness("delay_mismatch", names, delays, (lo, hi), 0.0, _horizon(horizon_s, control_dt), k_R, k_Omega, int(points_per_pass), control_dt, progress, _options(names, controller_options), as_scenario(scenario), executor)
-
-
-def _scale_range(pair: Any, name: str = "scale_range") -> tuple[float, float]:
-    lo, hi = _range_pair(pair, name)
-    if not (0 < lo < 1 < hi) or not math.isfinite(hi):
-        raise ValueError(f"{name} must satisfy 0 < low < 1 < high < inf, got {pair!r}")
-    for s in (lo, hi):
-        _validate.inertia(s * PAPER_INERTIA, f"{name} {s:g} gives plant inertia")
-    return lo, hi
-
-
-def _mismatch_range(pair: Any, name: str = "mismatch_range") -> tuple[float, float]:
-    lo, hi = _range_pair(pair, name)
-    if not (0 <= lo < 1 < hi) or not math.isfinite(hi):
-        raise ValueError(f"{name} must satisfy 0 <= low < 1 < high < inf, got {pair!r}")
-    return lo, hi
-
-
-def _range_pair(pair: Any, name: str) -> tuple[float, float]:
-    try:
-        lo, hi = (float(v) for v in pair)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be (low, high), got {pair!r}") from None
-    return lo, hi
+    return _robustness("delay_mismatch", names, delays, (lo, hi), 0.0, checks.horizon(horizon_s, control_dt), k_R, k_Omega, int(points_per_pass), control_dt, progress, _options(names, controller_options), as_scenario(scenario), executor)
 
 
 def _options(names: Sequence[str], controller_options: Mapping[str, Mapping[str, Any]] | None) -> dict[str, dict[str, Any]]:

@@ -22,7 +22,7 @@ _COMMANDS = {"sweep": sweep, "bench": bench, "reproduce": reproduce, "episode": 
 
 
 def _version() -> str:
-    from .. import __version__
+    from .._version import __version__
 
     return __version__
 

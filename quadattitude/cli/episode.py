@@ -77,7 +77,7 @@ def _video_targets(a: argparse.Namespace) -> list[Path]:
         if out[-1].suffix.lower() != ".gif":
             raise ValueError(f"--gif {_validate.show(a.gif)}: give a path ending in .gif")
     if out:
-        from ..video import MAX_FPS, require_imageio
+        from ..plots.video import MAX_FPS, require_imageio
 
         require_imageio()
         if a.fps > MAX_FPS:
@@ -89,10 +89,10 @@ def _video_targets(a: argparse.Namespace) -> list[Path]:
 
 
 def run(a: argparse.Namespace) -> int:
-    from .. import simulate
+    from ..sim import simulate
     from ..controllers import controller_spec
     from ..harness.grid import parse_initial
-    from ..initial import initial_conditions
+    from ..sim.initial import initial_conditions
     from ..model import PAPER_INERTIA
     from ..plant.scenario import scenario as as_scenario
 
@@ -149,7 +149,7 @@ def run(a: argparse.Namespace) -> int:
     if videos:
         import time
 
-        from ..video import FrameRenderer, iter_frames, write_video
+        from ..plots.video import FrameRenderer, iter_frames, write_video
 
         t0 = time.perf_counter()
         with FrameRenderer(width, height, msaa=a.msaa, shadows=a.shadows) as renderer:

@@ -15,10 +15,10 @@ from pathlib import Path
 from typing import Any
 
 from .. import _validate
-from ..analysis._common import ProgressCallback, _controllers, _delays, _horizon
-from ..analysis.critical import CRITICAL_AMPLITUDE_DEG, MarginTable, _amplitude, margin_table
+from ..analysis import ProgressCallback, checks
+from ..analysis.critical import CRITICAL_AMPLITUDE_DEG, MarginTable, margin_table
 from ..analysis.montecarlo import MonteCarloResult, monte_carlo
-from ..analysis.robustness import RobustnessMap, _mismatch_range, _scale_range, delay_mismatch_map, inertia_scale_map
+from ..analysis.robustness import RobustnessMap, delay_mismatch_map, inertia_scale_map
 from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, controller_spec
 from ..harness.grid import parse_gain_pair
 from ..model import CONTROL_DT, PAPER_INERTIA
@@ -103,16 +103,16 @@ def run(args: argparse.Namespace) -> int:
     inertia = PAPER_INERTIA
     if args.inertia is not None:
         inertia = _validate.inertia(_moments(args.inertia), "--inertia")
-    amplitude = _amplitude(args.amplitude_deg)
+    amplitude = checks.small_angle_deg(args.amplitude_deg)
     kind, n_initial = parse_initial(args.initial)
     plugins = c.load_plugins(args)
-    names = _controllers(c.split_names(args.controllers)) if (args.robustness or kind == "random") else ()
+    names = checks.controller_names(c.split_names(args.controllers)) if (args.robustness or kind == "random") else ()
     delays: tuple[float, ...] = ()
     if args.robustness or kind == "random":
-        delays = _delays(parse_numbers(args.delays, "--delays"), CONTROL_DT, "--delays")
-    horizon = _horizon(args.horizon, CONTROL_DT, "--horizon")
-    scale_range = _scale_range(_pair_of_numbers(args.scale_range, "--scale-range"), "--scale-range")
-    mismatch_range = _mismatch_range(_pair_of_numbers(args.mismatch_range, "--mismatch-range"), "--mismatch-range")
+        delays = checks.delay_grid(parse_numbers(args.delays, "--delays"), CONTROL_DT, "--delays")
+    horizon = checks.horizon(args.horizon, CONTROL_DT, "--horizon")
+    scale_range = checks.scale_range(_pair_of_numbers(args.scale_range, "--scale-range"), "--scale-range")
+    mismatch_range = checks.mismatch_range(_pair_of_numbers(args.mismatch_range, "--mismatch-range"), "--mismatch-range")
     mismatch_names = tuple(n for n in names if controller_spec(n).compensates_delay)
     from ..harness.grid import parse_set
 

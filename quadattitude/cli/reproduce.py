@@ -28,7 +28,7 @@ FIGURES = ("fig1_attitude.png", "fig2_angular_velocity.png", "fig3_control_input
 
 
 def run(a: argparse.Namespace) -> int:
-    from .. import simulate
+    from ..sim import simulate
     from ..plots import plot_paper_figures
 
     controllers = ("lee", "predictor")

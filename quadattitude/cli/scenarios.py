@@ -25,7 +25,7 @@ def run(a: argparse.Namespace) -> int:
     worlds = list(SCENARIOS.values()) + [scenario(f) for f in a.files]
     ceilings: dict[str, list] = {}
     if a.ceiling:
-        from ..analysis.perfect_knowledge import ceilings as compute
+        from ..sim.ceiling import ceilings as compute
         from ..model import STANDARD_DELAYS
 
         ceilings = {w.name: compute(w, STANDARD_DELAYS) for w in worlds}

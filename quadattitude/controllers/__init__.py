@@ -28,9 +28,12 @@ from .predictor_lag import PredictorLag
 from .px4 import PX4
 from .predictor_dob import PredictorDOB
 from ._kernels import LANES as PREDICTOR_LANES
-from .base import _freeze_builtins
+from .base import _freeze_builtins, register_prefix
+from .sb3 import PREFIX as _SB3_PREFIX
+from .sb3 import sb3_spec
 
 _freeze_builtins()  # the names above are built-ins: replacing one takes shadow_builtin=True
+register_prefix(_SB3_PREFIX, sb3_spec)  # sb3:DIR, a trained policy loaded from its directory (data only)
 
 
 def warm_up_kernels(names: object = ()) -> None:
@@ -67,8 +70,8 @@ __all__ = [
     "controller_spec",
     "available_controllers",
     "load_plugin",
+    "register_prefix",
     "DEFAULT_K_R",
     "DEFAULT_K_OMEGA",
-    "PREDICTOR_LANES",
     "warm_up_kernels",
 ]

@@ -44,6 +44,9 @@ __all__ = [
     "controller_spec",
     "available_controllers",
     "load_plugin",
+    "register_prefix",
+    "ensure_registered",
+    "register_spec",
     "as_batch",
     "DEFAULT_K_R",
     "DEFAULT_K_OMEGA",
@@ -460,12 +463,27 @@ def available_controllers() -> list[str]:
     return sorted(_REGISTRY)
 
 
+#: Resolvers of controller names by prefix (``sb3:DIR``): a name not registered that starts
+#: with a prefix is registered as its resolver's spec on first look-up.
+_PREFIXES: dict[str, Callable[[str], ControllerSpec]] = {}
+
+
+def register_prefix(prefix: str, resolver: Callable[[str], ControllerSpec]) -> None:
+    """Resolve controller names that start with ``prefix`` with ``resolver(name)`` (a
+    :class:`ControllerSpec`): how ``sb3:DIR`` loads the policy in DIR, and how a plugin can
+    add a family of names without registering each."""
+    if not isinstance(prefix, str) or not prefix:
+        raise ValueError(f"register_prefix: a prefix is a non-empty string, got {prefix!r}")
+    _PREFIXES[prefix] = resolver
+
+
 def controller_spec(name: str) -> ControllerSpec:
     """The spec of the registered controller ``name``; ``ValueError`` naming the known ones."""
-    if name not in _REGISTRY and isinstance(name, str) and name.startswith("sb3:"):
-        from .sb3 import sb3_spec
-
-        register_spec(sb3_spec(name))  # a trained policy, loaded from its directory
+    if name not in _REGISTRY and isinstance(name, str):
+        for prefix, resolver in _PREFIXES.items():
+            if name.startswith(prefix):
+                register_spec(resolver(name))
+                break
     if name not in _REGISTRY:
         _load_entry_points()
     if name not in _REGISTRY:

@@ -13,7 +13,7 @@ learning: 10 ms decisions, 3 s episodes, bounded starts.
 
 from __future__ import annotations
 
-from ..initial import sample_initial_state
+from ..sim.initial import sample_initial_state
 from .attitude import (
     DEFAULT_DELAY_S,
     DEFAULT_HORIZON_S,

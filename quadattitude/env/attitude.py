@@ -22,11 +22,11 @@ from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
 from .. import _validate
-from ..initial import RANDOM_RATE_MAX, sample_initial_state
-from ..metrics import DIVERGED_RATE
+from ..sim.initial import RANDOM_RATE_MAX, sample_initial_state
+from ..sim.metrics import DIVERGED_RATE
 from ..model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0, load_model
 from ..plant import BatchPlant, PlantParams
-from ..plant import _kernels as _plant_kernels
+from ..plant import env_readout
 from ..plant.params import episode_seed
 from ..plant.scenario import Scenario
 from ..plant.scenario import scenario as as_scenario
@@ -150,7 +150,7 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
     ``info["R_true"]`` / ``info["omega_body_true"]`` keep the state as it is.
 
     **Episode end**: ``terminated`` when the state diverges: ``|Omega|`` > 100 rad/s
-    (:data:`quadattitude.metrics.DIVERGED_RATE`), a non-finite state, or MuJoCo rejecting
+    (:data:`quadattitude.sim.metrics.DIVERGED_RATE`), a non-finite state, or MuJoCo rejecting
     the step (it would reset the state or zero the torque; the observation is then the
     last accepted state and ``info["mujoco_warning"]`` names the warning): the plant's
     divergence rule, the one :func:`quadattitude.simulate` applies; ``info["diverged_reason"]``
@@ -319,7 +319,7 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         self._steps: int | None = None  # None until the first reset
         self._episode_seed: int | None = None
         self._terminated = False
-        self._renderer: Any = None  # a quadattitude.video.FrameRenderer once render() is called
+        self._renderer: Any = None  # a quadattitude.plots.video.FrameRenderer once render() is called
 
     # -- physics accessors (read-only views of the MuJoCo state) --------------------------
 
@@ -421,7 +421,7 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
             )
             return None
         if self._renderer is None:
-            from ..video import FrameRenderer
+            from ..plots.video import FrameRenderer
 
             self._renderer = FrameRenderer(self.width, self.height, self.camera, msaa=self.msaa, shadows=self.shadows)
         return self._renderer.render(self.plant.quat_wxyz[0])
@@ -443,7 +443,7 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
 
     def _readout(self, torque_applied: NDArray[np.float64], t_s: float) -> tuple[NDArray[np.float64], dict[str, Any], list[float]]:
         """The observation, the state's info and the reward's (cost_rate, cost_torque, reward)
-        for the applied torque, from one kernel call (:func:`quadattitude.plant._kernels.env_readout`,
+        for the applied torque, from one kernel call (:func:`quadattitude.plant.env_readout`,
         the vector env's too).
 
         The observation is what the controller of ``quadattitude.simulate`` sees: the
@@ -454,7 +454,7 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         """
         p = self.plant
         obs = np.empty((1, 12))
-        _plant_kernels.env_readout(p.R_measured, p.omega_measured, p.R, p.omega_body, torque_applied[None], self._obs_high,
+        env_readout(p.R_measured, p.omega_measured, p.R, p.omega_body, torque_applied[None], self._obs_high,
                                    self._torque_cost_cap, _OMEGA_OBS_BOUND, self.rate_weight, self.torque_weight, self._one,
                                    obs, self._scalars, self._total)
         obs = obs[0]

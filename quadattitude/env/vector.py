@@ -4,7 +4,7 @@
 ``vector_entry_point``; ``vectorization_mode="vector_entry_point"`` names it) returns an
 :class:`AttitudeVectorEnv`: N vehicles in one MuJoCo batch, one batched delay line, the reward,
 termination and truncation computed for all sub-envs at once. It is the single env's physics
-path (the same :class:`~quadattitude.plant.BatchPlant`, :class:`~quadattitude.delay.DelayLine`
+path (the same :class:`~quadattitude.plant.BatchPlant`, :class:`~quadattitude.sim.delay.DelayLine`
 and readout kernel), so sub-env i reset with seed s follows the single env
 ``gymnasium.make(id).reset(seed=s)`` step for step, bit for bit, across autoresets too
 (``tests/test_vector_env.py`` compares it with ``make_vec(..., "sync")``).
@@ -24,10 +24,10 @@ from gymnasium.vector.utils import batch_space
 from numpy.typing import ArrayLike, NDArray
 
 from .. import _validate
-from ..delay import DelayLine, JitterDelayLine, delay_generator
+from ..sim.delay import DelayLine, JitterDelayLine, delay_generator
 from ..model import CONTROL_DT
 from ..plant import BatchPlant
-from ..plant import _kernels as _plant_kernels
+from ..plant import env_readout
 from ..plant.params import episode_seed
 from ._vector_info import clean, masked, merge, state_info
 from .attitude import _OMEGA_OBS_BOUND, AttitudeEnv, initial_state
@@ -238,7 +238,7 @@ class AttitudeVectorEnv(gymnasium.vector.VectorEnv):
                 plant.step()
                 plant.sense()
                 # the single env's readout and reward (AttitudeEnv._readout), row by row
-                _plant_kernels.env_readout(plant.R_measured, plant.omega_measured, plant.R, plant.omega_body, applied_now,
+                env_readout(plant.R_measured, plant.omega_measured, plant.R, plant.omega_body, applied_now,
                                            inner._obs_high, inner._torque_cost_cap, _OMEGA_OBS_BOUND, inner.rate_weight,
                                            inner.torque_weight, stepping, self._obs12, self._scalars, total)
                 if n == n_moving:  # every sub-env that moves this call still does
@@ -287,7 +287,7 @@ class AttitudeVectorEnv(gymnasium.vector.VectorEnv):
             gymnasium.logger.warn("render() was called without a render_mode; make the env with render_mode='rgb_array'")
             return None
         if self._renderer is None:
-            from ..video import FrameRenderer
+            from ..plots.video import FrameRenderer
 
             inner = self._inner
             self._renderer = FrameRenderer(inner.width, inner.height, inner.camera, msaa=inner.msaa, shadows=inner.shadows)
@@ -392,7 +392,7 @@ class AttitudeVectorEnv(gymnasium.vector.VectorEnv):
         self._steps[mask] = 0
         self._ended[mask] = False
         self._decisions[mask] = 0.0
-        _plant_kernels.env_readout(plant.R_measured, plant.omega_measured, plant.R, plant.omega_body, np.zeros((self.num_envs, 3)),
+        env_readout(plant.R_measured, plant.omega_measured, plant.R, plant.omega_body, np.zeros((self.num_envs, 3)),
                                    inner._obs_high, inner._torque_cost_cap, _OMEGA_OBS_BOUND, inner.rate_weight, inner.torque_weight,
                                    mask, self._obs12, self._scalars, np.zeros(self.num_envs))
         self._obs[mask] = self._observation(self._obs12)[mask]

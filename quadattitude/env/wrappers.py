@@ -1,6 +1,6 @@
 """Gymnasium wrappers. :class:`InputDelay` is the benchmark's FIFO input delay.
 
-It delays every action by ``D`` seconds with the core's :class:`~quadattitude.delay.DelayLine`,
+It delays every action by ``D`` seconds with the core's :class:`~quadattitude.sim.delay.DelayLine`,
 the one delay line of the simulator and the sweeps: the inner env receives at step k the
 action issued at step ``k - N``, ``N = D / dt`` (the sampled transport PDE of eq. 6, giving
 the plant ``U(t - D)`` of eq. 1). It works on any env with a ``Box`` action space.
@@ -16,7 +16,7 @@ from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
 from .. import _validate
-from ..delay import DelayLine, JitterDelayLine, delay_generator
+from ..sim.delay import DelayLine, JitterDelayLine, delay_generator
 from ..plant.params import episode_seed
 
 __all__ = ["InputDelay", "ControlPeriod"]
@@ -60,7 +60,7 @@ class InputDelay(gymnasium.Wrapper, gymnasium.utils.RecordConstructorArgs):
         env's 1 ms control period, or a Gymnasium MuJoCo env's ``dt``).
     delay_process
         ``(delay_min_s, delay_max_s, delay_hold_prob)``: a varying delay around ``delay_s``
-        (:class:`~quadattitude.delay.JitterDelayLine`), seeded from the inner env's
+        (:class:`~quadattitude.sim.delay.JitterDelayLine`), seeded from the inner env's
         ``episode_seed()`` when it has one (the attitude env), so that it draws the lags
         :func:`quadattitude.simulate` draws for the same scenario and seed.
     observe_in_flight

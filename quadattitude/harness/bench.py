@@ -196,7 +196,7 @@ def _run_locked(
             for d in {float(r["delay"]) for r in part}:
                 opts = config.tuned_for(c, d) or config.options_for(c)
                 options[(c, name, round(d, 9))] = (opts, sources[c])
-    from ..analysis.perfect_knowledge import ceiling
+    from ..sim.ceiling import ceiling
 
     from ..plant.limits import ActuatorLimits
 

@@ -17,7 +17,7 @@ From the rows of a sweep over random initial conditions (one inertia scale, D_ha
   diverge (a diverged episode's effort is cut short and not comparable), and the mean
   **saturation fraction** (control periods with an actuator at its limit).
 
-* **steady accuracy** over the final window (:data:`quadattitude.metrics.STEADY_WINDOW_S`):
+* **steady accuracy** over the final window (:data:`quadattitude.sim.metrics.STEADY_WINDOW_S`):
   the mean time in band and the mean RMS attitude error there.
 
 Per controller x scenario the summary row gives the mean success rate over the delays and
@@ -39,10 +39,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..analysis.perfect_knowledge import percent
-from ..metrics import DIVERGED_ANGLE_DEG
+from ..sim.ceiling import percent
+from ..sim.metrics import DIVERGED_ANGLE_DEG
 from .._json import jsonable
-from ..analysis.stats import median_interval, wilson_interval
+from ..stats import median_interval, wilson_interval
 from .ranking import Ranking, rank_entries, starts_to_separate
 
 __all__ = [

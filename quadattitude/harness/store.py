@@ -46,7 +46,7 @@ class SweepRefused(ValueError):
 
 
 def _versions() -> dict[str, str]:
-    from .. import __version__
+    from .._version import __version__
 
     return {"quadattitude": __version__, "mujoco": mujoco.__version__, "numpy": np.__version__}
 

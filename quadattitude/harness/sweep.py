@@ -21,13 +21,13 @@ import numpy as np
 
 from .. import _validate
 from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, controller_spec, load_plugin, make_controller
-from ..initial import RANDOM_RATE_MAX, initial_conditions
-from ..metrics import EpisodeMetrics
+from ..sim.initial import RANDOM_RATE_MAX, initial_conditions
+from ..sim.metrics import EpisodeMetrics
 from ..model import CONTROL_DT, STANDARD_DELAYS
 from ..plant import PlantParams, Scenario
 from ..plant.scenario import scenario as as_scenario
 from ..runner import BatchDone, Episode, EpisodesJob, Executor, make_executor, run_episodes
-from ..simulator import horizon_steps
+from ..sim.loop import horizon_steps
 from .grid import check_scales
 from .store import CSV_COLUMNS, OutputLock, ResultsCsv, SweepRefused, prepare_output, read_results
 

@@ -56,7 +56,7 @@ import numpy as np
 from .. import _validate
 from ..controllers import controller_spec
 from ..controllers.base import Option
-from ..initial import initial_conditions
+from ..sim.initial import initial_conditions
 from ..model import CONTROL_DT
 from ..plant import Scenario
 from ..plant.params import STREAM_TUNE

@@ -12,6 +12,7 @@ from .limits import ActuatorLimits
 from .mujoco_plant import NOT_ENDED, BatchPlant
 from .params import DIVERGED_RATE, PlantParams, episode_seed
 from .scenario import SCENARIOS, Scenario, scenario, scenario_names
+from ._kernels import env_readout, record as record_sample
 
 
 def warm_up_kernels() -> None:

@@ -57,7 +57,7 @@ def episode_seed(seed: int, episode: int = 0, stream: int = STREAM_EVALUATE) -> 
     the same start (common random numbers) and the numbers do not depend on the executor,
     the batch or ``--jobs``; ``simulate(..., seed=s)`` and the env's ``reset(seed=s)`` use
     episode 0. The delay process draws from the child ``spawn_key + (1,)``
-    (``quadattitude.simulator.make_delay_line``), which no stream's own key equals.
+    (``quadattitude.sim.loop.make_delay_line``), which no stream's own key equals.
     """
     key = () if stream == STREAM_EVALUATE else (int(stream),)
     return np.random.SeedSequence([int(seed), int(episode)], spawn_key=key)

@@ -48,7 +48,7 @@ class Scenario:
     ``[D + delay_min_s, D + delay_max_s]`` (whole control periods, at least 0) around the
     episode's nominal delay D, the one delay-compensating controllers are told; it is drawn
     per episode and redrawn each step with probability ``1 - delay_hold_prob``
-    (:class:`~quadattitude.delay.JitterDelayLine`). ``delay_hold_prob = 1`` is one random
+    (:class:`~quadattitude.sim.delay.JitterDelayLine`). ``delay_hold_prob = 1`` is one random
     delay per episode; the defaults are the constant FIFO delay D. ``success_angle_deg`` and ``success_rate_rad_s`` are the settling band: an
     episode has settled at t_s when the true attitude error stays below the angle and the
     true ``|Omega|`` below the rate from t_s to the end (``paper``: 1 deg, 0.01 rad/s).

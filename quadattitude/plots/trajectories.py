@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..simulator import Trajectory  # loaded already (by quadattitude); at run time so the API reference resolves the hints
+from ..sim.episode import Trajectory  # loaded already (by quadattitude); at run time so the API reference resolves the hints
 from ..so3 import psi
 from ._style import Figure, _colour, plt, save_figure
 

@@ -11,7 +11,7 @@ them to :func:`run_episodes`, which
    started with the :class:`EpisodesJob`: one world becomes its plants and its run terms
    (:meth:`~quadattitude.plant.Scenario.plant_for`, :meth:`~quadattitude.plant.Scenario.run_terms`)
    in :func:`run_episode_batch` and nowhere else;
-3. returns each episode's :class:`~quadattitude.metrics.EpisodeMetrics` by key, batch by
+3. returns each episode's :class:`~quadattitude.sim.metrics.EpisodeMetrics` by key, batch by
    batch as they finish (``on_batch``), so that a sweep can write its rows as they come.
 
 An episode's metrics do not depend on where it runs or what shares its batch: its random
@@ -32,11 +32,11 @@ from numpy.typing import NDArray
 
 from ..controllers import PREDICTOR_LANES, controller_spec, load_plugin
 from ..controllers.base import ControllerSpec
-from ..metrics import EpisodeMetrics
+from ..sim.metrics import EpisodeMetrics
 from ..model import CONTROL_DT
 from ..plant import PlantParams, Scenario, episode_seed
 from ..plant.limits import ActuatorLimits
-from ..simulator import controller_groups, run_batch
+from ..sim.loop import controller_groups, run_batch
 from .executors import Executor, make_executor
 
 __all__ = ["Episode", "EpisodeBatch", "BatchDone", "EpisodesJob", "MAX_BATCH", "LANES", "plan_batches", "run_episode_batch",

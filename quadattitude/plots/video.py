@@ -27,9 +27,9 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from .model import load_model
-from .simulator import Trajectory
-from .so3 import matrix_to_quat_wxyz
+from ..model import load_model
+from ..sim.episode import Trajectory
+from ..so3 import matrix_to_quat_wxyz
 
 __all__ = ["VIDEO_INSTALL_HINT", "FrameRenderer", "episode_frames", "iter_frames", "write_video", "DEFAULT_FPS", "MAX_FPS"]
 
@@ -181,7 +181,7 @@ def write_video(paths: str | Path | Sequence[str | Path], frames: Iterable[NDArr
     disk) leaves no file under its name, and a failure is an ``OSError`` naming the file."""
     import contextlib
 
-    from ._atomic import atomic_target
+    from .._atomic import atomic_target
 
     iio = require_imageio()
     targets = [Path(paths)] if isinstance(paths, (str, Path)) else [Path(p) for p in paths]

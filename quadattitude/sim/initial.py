@@ -11,9 +11,9 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from . import _validate
-from .model import PAPER_OMEGA0, PAPER_R0
-from .so3 import quat_wxyz_to_matrix
+from .. import _validate
+from ..model import PAPER_OMEGA0, PAPER_R0
+from ..so3 import quat_wxyz_to_matrix
 
 __all__ = ["RANDOM_RATE_MAX", "sample_initial_state", "initial_conditions"]
 

@@ -25,8 +25,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .plant.params import DIVERGED_RATE as _DIVERGED_RATE
-from .so3 import attitude_error_angle
+from ..plant.params import DIVERGED_RATE as _DIVERGED_RATE
+from ..so3 import attitude_error_angle
 
 __all__ = [
     "CONVERGED_ANGLE_DEG",
@@ -68,7 +68,7 @@ class EpisodeMetrics:
     peak_torque: float
     #: integral of ``|U_applied|^2 dt`` over the episode, N^2 m^2 s.
     effort: float
-    #: the state became non-finite or ``|Omega|`` exceeded :data:`~quadattitude.metrics.DIVERGED_RATE`; the episode stopped.
+    #: the state became non-finite or ``|Omega|`` exceeded :data:`~quadattitude.sim.metrics.DIVERGED_RATE`; the episode stopped.
     diverged: bool
     #: time (s) of the last sample: the horizon, or the time of divergence.
     end_time: float

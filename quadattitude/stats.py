@@ -8,7 +8,7 @@ import statistics
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .. import _validate
+from . import _validate
 
 __all__ = ["wilson_interval", "median_interval"]
 
@@ -17,7 +17,7 @@ def wilson_interval(successes: int, n: int, confidence: float = 0.95) -> tuple[f
     """Wilson score interval for a binomial proportion ``successes / n``."""
     n = _validate.positive_int(n, "n")
     successes = _validate.integer(successes, "successes", low=0, high=n)
-    conf = _confidence(confidence)
+    conf = _validate.confidence(confidence)
     z = statistics.NormalDist().inv_cdf(0.5 + conf / 2)
     p = successes / n
     denom = 1 + z * z / n
@@ -44,7 +44,7 @@ def median_interval(values: ArrayLike, confidence: float = 0.95, *, censored: bo
     if x.size == 0 or not np.all(ok):
         what = "finite or +inf (censored)" if censored else "finite"
         raise ValueError(f"median_interval needs one or more {what} values")
-    conf = _confidence(confidence)
+    conf = _validate.confidence(confidence)
     n = x.size
     cdf = np.cumsum([math.comb(n, k) for k in range(n + 1)]) / 2.0**n  # P(B <= k)
     j_best, cov_best = 1, 1.0 - 2 * (cdf[0] if n >= 1 else 0.0)
@@ -55,7 +55,3 @@ def median_interval(values: ArrayLike, confidence: float = 0.95, *, censored: bo
         else:
             break
     return float(x[j_best - 1]), float(x[n - j_best]), float(cov_best)
-
-
-def _confidence(confidence: object) -> float:
-    return _validate.number(confidence, "confidence", low=0.0, high=1.0, low_open=True, high_open=True)

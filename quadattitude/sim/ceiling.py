@@ -31,7 +31,7 @@ the torque acting at step m is the part of g_j0 .. g_m-1 due to z after j0, so
 and delta_theta_m, its running sum times dt (N = L / dt, kick = sigma sqrt(1 - phi^2)). For
 D = 0.3 s in ``realistic`` (L = 0.32 s) the per-axis rate spread is 0.041 / 0.040 / 0.024
 rad/s. ``ceiling()`` draws these stationary processes from arrival to the horizon and
-judges them by the world's own rule (:mod:`quadattitude.metrics`: a first dwell of W s, or
+judges them by the world's own rule (:mod:`quadattitude.sim.metrics`: a first dwell of W s, or
 in the band at the end). Sensor errors do not enter: the reference sees the true state.
 
 ``tests/test_ceiling.py`` recomputes the ceilings on small samples and checks the kernels
@@ -49,11 +49,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .. import _validate
-from ..initial import RANDOM_RATE_MAX
+from .initial import RANDOM_RATE_MAX
 from ..model import CONTROL_DT, PAPER_INERTIA
 from ..plant.scenario import Scenario
 from ..plant.scenario import scenario as as_scenario
-from .stats import wilson_interval
+from ..stats import wilson_interval
 
 __all__ = ["Ceiling", "percent", "ceiling", "ceilings", "arrival_time_s", "innovation_kernels", "axis_authority_Nm", "PATHS"]
 

@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import _validate
-from .model import CONTROL_DT
+from .. import _validate
+from ..model import CONTROL_DT
 
 __all__ = ["DelayLine", "JitterDelayLine", "delay_generator"]
 
