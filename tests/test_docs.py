@@ -82,7 +82,7 @@ def test_the_docs_build_with_warnings_as_errors(built_docs):
     html, done = built_docs
     assert done.returncode == 0, done.stderr[-6000:]
     for page in ("index", "getting-started", "model", "paper", "scenarios", "controllers", "custom-controller", "sweeps",
-                 "cli", "scorecard", "env", "ray", "stability", "performance", "api/index", "changelog", "contributing",
+                 "cli", "scorecard", "env", "ray", "stability", "performance", "api/index", "changelog", "contributing", "layout",
                  "auto_examples/index"):
         assert (html / f"{page}.html").is_file(), page
 
