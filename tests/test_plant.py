@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 import quadattitude as qa
 from quadattitude.controllers import _kernels as ctrl_kernels
 from quadattitude.env import ENV_ID, AttitudeEnv, ControllerPolicy
-from quadattitude.plant import BatchPlant, PlantParams
+from quadattitude.plant import BatchPlant, EndKind, PlantParams
 from quadattitude.plant import _kernels as plant_kernels
 from quadattitude.so3 import matrix_to_quat_wxyz, quat_wxyz_to_matrix
 
@@ -147,6 +147,22 @@ def test_env_step_is_the_plant_step():
         plant.step()
         R, w = plant.sense()
     assert np.array_equal(obs[:9], R[0].ravel()) and np.array_equal(obs[9:12], w[0])
+
+
+def test_a_row_ends_with_a_kind_and_its_details_not_a_parsed_string():
+    # four rows: one spun past the rate bound, one given a non-finite torque, one stopped by
+    # its driver, one still running
+    plant = BatchPlant([PlantParams(diverged_rate_rad_s=10.0)] * 4)
+    plant.reset(np.tile([1.0, 0.0, 0.0, 0.0], (4, 1)), np.array([[0.0, 0.0, 11.0], [0.0, 0.0, 0.1], [0.0, 0.0, 0.1], [0.0, 0.0, 0.1]]))
+    plant.sense()
+    plant.stop(np.array([False, False, True, False]), "the controller raised ValueError: boom")
+    plant.actuate(np.array([[0.0, 0.0, 0.0], [np.nan, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]))
+    plant.step()
+    plant.sense()
+    kinds = [plant.end_kind(b) for b in range(4)]
+    assert kinds == [EndKind.RATE_BOUND, EndKind.NON_FINITE, EndKind.STOPPED, EndKind.RUNNING]
+    assert [plant.reason(b) for b in range(4)] == ["|Omega| > 10 rad/s", "non-finite torque", "the controller raised ValueError: boom", ""]
+    assert plant.end_detail(0) == "10 rad/s" and plant.end_detail(3) == ""
 
 
 quats = st.lists(st.floats(-1, 1, allow_nan=False), min_size=4, max_size=4).filter(lambda q: np.linalg.norm(q) > 1e-3)

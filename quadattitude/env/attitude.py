@@ -25,8 +25,7 @@ from .. import _validate
 from ..sim.initial import RANDOM_RATE_MAX, sample_initial_state
 from ..sim.metrics import DIVERGED_RATE
 from ..model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0, load_model
-from ..plant import BatchPlant, PlantParams
-from ..plant import env_readout
+from ..plant import BatchPlant, EndKind, PlantParams, env_readout
 from ..plant.params import episode_seed
 from ..plant.scenario import Scenario
 from ..plant.scenario import scenario as as_scenario
@@ -408,9 +407,9 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         self._terminated = diverged
         info.update(cost_rate=cost_rate, cost_torque=cost_torque, torque_applied_Nm=torque_applied, diverged=diverged)
         if diverged:
-            info["diverged_reason"] = reason = self.plant.reason(0)
-            if reason.startswith("MuJoCo warning "):
-                info["mujoco_warning"] = reason[len("MuJoCo warning "):]
+            info["diverged_reason"] = self.plant.reason(0)
+            if self.plant.end_kind(0) is EndKind.MUJOCO_WARNING:
+                info["mujoco_warning"] = self.plant.end_detail(0)
         return obs, float(reward), diverged, False, info
 
     def render(self) -> NDArray[np.uint8] | None:

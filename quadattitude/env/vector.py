@@ -26,8 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from .. import _validate
 from ..sim.delay import DelayLine, JitterDelayLine, delay_generator
 from ..model import CONTROL_DT
-from ..plant import BatchPlant
-from ..plant import env_readout
+from ..plant import BatchPlant, EndKind, env_readout
 from ..plant.params import episode_seed
 from ._vector_info import clean, masked, merge, state_info
 from .attitude import _OMEGA_OBS_BOUND, AttitudeEnv, initial_state
@@ -430,9 +429,9 @@ class AttitudeVectorEnv(gymnasium.vector.VectorEnv):
             reasons = np.full(self.num_envs, None, dtype=object)
             warnings = np.full(self.num_envs, None, dtype=object)
             for i in np.flatnonzero(terminated).tolist():
-                reasons[i] = reason = plant.reason(i)
-                if reason.startswith("MuJoCo warning "):
-                    warnings[i] = reason[len("MuJoCo warning "):]
+                reasons[i] = plant.reason(i)
+                if plant.end_kind(i) is EndKind.MUJOCO_WARNING:
+                    warnings[i] = plant.end_detail(i)
             out["diverged_reason"], out["_diverged_reason"] = reasons, terminated.copy()
             out["mujoco_warning"], out["_mujoco_warning"] = warnings, np.array([w is not None for w in warnings])
         return out

@@ -22,6 +22,7 @@ The batched simulator drives B vehicles; the Gymnasium env drives a plant of one
 
 from __future__ import annotations
 
+import enum
 import functools
 import math
 from collections.abc import Sequence
@@ -36,10 +37,29 @@ from ..so3 import exp_so3
 from . import _kernels
 from .params import PlantParams, episode_seed
 
-__all__ = ["BatchPlant", "NOT_ENDED"]
+__all__ = ["BatchPlant", "NOT_ENDED", "EndKind"]
 
 #: ``end[b]`` of a row that is still running.
 NOT_ENDED: int = np.iinfo(np.int64).max
+
+class EndKind(enum.Enum):
+    """Why a row stopped (:meth:`BatchPlant.end_kind`); :meth:`BatchPlant.reason` gives it in
+    words, with its details (the rate bound, MuJoCo's warnings or error, who stopped it)."""
+
+    #: still running
+    RUNNING = "running"
+    #: ``|Omega|`` beyond the plant's divergence bound
+    RATE_BOUND = "rate bound"
+    #: a non-finite state or applied torque
+    NON_FINITE = "non-finite"
+    #: MuJoCo raised a warning (a state it could not integrate); the step was rejected
+    MUJOCO_WARNING = "MuJoCo warning"
+    #: MuJoCo's batch stepping reported an error for the row
+    MUJOCO_ERROR = "MuJoCo error"
+    #: stopped by its driver (:meth:`BatchPlant.stop`): a controller that raised or returned
+    #: a malformed command, a non-finite action, a reset
+    STOPPED = "stopped"
+
 
 _WARNING_NAMES = [name for name, w in sorted(mujoco.mjtWarning.__members__.items(), key=lambda kv: int(kv[1])) if name != "mjNWARNING"]
 _CODE_TEXT = {
@@ -190,7 +210,7 @@ class BatchPlant:
         self._prev_qvel = np.empty_like(self._qvel)
         self._rose = np.zeros(self._warning.shape[:2], dtype=bool)
         self._code = np.zeros(B, dtype=np.int8)
-        self._reasons: dict[int, str] = {}
+        self._reasons: dict[int, tuple[EndKind, str]] = {}
         self._rows = np.arange(B)
         self.reset(np.tile([1.0, 0.0, 0.0, 0.0], (B, 1)), np.zeros((B, 3)))
 
@@ -298,16 +318,38 @@ class BatchPlant:
         """(B,) rows that stopped because they diverged."""
         return self.end != NOT_ENDED
 
-    def reason(self, b: int) -> str:
-        """Why row b stopped ('' while it runs)."""
+    def end_kind(self, b: int) -> EndKind:
+        """Why row b stopped, as an :class:`EndKind` (``RUNNING`` while it runs)."""
+        if self.end[b] == NOT_ENDED:
+            return EndKind.RUNNING
+        if b in self._reasons:
+            return self._reasons[b][0]
+        return EndKind.RATE_BOUND if int(self._code[b]) == _kernels.RATE_BOUND else EndKind.NON_FINITE
+
+    def end_detail(self, b: int) -> str:
+        """The details of row b's end: MuJoCo's warning names or error text, the reason its
+        driver gave, the rate bound ('' while it runs)."""
         if self.end[b] == NOT_ENDED:
             return ""
         if b in self._reasons:
-            return self._reasons[b]
+            return self._reasons[b][1]
         code = int(self._code[b])
         if code == _kernels.RATE_BOUND:
-            return f"|Omega| > {self._bound[b]:g} rad/s"
+            return f"{self._bound[b]:g} rad/s"
         return _CODE_TEXT.get(code, "diverged")
+
+    def reason(self, b: int) -> str:
+        """Why row b stopped, in words ('' while it runs): the ``reason`` column of a sweep."""
+        kind, detail = self.end_kind(b), self.end_detail(b)
+        if kind is EndKind.RUNNING:
+            return ""
+        if kind is EndKind.RATE_BOUND:
+            return f"|Omega| > {detail}"
+        if kind is EndKind.MUJOCO_WARNING:
+            return f"MuJoCo warning {detail}"
+        if kind is EndKind.MUJOCO_ERROR:
+            return f"MuJoCo error: {detail}"
+        return detail
 
     # -- one control period ----------------------------------------------------------------
 
@@ -369,7 +411,7 @@ class BatchPlant:
             bad = self._code != _kernels.OK
             rejected = bad & self.alive & (self._code == _kernels.MUJOCO_WARNING)
             for i in np.flatnonzero(rejected).tolist():
-                self._reasons[i] = "MuJoCo warning " + ", ".join(_WARNING_NAMES[w] for w in np.flatnonzero(self._rose[i]))
+                self._reasons[i] = (EndKind.MUJOCO_WARNING, ", ".join(_WARNING_NAMES[w] for w in np.flatnonzero(self._rose[i])))
             # a rejected step ends the row at the sample before it (its state is restored)
             self._stop(rejected, at=self.k - 1)
             self._stop(bad)
@@ -426,7 +468,7 @@ class BatchPlant:
             mask = np.zeros(self.batch_size, dtype=bool)
             for i in np.asarray(exc.ids).tolist():
                 self._code[i] = _kernels.MUJOCO_ERROR
-                self._reasons[i] = f"MuJoCo error: {self._sim.error(i).strip()}"
+                self._reasons[i] = (EndKind.MUJOCO_ERROR, self._sim.error(i).strip())
                 mask[i] = True
             self._stop(mask)
         # warnings (MuJoCo replaced a state or a control) are read by the next sense()
@@ -436,7 +478,7 @@ class BatchPlant:
         """End the live ``rows`` (B,) at the current sample for ``reason`` (a controller that
         raised or returned a malformed command): they count as diverged, with that reason."""
         for i in np.flatnonzero(rows & self.alive).tolist():
-            self._reasons[i] = reason
+            self._reasons[i] = (EndKind.STOPPED, reason)
         self._stop(rows)
 
     # -- internals -------------------------------------------------------------------------
