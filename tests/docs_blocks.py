@@ -100,13 +100,13 @@ def evaluate_bash(example) -> str | None:
 
 
 def _registry_state() -> tuple:
-    from quadattitude.controllers import base
+    from quadattitude.controllers import registry as base
 
     return dict(base._REGISTRY), base._ENTRY_POINTS_LOADED, dict(base._ENTRY_POINT_ERRORS)
 
 
 def _set_registry_state(state: tuple) -> None:
-    from quadattitude.controllers import base
+    from quadattitude.controllers import registry as base
 
     registry, loaded, errors = state
     base._REGISTRY.clear()

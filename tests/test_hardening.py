@@ -681,7 +681,7 @@ def test_shadowing_a_built_in_controller_takes_an_explicit_flag_and_is_recorded(
     import json
 
     import quadattitude as qa
-    from quadattitude.controllers.base import _REGISTRY
+    from quadattitude.controllers.registry import _REGISTRY
     from quadattitude.harness import SweepConfig
 
     original = _REGISTRY["lee"]
@@ -750,7 +750,7 @@ def test_a_scenario_file_describes_its_own_world(tmp_path):
 
 def test_set_gives_a_keyword_factory_numbers_as_numbers():
     import quadattitude as qa
-    from quadattitude.controllers.base import _REGISTRY
+    from quadattitude.controllers.registry import _REGISTRY
     from quadattitude.harness.grid import parse_set
 
     class AnyOptions:

@@ -7,20 +7,8 @@ Each controller module registers itself with its declared options (``lee.py`` wi
 
 from __future__ import annotations
 
-from .base import (
-    DEFAULT_K_OMEGA,
-    DEFAULT_K_R,
-    ENTRY_POINT_GROUP,
-    Controller,
-    ControllerFactory,
-    ControllerSpec,
-    Option,
-    available_controllers,
-    controller_spec,
-    load_plugin,
-    make_controller,
-    register,
-)
+from .base import DEFAULT_K_OMEGA, DEFAULT_K_R, ENTRY_POINT_GROUP, Controller, ControllerFactory, ControllerSpec, Option
+from .registry import available_controllers, controller_spec, load_plugin, make_controller, register
 from .lee import Lee
 from .pd import PD
 from .predictor import Predictor, PredictorOmega
@@ -28,7 +16,7 @@ from .predictor_lag import PredictorLag
 from .px4 import PX4
 from .predictor_dob import PredictorDOB
 from ._kernels import LANES as PREDICTOR_LANES
-from .base import _freeze_builtins, register_prefix
+from .registry import _freeze_builtins, register_prefix
 from .sb3 import PREFIX as _SB3_PREFIX
 from .sb3 import sb3_spec
 

@@ -8,7 +8,8 @@ from numpy.typing import ArrayLike, NDArray
 from .. import _validate
 from ..model import CONTROL_DT
 from ..so3 import attitude_error_vector
-from .base import DEFAULT_K_OMEGA, DEFAULT_K_R, K_OMEGA_OPTION, K_R_OPTION, as_batch, register
+from .base import DEFAULT_K_OMEGA, DEFAULT_K_R, K_OMEGA_OPTION, K_R_OPTION, as_batch
+from .registry import register
 from .integral import DEFAULT_I_LIMIT_NM, DEFAULT_I_ZONE, I_LIMIT_OPTION, I_ZONE_OPTION, I_ZONE_TUNABLE_OPTION, K_I_OPTION, K_I_TUNABLE_OPTION, AttitudeIntegral
 
 __all__ = ["PD"]

@@ -31,7 +31,8 @@ from numpy.typing import ArrayLike, NDArray
 from .. import _validate
 from ..model import CONTROL_DT
 from . import _dob_kernels
-from .base import DEFAULT_K_OMEGA, DEFAULT_K_R, INERTIA_MODEL_OPTION, K_OMEGA_OPTION, K_R_OPTION, Option, as_batch, register
+from .base import DEFAULT_K_OMEGA, DEFAULT_K_R, INERTIA_MODEL_OPTION, K_OMEGA_OPTION, K_R_OPTION, Option, as_batch
+from .registry import register
 from .predictor import DELAY_MODEL_OPTION, Predictor
 
 __all__ = ["PredictorDOB", "DEFAULT_OBSERVER_BANDWIDTH"]

@@ -55,7 +55,8 @@ from numpy.typing import ArrayLike, NDArray
 from .. import _validate
 from ..model import CONTROL_DT, PAPER_INERTIA
 from ..so3 import matrix_to_quat_wxyz
-from .base import Option, as_batch, register
+from .base import Option, as_batch
+from .registry import register
 
 __all__ = ["PX4", "PX4_RATE_P", "PX4_RATE_I", "PX4_RATE_D", "PX4_INT_LIMIT_NM", "TORQUE_PER_UNIT_NM", "X500_INERTIA"]
 

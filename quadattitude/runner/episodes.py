@@ -131,7 +131,7 @@ def prepare_worker(plugins: Sequence[str], specs: Sequence[ControllerSpec]) -> N
     registered at run time in the parent, and load the compiled kernels."""
     from .._startup import gc_paused
     from ..controllers import warm_up_kernels
-    from ..controllers.base import ensure_registered
+    from ..controllers.registry import ensure_registered
     from ..plant import warm_up_kernels as warm_up_plant
 
     for m in plugins:
