@@ -221,7 +221,7 @@ def test_shipped_tuned_baselines_are_linearly_stable_at_their_delays(name):
     delay up to 1.1 D): each delay's gains have an analytic Lee margin (the same
     linearisation holds for pd: the gyroscopic term is second order) above 1.1 D."""
     from quadattitude import lee_delay_margin
-    from quadattitude.harness.tune import load_tuned
+    from quadattitude.harness.tuned import load_tuned
 
     data = load_tuned(str(SHIPPED / f"{name}.json"))
     assert [e["delay_s"] for e in data["delays"]] == pytest.approx([0.05, 0.1, 0.15, 0.2, 0.25, 0.3])
@@ -244,7 +244,7 @@ def test_the_shipped_tuned_files_together_configure_the_standard_suite():
     configs = bench_configs(SUITES["quadattitude-bench/1"], files)
     sources = {w: cfg[1] for w, cfg in configs.items()}
     assert all(v.startswith("tuned: ") for w in ("paper", "realistic") for v in sources[w].values())
-    from quadattitude.harness.tune import load_tuned
+    from quadattitude.harness.tuned import load_tuned
 
     assert {load_tuned(f)["budget"] for f in files} == {60} and {load_tuned(f)["n_initial"] for f in files} == {16}
 

@@ -490,7 +490,7 @@ def test_a_tuned_file_cannot_misstate_the_experiment(tmp_path):
     import subprocess
     import sys
 
-    from quadattitude.harness.tune import TUNED_FORMAT
+    from quadattitude.harness.tuned import TUNED_FORMAT
     from quadattitude.plant import SCENARIOS
 
     def tuned(name, world, delays):
@@ -625,7 +625,7 @@ def test_a_controller_whose_constructor_raises_is_one_line_naming_it(tmp_path):
 def test_a_tuned_file_with_an_option_its_controller_lacks_is_refused_before_anything_is_written(tmp_path, capsys):
     import json
 
-    from quadattitude.harness.tune import TUNED_FORMAT
+    from quadattitude.harness.tuned import TUNED_FORMAT
     from quadattitude.plant import SCENARIOS
 
     path = tmp_path / "bogus.json"

@@ -11,7 +11,7 @@ import pytest
 from quadattitude.cli import main
 from quadattitude.harness.bench import bench_configs
 from quadattitude.harness.suites import SUITES, packaged_tuned, suite_by_id
-from quadattitude.harness.tune import load_tuned
+from quadattitude.harness.tuned import load_tuned
 from quadattitude.plant import SCENARIOS
 from quadattitude.plant.scenario import defining_fields, fingerprint_of
 

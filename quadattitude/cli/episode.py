@@ -114,7 +114,7 @@ def run(a: argparse.Namespace) -> int:
     for spec in specs:
         options: dict[str, Any] = {}
         if a.tuned is not None:
-            from ..harness.tune import check_tuned_world, load_tuned, tuned_options
+            from ..harness.tuned import check_tuned_world, load_tuned, tuned_options
 
             data = load_tuned(a.tuned)
             if data["controller"] != spec.name:

@@ -44,7 +44,7 @@ def _load_plotting() -> None:
 
 
 def _tuned(paths: list[str], scenarios: tuple[str, ...]) -> tuple[Any, ...]:
-    from ..harness.tune import check_tuned_world, load_tuned
+    from ..harness.tuned import check_tuned_world, load_tuned
     from ..plant.scenario import scenario as as_scenario
 
     out = []

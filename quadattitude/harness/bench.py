@@ -32,7 +32,7 @@ from .scorecard import ScoreCard, score_card
 from .store import OutputLock, SweepRefused, _differences, _versions
 from .suites import DEFAULT_SUITE, MAX_BENCH_EPISODES, SUITES, BenchSuite, packaged_tuned
 from .sweep import SweepConfig, run_sweep
-from .tune import load_tuned
+from .tuned import load_tuned
 
 __all__ = ["BenchSuite", "SUITES", "DEFAULT_SUITE", "run_bench", "bench_configs", "MAX_BENCH_EPISODES", "packaged_tuned"]
 

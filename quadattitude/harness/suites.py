@@ -147,7 +147,7 @@ def packaged_tuned(suite: BenchSuite) -> list[str]:
     root = Path(str(resources.files("quadattitude") / "tuned" / suite.tuned_dir))
     if not root.is_dir():
         return []
-    from .tune import load_tuned
+    from .tuned import load_tuned
 
     worlds = {as_scenario(w).name for w in suite.scenarios}
     out = []

@@ -43,11 +43,8 @@ gives the same ``tuned.json``.
 
 from __future__ import annotations
 
-import json
 import math
-import os
 from collections.abc import Callable, Mapping, Sequence
-from pathlib import Path
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -63,11 +60,11 @@ from ..plant.params import STREAM_TUNE
 from ..plant.scenario import scenario as as_scenario
 from ..runner import Episode, Executor, run_episodes
 from .scorecard import DIVERGED_ANGLE_DEG, charged_rms_deg
+from .tune_log import EvaluationLog
+from .tuned import TUNED_FORMAT
 
-__all__ = ["TuneResult", "EvaluationLog", "tune", "require_cma", "objective", "load_tuned", "check_tuned_world", "robust_conditions", "evaluate_candidates", "TUNED_FORMAT", "ROBUST_DELAY", "ROBUST_INERTIA"]
+__all__ = ["TuneResult", "EvaluationLog", "tune", "require_cma", "objective", "robust_conditions", "evaluate_candidates", "ROBUST_DELAY", "ROBUST_INERTIA"]
 
-#: Identifies the file format of tuned.json.
-TUNED_FORMAT: str = "quadattitude-tuned/1"
 #: Default spread of the robust objective: the true delay up to 10 % longer than the nominal
 #: one, the plant inertia 10 % either side of the model's.
 ROBUST_DELAY: float = 0.1
@@ -366,156 +363,3 @@ def evaluate_candidates(
         J.append(objective([m.settling_time for m in ms], horizon_s, penalty_s, rms))
         conv.append(sum(m.converged for m in ms))
     return J, conv
-
-
-class EvaluationLog:
-    """``evaluations.jsonl`` of a tune run: a header line with what the run is (controller,
-    world, starts, seed, budget, robust spread, ...), then one line per evaluated candidate
-    (delay, search vector, objective, settled count), appended and fsync'd generation by
-    generation. :meth:`open` refuses a log of another run (``ValueError`` naming what differs)."""
-
-    def __init__(self, path: str | os.PathLike[str], header: Mapping[str, Any]) -> None:
-        self.path = Path(path)
-        self.header = json.loads(json.dumps(dict(header)))
-        self._known: dict[tuple[float, tuple[float, ...]], tuple[float, int]] = {}
-        self._fresh = False
-
-    @classmethod
-    def open(cls, path: str | os.PathLike[str], header: Mapping[str, Any], resume: bool) -> EvaluationLog:
-        """A fresh log at ``path`` (``resume=False``: replaces it), or the one there to go on
-        with (``resume=True``; a line cut short by a kill is dropped)."""
-        log = cls(path, header)
-        if not resume:
-            log._fresh = True  # written with the first evaluations: a run refused before them leaves nothing
-            return log
-        try:
-            lines = log.path.read_bytes().split(b"\n")
-        except OSError as exc:
-            raise ValueError(f"--resume: cannot read {log.path}: {exc.strerror or exc}") from None
-        try:
-            first = json.loads(lines[0])["header"]
-        except (ValueError, KeyError, TypeError, IndexError, RecursionError):
-            raise ValueError(f"--resume: {log.path} is not a tune evaluation log") from None
-        if first != log.header:
-            differ = sorted(k for k in set(first) | set(log.header) if first.get(k) != log.header.get(k))
-            raise ValueError(f"--resume: {log.path} is the log of another tune run (it differs in {', '.join(differ)})")
-        for raw in lines[1:-1]:  # the last piece has no newline: empty, or cut short by a kill
-            try:
-                e = json.loads(raw)
-                log._known[(float(e["delay_s"]), tuple(float(v) for v in e["x"]))] = (float(e["objective"]), int(e["converged"]))
-            except (ValueError, KeyError, TypeError, RecursionError):
-                continue
-        with open(log.path, "wb") as fh:  # drop a torn last line before appending
-            fh.write(b"\n".join(lines[:-1]) + b"\n")
-        return log
-
-    def known(self) -> dict[tuple[float, tuple[float, ...]], tuple[float, int]]:
-        return dict(self._known)
-
-    def append(self, entries: Sequence[Mapping[str, Any]]) -> None:
-        with open(self.path, "w" if self._fresh else "a") as fh:
-            if self._fresh:
-                fh.write(json.dumps({"header": self.header}) + "\n")
-                self._fresh = False
-            for e in entries:
-                fh.write(json.dumps(dict(e)) + "\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-
-
-def load_tuned(path: str) -> dict[str, Any]:
-    """Read a tuned.json (``ValueError`` naming the file when it is not one)."""
-    try:
-        with open(path) as fh:
-            data = json.load(fh)
-    except OSError as exc:
-        raise ValueError(f"--tuned {path}: {exc.strerror or exc}") from None
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"--tuned {path} is not JSON: {exc}") from None
-    except RecursionError:
-        raise ValueError(f"--tuned {path}: nested too deep to be a tuned file") from None
-    if not isinstance(data, dict) or data.get("format") != TUNED_FORMAT:
-        raise ValueError(f"--tuned {path} is not a tuned.json written by quadattitude tune (format {TUNED_FORMAT})")
-    problem = _layout_problem(data)
-    if problem:
-        raise ValueError(f"--tuned {path} is damaged: {problem}")
-    _check_tuned_options(data, path)
-    return data
-
-
-def _check_tuned_options(data: Mapping[str, Any], path: str) -> None:
-    """Refuse, before anything runs or is written, a tuned option its (registered) controller
-    does not declare or whose value it refuses; an unregistered controller is left to the
-    run, which names it."""
-    try:
-        spec = controller_spec(data["controller"])
-    except ValueError:
-        return
-    for entry in data["delays"]:
-        for key, value in entry["options"].items():
-            if not spec.has_option(key):
-                if spec.accepts_any:
-                    continue
-                raise ValueError(f"--tuned {path}: D = {float(entry['delay_s']):g} s sets {key!r}, which controller "
-                                 f"{spec.name!r} does not have (its options: {', '.join(o.name for o in spec.options) or 'none'})")
-            try:
-                spec.option(key).parse(value, spec.name)
-            except ValueError as exc:
-                raise ValueError(f"--tuned {path}: D = {float(entry['delay_s']):g} s: {exc}") from None
-
-
-def _layout_problem(data: Mapping[str, Any]) -> str | None:
-    """What is missing or malformed in a tuned.json's data, or None."""
-    if not isinstance(data.get("controller"), str):
-        return "no 'controller' name"
-    if not isinstance(data.get("scenario"), dict) or not isinstance(data["scenario"].get("name"), str):
-        return "no 'scenario' record with a 'name'"
-    if "fingerprint" in data:
-        from ..plant.scenario import defining_fields, fingerprint_of
-
-        if data["fingerprint"] != fingerprint_of(defining_fields(data["scenario"])):
-            return f"its fingerprint {data['fingerprint']!r} is not that of its own scenario record (edited by hand?)"
-    delays = data.get("delays")
-    if not isinstance(delays, list) or not delays:
-        return "no 'delays' list"
-    for i, entry in enumerate(delays):
-        if not isinstance(entry, dict):
-            return f"delays[{i}] is not a record"
-        d = entry.get("delay_s")
-        if isinstance(d, bool) or not isinstance(d, (int, float)) or not math.isfinite(d):
-            return f"delays[{i}] has no numeric 'delay_s'"
-        if not isinstance(entry.get("options"), dict):
-            return f"delays[{i}] has no 'options' record"
-        if "delay_model" in entry["options"]:
-            return f"delays[{i}] sets delay_model, which the run defines (D_hat per episode: --delay-mismatch, bench's D_hat = D)"
-        if any(abs(float(e["delay_s"]) - d) < 1e-6 for e in delays[:i]):
-            return f"delays[{i}] repeats D = {d:g} s"
-    return None
-
-
-def check_tuned_world(data: Mapping[str, Any], path: str, world: Scenario) -> None:
-    """Refuse (one-line ValueError) a tuned.json tuned for another world than ``world``: its
-    options are that world's, and a row must not claim them for this one."""
-    from ..plant.scenario import defining_fields
-
-    tuned = defining_fields(data["scenario"])
-    here = world.defining()
-    if tuned == here:
-        return
-    name = tuned.get("name")
-    if name != world.name:
-        raise ValueError(f"--tuned {path} was tuned in scenario {name!r}, not this run's {world.name!r}")
-    if "fingerprint" in data:
-        raise ValueError(f"--tuned {path} was tuned for another definition of {name!r} (fingerprint {data['fingerprint']}, "
-                         f"this run's {world.fingerprint})")
-    differ = sorted(k for k in set(tuned) | set(here) if tuned.get(k) != here.get(k))
-    raise ValueError(f"--tuned {path} was tuned in another {name!r} world than this run's (it differs in {', '.join(differ)})")
-
-
-def tuned_options(data: Mapping[str, Any], delay_s: float) -> dict[str, Any]:
-    """The options a tuned.json gives its controller at ``delay_s``."""
-    for entry in data["delays"]:
-        if abs(float(entry["delay_s"]) - delay_s) < 1e-6:
-            return dict(entry["options"])
-    tuned = ", ".join(f"{float(e['delay_s']):g}" for e in data["delays"])
-    raise ValueError(f"--tuned: delay {delay_s:g} s was not tuned for {data['controller']} (tuned delays: {tuned})")
