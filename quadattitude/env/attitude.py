@@ -16,20 +16,20 @@ import math
 from typing import Any, SupportsFloat
 
 import gymnasium
-import mujoco
 import numpy as np
 from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
 from .. import _validate
-from ..sim.initial import RANDOM_RATE_MAX, sample_initial_state
+from ..sim.initial import RANDOM_RATE_MAX
 from ..sim.metrics import DIVERGED_RATE
-from ..model import CONTROL_DT, PAPER_INERTIA, PAPER_OMEGA0, PAPER_R0, load_model
+from ..model import CONTROL_DT, PAPER_INERTIA
 from ..plant import BatchPlant, EndKind, PlantParams, env_readout
 from ..plant.params import episode_seed
 from ..plant.scenario import Scenario
 from ..plant.scenario import scenario as as_scenario
-from ..so3 import matrix_to_quat_wxyz
+from .rendering import Frames, render_settings
+from .starts import angle_bound, inertia_scale_factor, initial_state, rate_bound
 
 __all__ = [
     "AttitudeEnv",
@@ -67,27 +67,6 @@ _R_ENTRY_BOUND = 1.0 + 1e-9
 # An episode ends at the first |Omega| > DIVERGED_RATE; one 1 ms step adds |u| dt / I_min,
 # so a terminal observation stays below twice the threshold unless |u| > 8000 N m.
 _OMEGA_OBS_BOUND = 2.0 * DIVERGED_RATE
-_RESET_OPTIONS = ("initial", "max_angle_rad", "max_rate_rad_s", "R0", "omega0")
-
-
-def _inertia_scale(value: ArrayLike) -> NDArray[np.float64]:
-    try:
-        s = np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"inertia_scale must be a positive number or three positive numbers, got {value!r}") from None
-    if s.shape not in ((), (3,)) or not np.all(np.isfinite(s)) or np.any(s <= 0):
-        raise ValueError(f"inertia_scale must be a positive number or three positive numbers, got {value!r}")
-    return np.broadcast_to(s, (3,)).copy()
-
-
-def _angle_bound(value: object, name: str) -> float:
-    return _validate.nonnegative(value, name, high=math.pi, unit="rad", why="a rotation angle")
-
-
-def _rate_bound(value: object, name: str) -> float:
-    return _validate.nonnegative(value, name, high=DIVERGED_RATE, unit="rad/s", why="faster starts count as diverged")
-
-
 class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
     """The quadrotor attitude plant of eq. (1) on MuJoCo, without the input delay.
 
@@ -238,25 +217,8 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         msaa: bool = False,
         shadows: bool = False,
     ) -> None:
-        gymnasium.utils.EzPickle.__init__(
-            self,
-            inertia=inertia,
-            inertia_scale=inertia_scale,
-            plant=plant,
-            scenario=scenario,
-            torque_scale_Nm=torque_scale_Nm,
-            rate_weight=rate_weight,
-            torque_weight=torque_weight,
-            init_max_angle_rad=init_max_angle_rad,
-            init_max_rate_rad_s=init_max_rate_rad_s,
-            render_mode=render_mode,
-            width=width,
-            height=height,
-            camera=camera,
-            dtype=dtype,
-            msaa=msaa,
-            shadows=shadows,
-        )
+        # every keyword, as given, for pickling (EzPickle rebuilds the env from them)
+        gymnasium.utils.EzPickle.__init__(self, **{k: v for k, v in locals().items() if k not in ("self", "__class__")})
         self.msaa, self.shadows = bool(msaa), bool(shadows)
         try:
             self.dtype = np.dtype(dtype)
@@ -273,26 +235,14 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         self.scenario = as_scenario(scenario)
         base = self.scenario.plant_params() if plant is None else plant
         nominal = _validate.inertia(PAPER_INERTIA if inertia is None else inertia, "inertia")
-        moments = _validate.inertia(nominal * _inertia_scale(inertia_scale), "inertia * inertia_scale")
+        moments = _validate.inertia(nominal * inertia_scale_factor(inertia_scale), "inertia * inertia_scale")
         self.torque_scale_Nm = _validate.gain(torque_scale_Nm, "torque_scale_Nm", high=math.inf)
         self._action_overflow = 0.5 * float(np.finfo(np.float64).max) / self.torque_scale_Nm  # |a| below: a * scale cannot overflow
         self.rate_weight = _validate.nonnegative(rate_weight, "rate_weight")
         self.torque_weight = _validate.nonnegative(torque_weight, "torque_weight")
-        self.init_max_angle_rad = _angle_bound(init_max_angle_rad, "init_max_angle_rad")
-        self.init_max_rate_rad_s = _rate_bound(init_max_rate_rad_s, "init_max_rate_rad_s")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
-        self.render_mode = render_mode
-        self.width = _validate.positive_int(width, "width")
-        self.height = _validate.positive_int(height, "height")
-        if not isinstance(camera, str):
-            raise ValueError(f"camera must be the name of a camera in scene.xml, got {camera!r}")
-        self.camera = camera
-        if render_mode is not None:
-            scene = load_model(scene=True)
-            if mujoco.mj_name2id(scene, mujoco.mjtObj.mjOBJ_CAMERA, camera) < 0:
-                names = [scene.camera(i).name for i in range(scene.ncam)]
-                raise ValueError(f"camera {camera!r} is not in scene.xml; cameras: {', '.join(names)}")
+        self.init_max_angle_rad = angle_bound(init_max_angle_rad, "init_max_angle_rad")
+        self.init_max_rate_rad_s = rate_bound(init_max_rate_rad_s, "init_max_rate_rad_s")
+        self.render_mode, self.width, self.height, self.camera = render_settings(render_mode, self.metadata["render_modes"], width, height, camera)
 
         # the simulator's model: the plant's inertia set only when it differs from the MJCF's
         # the simulator's plant, as a batch of one: same model, same ctrl write, same
@@ -318,7 +268,7 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         self._steps: int | None = None  # None until the first reset
         self._episode_seed: int | None = None
         self._terminated = False
-        self._renderer: Any = None  # a quadattitude.plots.video.FrameRenderer once render() is called
+        self._frames = Frames(self.width, self.height, self.camera, self.msaa, self.shadows)
 
     # -- physics accessors (read-only views of the MuJoCo state) --------------------------
 
@@ -419,17 +369,11 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
                 "render() was called without a render_mode; make the env with render_mode='rgb_array'"
             )
             return None
-        if self._renderer is None:
-            from ..plots.video import FrameRenderer
-
-            self._renderer = FrameRenderer(self.width, self.height, self.camera, msaa=self.msaa, shadows=self.shadows)
-        return self._renderer.render(self.plant.quat_wxyz[0])
+        return self._frames.render(self.plant.quat_wxyz[0])
 
     def close(self) -> None:
         """Free the renderer's OpenGL context; closing twice is harmless."""
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self._frames.close()
 
     def episode_seed(self) -> int:
         """The seed of this episode's random effects: ``reset``'s seed, else one drawn from
@@ -474,38 +418,3 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
 
     def _initial_state(self, options: dict[str, Any]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         return initial_state(self.np_random, options, self.init_max_angle_rad, self.init_max_rate_rad_s)
-
-
-def initial_state(rng: np.random.Generator, options: dict[str, Any], init_max_angle_rad: float, init_max_rate_rad_s: float
-                  ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """An episode's start (quat_wxyz, omega_body) from the reset ``options`` (the class doc),
-    drawn from ``rng`` when random: the single env's and each sub-env's of the vector env."""
-    if not isinstance(options, dict):
-        raise ValueError(f"reset options must be a dict, got {options!r}")
-    unknown = sorted(set(options) - set(_RESET_OPTIONS))
-    if unknown:
-        raise ValueError(f"unknown reset option(s) {unknown}; valid options: {', '.join(_RESET_OPTIONS)}")
-    initial = options.get("initial", "random")
-    if initial not in ("random", "paper"):
-        raise ValueError(f"options['initial'] must be 'random' or 'paper', got {initial!r}")
-    if initial == "paper" and ("max_angle_rad" in options or "max_rate_rad_s" in options):
-        raise ValueError("max_angle_rad and max_rate_rad_s bound the random start; they do not apply to initial='paper'")
-    max_angle = _angle_bound(options.get("max_angle_rad", init_max_angle_rad), "max_angle_rad")
-    max_rate = _rate_bound(options.get("max_rate_rad_s", init_max_rate_rad_s), "max_rate_rad_s")
-    if initial == "random":
-        quat_wxyz, omega_body = sample_initial_state(rng, max_angle, max_rate)
-    else:
-        quat_wxyz, omega_body = matrix_to_quat_wxyz(PAPER_R0), PAPER_OMEGA0.copy()
-    if "R0" in options:
-        quat_wxyz = matrix_to_quat_wxyz(_validate.rotation(options["R0"], "R0"))
-    if "omega0" in options:
-        omega_body = _validate.finite_vector(options["omega0"], (3,), "omega0").copy()
-        rate = float(np.linalg.norm(omega_body))
-        if rate > DIVERGED_RATE:
-            raise ValueError(
-                f"omega0 = {omega_body.tolist()} has |omega0| = {rate:g} rad/s > {DIVERGED_RATE:g} rad/s: "
-                "the episode would start diverged"
-            )
-    return quat_wxyz, omega_body
-
-

@@ -29,7 +29,9 @@ from ..model import CONTROL_DT
 from ..plant import BatchPlant, EndKind, env_readout
 from ..plant.params import episode_seed
 from ._vector_info import clean, masked, merge, state_info
-from .attitude import _OMEGA_OBS_BOUND, AttitudeEnv, initial_state
+from .attitude import _OMEGA_OBS_BOUND, AttitudeEnv
+from .rendering import Frames
+from .starts import initial_state
 from .registration import make_attitude_env
 from .wrappers import ControlPeriod, InputDelay
 
@@ -161,7 +163,8 @@ class AttitudeVectorEnv(gymnasium.vector.VectorEnv):
         self._obs = np.zeros((N, self.single_observation_space.shape[0]), dtype=self.dtype)
         self._obs12 = np.zeros((N, 12))
         self._scalars = np.zeros((N, 6))  # env_readout's per-row values
-        self._renderer: Any = None
+        inner = self._inner
+        self._frames = Frames(inner.width, inner.height, inner.camera, inner.msaa, inner.shadows)  # sub-env 0's
 
     # -- the vector API --------------------------------------------------------------------
 
@@ -285,18 +288,11 @@ class AttitudeVectorEnv(gymnasium.vector.VectorEnv):
         if self.render_mode is None:
             gymnasium.logger.warn("render() was called without a render_mode; make the env with render_mode='rgb_array'")
             return None
-        if self._renderer is None:
-            from ..plots.video import FrameRenderer
-
-            inner = self._inner
-            self._renderer = FrameRenderer(inner.width, inner.height, inner.camera, msaa=inner.msaa, shadows=inner.shadows)
-        return self._renderer.render(self.plant.quat_wxyz[0])
+        return self._frames.render(self.plant.quat_wxyz[0])
 
     def close_extras(self, **kwargs: Any) -> None:
         """Free sub-env 0's renderer."""
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self._frames.close()
         self._single.close()
 
     # -- internals ---------------------------------------------------------------------------
