@@ -67,7 +67,7 @@ def suite_from_args(a: argparse.Namespace) -> Any:
 
 
 def run(a: argparse.Namespace) -> int:
-    from ..harness.store import OutputLock
+    from ..harness.lock import OutputLock
 
     if a.resume and a.out is None:
         raise ValueError("--resume needs --out DIR, the directory of the bench run to finish")

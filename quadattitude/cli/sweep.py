@@ -62,7 +62,7 @@ def _tuned(paths: list[str], scenarios: tuple[str, ...]) -> tuple[Any, ...]:
 def run(a: argparse.Namespace) -> int:
     from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R
     from ..harness.grid import parse_inertia_scales, parse_initial, parse_numbers, parse_set
-    from ..harness.store import OutputLock
+    from ..harness.lock import OutputLock
     from ..harness.sweep import SweepConfig
 
     if a.resume and a.out is None:

@@ -41,7 +41,7 @@ def run(a: argparse.Namespace) -> int:
     from ..controllers import controller_spec
     from ..harness.grid import parse_initial, parse_numbers, parse_set
     from ..runner import episode_executor
-    from ..harness.store import OutputLock
+    from ..harness.lock import OutputLock
     from ..harness.tune import tune
 
     plugins = c.load_plugins(a)

@@ -41,7 +41,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 def run(a: argparse.Namespace) -> int:
     from ..harness.grid import parse_initial
     from ..runner import episode_executor
-    from ..harness.store import OutputLock
+    from ..harness.lock import OutputLock
     from ..harness.suites import suite_by_id
     from ..harness.tune import require_cma
     from ..harness.tune_suite import SUITE_BUDGET, suite_runs, tune_suite

@@ -29,7 +29,8 @@ from .. import _validate
 from ..plant.scenario import defining_fields
 from ..plant.scenario import scenario as as_scenario
 from .scorecard import ScoreCard, score_card
-from .store import OutputLock, SweepRefused, _differences, _versions
+from .lock import OutputLock, SweepRefused
+from .store import _differences, _versions
 from .suites import DEFAULT_SUITE, MAX_BENCH_EPISODES, SUITES, BenchSuite, packaged_tuned
 from .sweep import SweepConfig, run_sweep
 from .tuned import load_tuned
