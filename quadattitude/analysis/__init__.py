@@ -3,7 +3,7 @@
 Three questions behind the paper's qualitative claims ("Lee fails at 0.1 s", "robust to
 inertia variations and delay mismatch", section 5 and 6), answered with numbers:
 
-* :func:`critical_delay` / :func:`margin_table` (``critical``): the delay at which
+* :func:`critical_delay` (``critical``) / :func:`margin_table` (``lee_margins``): the delay at which
   Lee's small-angle response stops decaying on the MuJoCo plant, next to the analytic
   margin of the linearised loop (:func:`~quadattitude.lee_delay_margin`, ``margins``).
 * :func:`inertia_scale_map` / :func:`delay_mismatch_map` (``robustness``): at each
@@ -44,11 +44,10 @@ if TYPE_CHECKING:
         CRITICAL_PERIODS,
         POINTS_PER_PASS,
         CriticalDelay,
-        MarginTable,
         critical_delay,
         critical_delays,
-        margin_table,
     )
+    from .lee_margins import MarginTable, margin_table
     from .envelope import PEAK_CAP, PEAK_FLOOR, SKIP_PERIODS, envelope_growth_rate
     from .montecarlo import MonteCarloCell, MonteCarloResult, monte_carlo
     from .robustness import (
@@ -93,10 +92,10 @@ __all__ = [
 _WHERE: dict[str, str] = {
     **dict.fromkeys(("AXIS_NAMES", "ProgressCallback"), "._common"),
     **dict.fromkeys(
-        ("CRITICAL_AMPLITUDE_DEG", "CRITICAL_PERIODS", "POINTS_PER_PASS", "CriticalDelay", "MarginTable",
-         "critical_delay", "critical_delays", "margin_table"),
+        ("CRITICAL_AMPLITUDE_DEG", "CRITICAL_PERIODS", "POINTS_PER_PASS", "CriticalDelay", "critical_delay", "critical_delays"),
         ".critical",
     ),
+    **dict.fromkeys(("MarginTable", "margin_table"), ".lee_margins"),
     **dict.fromkeys(("PEAK_CAP", "PEAK_FLOOR", "SKIP_PERIODS", "envelope_growth_rate"), ".envelope"),
     **dict.fromkeys(("MonteCarloCell", "MonteCarloResult", "monte_carlo"), ".montecarlo"),
     **dict.fromkeys(
@@ -108,7 +107,7 @@ _WHERE: dict[str, str] = {
     **dict.fromkeys(("Ceiling", "ceiling", "ceilings"), "..sim.ceiling"),
     # the figures need matplotlib
 }
-_SUBMODULES = ("_common", "_search", "checks", "critical", "envelope", "margins", "montecarlo", "robustness")
+_SUBMODULES = ("_common", "_search", "checks", "critical", "lee_margins", "envelope", "margins", "montecarlo", "robustness")
 
 
 def __getattr__(name: str) -> Any:

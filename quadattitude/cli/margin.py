@@ -16,7 +16,8 @@ from typing import Any
 
 from .. import _validate
 from ..analysis import ProgressCallback, checks
-from ..analysis.critical import CRITICAL_AMPLITUDE_DEG, MarginTable, margin_table
+from ..analysis.critical import CRITICAL_AMPLITUDE_DEG
+from ..analysis.lee_margins import MarginTable, margin_table
 from ..analysis.montecarlo import MonteCarloResult, monte_carlo
 from ..analysis.robustness import RobustnessMap, delay_mismatch_map, inertia_scale_map
 from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, controller_spec

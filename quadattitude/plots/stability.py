@@ -13,7 +13,7 @@ from ..analysis.robustness import RobustnessMap
 from ._style import Figure, _colour, plt, save_figure
 
 if TYPE_CHECKING:
-    from ..analysis.critical import MarginTable
+    from ..analysis.lee_margins import MarginTable
     from ..analysis.montecarlo import MonteCarloResult
 
 __all__ = ["plot_growth_rates", "plot_stability_region", "plot_monte_carlo"]
