@@ -116,7 +116,7 @@ def _torque_rows(M: NDArray[np.float64], n: NDArray[np.float64]) -> NDArray[np.f
 @functools.lru_cache(maxsize=8)
 def _limits(actuation: str, torque_limit_Nm: float | None) -> ActuatorLimits:
     if actuation == "rotors":
-        from .mujoco_plant import actuator_model
+        from .models import actuator_model
         from .rotors import allocator
 
         return ActuatorLimits("rotors", None, allocator(actuator_model("rotors", None, 0.0)))

@@ -22,8 +22,6 @@ The batched simulator drives B vehicles; the Gymnasium env drives a plant of one
 
 from __future__ import annotations
 
-import enum
-import functools
 import math
 from collections.abc import Sequence
 
@@ -32,91 +30,18 @@ import mujoco.batch
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ..model import CONTROL_DT, load_model, model_path
+from ..model import CONTROL_DT
 from ..so3 import exp_so3
 from . import _kernels
+from .ending import _CODE_TEXT, _WARNING_NAMES, EndKind, describe
+from .models import actuator_model
+from .noise import NOISE_CHUNK, next_normals
 from .params import PlantParams, episode_seed
 
 __all__ = ["BatchPlant", "NOT_ENDED", "EndKind"]
 
 #: ``end[b]`` of a row that is still running.
 NOT_ENDED: int = np.iinfo(np.int64).max
-
-class EndKind(enum.Enum):
-    """Why a row stopped (:meth:`BatchPlant.end_kind`); :meth:`BatchPlant.reason` gives it in
-    words, with its details (the rate bound, MuJoCo's warnings or error, who stopped it)."""
-
-    #: still running
-    RUNNING = "running"
-    #: ``|Omega|`` beyond the plant's divergence bound
-    RATE_BOUND = "rate bound"
-    #: a non-finite state or applied torque
-    NON_FINITE = "non-finite"
-    #: MuJoCo raised a warning (a state it could not integrate); the step was rejected
-    MUJOCO_WARNING = "MuJoCo warning"
-    #: MuJoCo's batch stepping reported an error for the row
-    MUJOCO_ERROR = "MuJoCo error"
-    #: stopped by its driver (:meth:`BatchPlant.stop`): a controller that raised or returned
-    #: a malformed command, a non-finite action, a reset
-    STOPPED = "stopped"
-
-
-_WARNING_NAMES = [name for name, w in sorted(mujoco.mjtWarning.__members__.items(), key=lambda kv: int(kv[1])) if name != "mjNWARNING"]
-_CODE_TEXT = {
-    _kernels.NONFINITE_STATE: "non-finite state",
-    _kernels.NONFINITE_TORQUE: "non-finite torque",
-}
-
-
-def _silent_warning(message: str) -> None:
-    """MuJoCo's warning handler while quadattitude runs: nothing on the terminal and no
-    ``MUJOCO_LOG.TXT`` in the working directory. The warning still counts in
-    ``mjData.warning``, which :meth:`BatchPlant.sense` reads into the episode's reason."""
-
-
-def _install_warning_handler() -> None:
-    # only over MuJoCo's default (print and append to MUJOCO_LOG.TXT): a user's own
-    # handler stays in place
-    if mujoco.get_mju_user_warning() is None:
-        mujoco.set_mju_user_warning(_silent_warning)
-
-
-_install_warning_handler()
-
-
-#: Samples of noise drawn at once per vehicle (9 standard normals each: gyro, attitude, gust).
-NOISE_CHUNK: int = 1000
-
-
-@functools.lru_cache(maxsize=1)
-def _base_model() -> mujoco.MjModel:
-    return load_model()
-
-
-@functools.lru_cache(maxsize=16)
-def actuator_model(actuation: str, torque_limit_Nm: float | None, motor_tau_s: float) -> mujoco.MjModel:
-    """``models/quadrotor.xml`` (or ``quadrotor_rotors.xml``) with MuJoCo's own actuator
-    limits and dynamics.
-
-    ``torque_limit_Nm``: ``ctrlrange = [-limit, limit]`` on the three torque motors (MuJoCo
-    clamps the control). ``motor_tau_s``: ``dyntype="filter"``, ``dynprm = tau``, the
-    first-order lag act' = (ctrl - act) / tau whose state act is the torque. Not
-    ``filterexact``: under this model's RK4 integrator MuJoCo 4 applies the exact update
-    inside every Runge-Kutta stage and the step response is off by 4e-3 (measured), while
-    ``filter`` integrated by RK4 follows 1 - exp(-t / tau) to 5e-10.
-    """
-    if actuation == "torque" and torque_limit_Nm is None and motor_tau_s == 0:
-        return _base_model()
-    path = model_path() if actuation == "torque" else model_path().with_name("quadrotor_rotors.xml")
-    spec = mujoco.MjSpec.from_file(str(path))
-    for a in spec.actuators:
-        if torque_limit_Nm is not None:
-            a.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
-            a.ctrlrange = [-torque_limit_Nm, torque_limit_Nm]
-        if motor_tau_s > 0:
-            a.dyntype = mujoco.mjtDyn.mjDYN_FILTER
-            a.dynprm[0] = motor_tau_s
-    return spec.compile()
 
 
 class BatchPlant:
@@ -168,15 +93,10 @@ class BatchPlant:
         self._ctrl = sim.bind("ctrl")
         self._act = sim.bind("act") if model.na else None
         self.rotors = plist[0].actuation == "rotors"
-        if self.rotors:
-            from .rotors import allocation_matrix, allocator, mix
+        if self.rotors:  # the allocator of plant.rotors, and its buffers
+            from .rotors import rotor_buffers
 
-            self._hover, _ = mix(model)
-            self._alloc = allocator(model)  # (M, n, s_hover, T_max): plant.rotors' rule
-            self._no_count = np.zeros(B, dtype=np.int64)  # the allocator counts saturation
-            self._alloc_tau_T = np.ascontiguousarray(allocation_matrix(model)[1:].T)  # T (B,4) @ (4,3)
-            self._thrust_cmd = np.empty((B, model.nu))
-            self._thrust = np.empty((B, model.nu))
+            self._hover, self._alloc, self._no_count, self._alloc_tau_T, self._thrust_cmd, self._thrust = rotor_buffers(model, B)
         self._qfrc = sim.bind("qfrc_applied")
         self._warning = sim.warning  # (B, mjNWARNING, 2): lastinfo, number (live view)
         # MuJoCo's actuator rule for a motor: ctrl clamped to ctrlrange when ctrllimited
@@ -294,7 +214,7 @@ class BatchPlant:
                     self._rngs[b] = np.random.default_rng(s)
             self.gyro_bias[mask] = self._bias_sigma[mask] * np.array([self._rngs[b].standard_normal(3) for b in ids.tolist()])
             self._z_at[mask] = NOISE_CHUNK  # draw on first use
-            z0 = self._normals(None if every else mask)
+            z0 = next_normals(self._z, self._z_at, self._z_sync, self._rngs, self._rows, None if every else mask)
             self.gust_Nm[mask] = (self._gust_sigma * z0[:, 6:9])[mask]  # stationary starts
             if self.attitude_error_rad is not None:
                 self.attitude_error_rad[mask] = (self._sigma_R * z0[:, 3:6])[mask]
@@ -340,16 +260,7 @@ class BatchPlant:
 
     def reason(self, b: int) -> str:
         """Why row b stopped, in words ('' while it runs): the ``reason`` column of a sweep."""
-        kind, detail = self.end_kind(b), self.end_detail(b)
-        if kind is EndKind.RUNNING:
-            return ""
-        if kind is EndKind.RATE_BOUND:
-            return f"|Omega| > {detail}"
-        if kind is EndKind.MUJOCO_WARNING:
-            return f"MuJoCo warning {detail}"
-        if kind is EndKind.MUJOCO_ERROR:
-            return f"MuJoCo error: {detail}"
-        return detail
+        return describe(self.end_kind(b), self.end_detail(b))
 
     # -- one control period ----------------------------------------------------------------
 
@@ -387,7 +298,7 @@ class BatchPlant:
             kept = (self._zk.copy(), self.R_measured.copy(), self.omega_measured.copy(),
                     None if self.attitude_error_rad is None else self.attitude_error_rad.copy())
         if self._noisy or self._disturbed:
-            self._zk = self._normals(rows)
+            self._zk = next_normals(self._z, self._z_at, self._z_sync, self._rngs, self._rows, rows)
         if self._noisy:
             # the IMU: gyro = Omega + bias + white noise; attitude estimate = R exp(hat(n))
             z = self._zk
@@ -480,31 +391,6 @@ class BatchPlant:
         for i in np.flatnonzero(rows & self.alive).tolist():
             self._reasons[i] = (EndKind.STOPPED, reason)
         self._stop(rows)
-
-    # -- internals -------------------------------------------------------------------------
-
-    def _normals(self, rows: NDArray[np.bool_] | None = None) -> NDArray[np.float64]:
-        """The next sample of 9 standard normals per row, (B, 9), from each row's generator,
-        advancing only ``rows`` (all when None; the other rows' entries are not theirs)."""
-        at = self._z_at
-        if rows is None and self._z_sync:  # one sample index for all: a view of the chunk
-            i = int(at[0])
-            if i == NOISE_CHUNK:
-                for b, g in enumerate(self._rngs):
-                    self._z[b] = g.standard_normal((NOISE_CHUNK, 9))
-                at[:] = i = 0
-            at += 1
-            return self._z[:, i]
-        need = at == NOISE_CHUNK if rows is None else (at == NOISE_CHUNK) & rows
-        for b in np.flatnonzero(need).tolist():
-            self._z[b] = self._rngs[b].standard_normal((NOISE_CHUNK, 9))
-        at[need] = 0
-        z = self._z[self._rows, np.minimum(at, NOISE_CHUNK - 1)]
-        if rows is None:
-            at += 1
-        else:
-            at[rows] += 1
-        return z
 
     def _stop(self, rows: NDArray[np.bool_], at: int | None = None) -> None:
         newly = rows & self.alive

@@ -33,11 +33,13 @@ against a linear program over the achievable set on a grid of commands.
 
 from __future__ import annotations
 
+from typing import Any
+
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["allocation_matrix", "hover_thrust", "mix", "allocator", "allocate", "GRAVITY"]
+__all__ = ["allocation_matrix", "hover_thrust", "mix", "allocator", "allocate", "rotor_buffers", "GRAVITY"]
 
 #: Standard gravity, m/s^2 (the hover thrust; the model itself has gravity 0).
 GRAVITY: float = 9.80665
@@ -101,3 +103,13 @@ def allocate(model: mujoco.MjModel, torque_cmd: NDArray[np.float64]) -> tuple[ND
     thrust = np.empty((len(u), 4))
     _kernels.allocate(u, M, n, s_hover, t_max, thrust, np.ones(len(u), dtype=np.bool_), np.zeros(len(u), dtype=np.int64))
     return thrust, thrust @ allocation_matrix(model)[1:].T
+
+
+def rotor_buffers(model: mujoco.MjModel, batch_size: int) -> tuple[Any, ...]:
+    """What :class:`~quadattitude.plant.BatchPlant` keeps to allocate the torque of
+    ``batch_size`` vehicles: the hover thrust per rotor, :func:`allocator`'s (M, n, s_hover,
+    T_max), a saturation counter per row, the allocation's torque rows transposed (for T (B, 4)
+    @ (4, 3)), and the thrust command and thrust buffers (B, rotors)."""
+    hover, _ = mix(model)
+    return (hover, allocator(model), np.zeros(batch_size, dtype=np.int64), np.ascontiguousarray(allocation_matrix(model)[1:].T),
+            np.empty((batch_size, model.nu)), np.empty((batch_size, model.nu)))

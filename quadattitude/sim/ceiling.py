@@ -97,7 +97,7 @@ def axis_authority_Nm(world: Scenario) -> NDArray[np.float64]:
     ``torque_limit_Nm`` per axis, the rotor allocator's single-axis maxima
     (:mod:`quadattitude.plant.rotors`, read from the model), or inf."""
     if world.actuation == "rotors":
-        from ..plant.mujoco_plant import actuator_model
+        from ..plant.models import actuator_model
         from ..plant.rotors import allocate
 
         _, tau = allocate(actuator_model("rotors", None, 0.0), 1e3 * np.eye(3))
