@@ -19,7 +19,8 @@ from .._compiled import use_packaged_cache
 
 use_packaged_cache()  # before the first @njit(cache=True): find the wheel's compiled kernels
 
-from ._kernels import _CONTRACT, _lee_law, _quat_from_matrix, _quat_step, _rate_dot, _rkmk_theta, _write_prediction
+from ._kernels import _lee_law, _quat_from_matrix, _write_prediction
+from ._lie_kernels import _CONTRACT, _quat_step, _rate_dot, _rkmk_theta
 
 __all__ = ["predictor_lag_step", "warm_up"]
 
