@@ -278,3 +278,14 @@ def writable_dir(path: Path, option: str = "--out") -> Path:
 def confidence(value: object, name: str = "confidence") -> float:
     """A confidence level strictly between 0 and 1."""
     return number(value, name, low=0.0, high=1.0, low_open=True, high_open=True)
+
+
+def float_dtype(value: object, name: str = "dtype") -> np.dtype:  # type: ignore[type-arg]
+    """``numpy.dtype`` float32 or float64 (a name or a type)."""
+    try:
+        dt = np.dtype(value)  # type: ignore[call-overload]
+    except TypeError:
+        raise ValueError(f"{name} must be float32 or float64, got {value!r}") from None
+    if dt not in (np.float32, np.float64):
+        raise ValueError(f"{name} must be float32 or float64, got {value!r}")
+    return dt

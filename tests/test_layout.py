@@ -195,3 +195,8 @@ def test_the_checks_find_what_they_look_for():
     assert private([("quadattitude.env.attitude", "quadattitude.plant._kernels", "")], table)
     assert private([("quadattitude.cli.margin", "quadattitude.analysis.robustness", "_scale_range")], table)
     assert not private([("quadattitude.sim.loop", "quadattitude._validate", "")], table)
+
+
+def test_no_module_of_the_package_is_over_400_lines():
+    long = {m: n for m, p in MODULES.items() if (n := len(p.read_text().splitlines())) > 400}
+    assert not long, long

@@ -12,9 +12,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..plant import BatchPlant
+from ..model import CONTROL_DT
+from ..plant import BatchPlant, EndKind
 
-__all__ = ["clean", "masked", "merge", "state_info"]
+__all__ = ["clean", "masked", "merge", "state_info", "step_info"]
 
 
 def state_info(t_s: NDArray[np.float64], plant: BatchPlant, tr: NDArray[np.float64], rate_norm: NDArray[np.float64]) -> dict[str, Any]:
@@ -68,3 +69,32 @@ def clean(info: dict[str, Any]) -> dict[str, Any]:
             value[~mask] = None if value.dtype == object else 0
             info[key] = value
     return info
+
+
+def step_info(plant: BatchPlant, substepped: bool, moving: NDArray[np.bool_], bad: NDArray[np.bool_], scal: NDArray[np.float64], cost_rate: Any,
+               cost_torque: Any, torque_applied: Any, terminated: NDArray[np.bool_], issued: NDArray[np.float64],
+               applied: NDArray[Any], substeps: NDArray[np.int64]) -> dict[str, Any]:
+    """The step's info in the vector convention: the single env's keys for the sub-envs
+    that moved (``substeps`` with a decision period); ``diverged`` and ``diverged_reason``
+    for those that ended."""
+    t = (np.minimum(plant.k, plant.end) - plant.start) * CONTROL_DT
+    info = state_info(t, plant, scal[:, 0], scal[:, 1])
+    info.update(cost_rate=cost_rate, cost_torque=cost_torque, torque_applied_Nm=torque_applied, diverged=terminated.copy(),
+                action_issued=issued, action_applied=applied)
+    if substepped:
+        info["substeps"] = substeps
+    out: dict[str, Any] = {}
+    for key, value in info.items():
+        out[key], out["_" + key] = value, moving.copy()
+    if bad.any():
+        out["_diverged"] = moving | bad
+    if terminated.any():
+        reasons = np.full(plant.batch_size, None, dtype=object)
+        warnings = np.full(plant.batch_size, None, dtype=object)
+        for i in np.flatnonzero(terminated).tolist():
+            reasons[i] = plant.reason(i)
+            if plant.end_kind(i) is EndKind.MUJOCO_WARNING:
+                warnings[i] = plant.end_detail(i)
+        out["diverged_reason"], out["_diverged_reason"] = reasons, terminated.copy()
+        out["mujoco_warning"], out["_mujoco_warning"] = warnings, np.array([w is not None for w in warnings])
+    return out

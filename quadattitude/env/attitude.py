@@ -11,7 +11,6 @@ This module adds only what is the env's own: spaces, reward, reset options, rend
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from typing import Any, SupportsFloat
 
@@ -21,15 +20,13 @@ from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
 from .. import _validate
+from ..model import CONTROL_DT
+from ..plant import BatchPlant, EndKind, PlantParams, Scenario, env_readout
+from ..plant.params import episode_seed
 from ..sim.initial import RANDOM_RATE_MAX
 from ..sim.metrics import DIVERGED_RATE
-from ..model import CONTROL_DT, PAPER_INERTIA
-from ..plant import BatchPlant, EndKind, PlantParams, env_readout
-from ..plant.params import episode_seed
-from ..plant.scenario import Scenario
-from ..plant.scenario import scenario as as_scenario
 from .rendering import Frames, render_settings
-from .starts import angle_bound, inertia_scale_factor, initial_state, rate_bound
+from .starts import angle_bound, env_plant, initial_state, rate_bound
 
 __all__ = [
     "AttitudeEnv",
@@ -220,22 +217,9 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         # every keyword, as given, for pickling (EzPickle rebuilds the env from them)
         gymnasium.utils.EzPickle.__init__(self, **{k: v for k, v in locals().items() if k not in ("self", "__class__")})
         self.msaa, self.shadows = bool(msaa), bool(shadows)
-        try:
-            self.dtype = np.dtype(dtype)
-        except TypeError:
-            raise ValueError(f"dtype must be float32 or float64, got {dtype!r}") from None
-        if self.dtype not in (np.float32, np.float64):
-            raise ValueError(f"dtype must be float32 or float64, got {dtype!r}")
-        if plant is not None:
-            if not isinstance(plant, PlantParams):
-                raise ValueError(f"plant must be a quadattitude.plant.PlantParams, got {plant!r}")
-            if inertia is not None:
-                raise ValueError("pass either inertia or plant, not both")
-            inertia = plant.inertia
-        self.scenario = as_scenario(scenario)
-        base = self.scenario.plant_params() if plant is None else plant
-        nominal = _validate.inertia(PAPER_INERTIA if inertia is None else inertia, "inertia")
-        moments = _validate.inertia(nominal * inertia_scale_factor(inertia_scale), "inertia * inertia_scale")
+        self.dtype = _validate.float_dtype(dtype)
+        self.scenario, vehicle = env_plant(inertia, inertia_scale, plant, scenario)
+        moments = vehicle.inertia_array
         self.torque_scale_Nm = _validate.gain(torque_scale_Nm, "torque_scale_Nm", high=math.inf)
         self._action_overflow = 0.5 * float(np.finfo(np.float64).max) / self.torque_scale_Nm  # |a| below: a * scale cannot overflow
         self.rate_weight = _validate.nonnegative(rate_weight, "rate_weight")
@@ -244,10 +228,9 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         self.init_max_rate_rad_s = rate_bound(init_max_rate_rad_s, "init_max_rate_rad_s")
         self.render_mode, self.width, self.height, self.camera = render_settings(render_mode, self.metadata["render_modes"], width, height, camera)
 
-        # the simulator's model: the plant's inertia set only when it differs from the MJCF's
         # the simulator's plant, as a batch of one: same model, same ctrl write, same
         # divergence rule as quadattitude.simulate
-        self.plant = BatchPlant([dataclasses.replace(base, inertia=moments)], control_dt=CONTROL_DT)
+        self.plant = BatchPlant([vehicle], control_dt=CONTROL_DT)
         self.model = self.plant.model
 
         R_bound = np.full(9, _R_ENTRY_BOUND)
@@ -313,7 +296,7 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
     ) -> tuple[NDArray[np.float64], dict[str, Any]]:
         """Start an episode from a random, given or the paper's initial state (see the class doc)."""
         super().reset(seed=seed)
-        quat_wxyz, omega_body = self._initial_state({} if options is None else options)
+        quat_wxyz, omega_body = initial_state(self.np_random, {} if options is None else options, self.init_max_angle_rad, self.init_max_rate_rad_s)
         self._episode_seed = seed
         seeds = None
         if self.plant.params[0].noisy or self.plant.params[0].disturbed:
@@ -397,9 +380,8 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         """
         p = self.plant
         obs = np.empty((1, 12))
-        env_readout(p.R_measured, p.omega_measured, p.R, p.omega_body, torque_applied[None], self._obs_high,
-                                   self._torque_cost_cap, _OMEGA_OBS_BOUND, self.rate_weight, self.torque_weight, self._one,
-                                   obs, self._scalars, self._total)
+        env_readout(p.R_measured, p.omega_measured, p.R, p.omega_body, torque_applied[None], self._obs_high, self._torque_cost_cap,
+                    _OMEGA_OBS_BOUND, self.rate_weight, self.torque_weight, self._one, obs, self._scalars, self._total)
         obs = obs[0]
         tr, rate_norm, _, cost_rate, cost_torque, reward = self._scalars[0].tolist()
         # psi and theta from one trace, bit for bit as so3.psi and so3.attitude_error_angle
@@ -416,5 +398,3 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         }
         return (obs if self.dtype == np.float64 else obs.astype(self.dtype)), info, [cost_rate, cost_torque, reward]
 
-    def _initial_state(self, options: dict[str, Any]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        return initial_state(self.np_random, options, self.init_max_angle_rad, self.init_max_rate_rad_s)

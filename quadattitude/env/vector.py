@@ -26,12 +26,12 @@ from numpy.typing import ArrayLike, NDArray
 from .. import _validate
 from ..sim.delay import DelayLine, JitterDelayLine, delay_generator
 from ..model import CONTROL_DT
-from ..plant import BatchPlant, EndKind, env_readout
+from ..plant import BatchPlant, env_readout
 from ..plant.params import episode_seed
-from ._vector_info import clean, masked, merge, state_info
+from ._vector_info import clean, masked, merge, state_info, step_info
 from .attitude import _OMEGA_OBS_BOUND, AttitudeEnv
 from .rendering import Frames
-from .starts import initial_state
+from .starts import initial_state, sub_env_options, sub_env_seeds
 from .registration import make_attitude_env
 from .wrappers import ControlPeriod, InputDelay
 
@@ -44,7 +44,6 @@ MAX_NUM_ENVS: int = 65_536
 #: The default MuJoCo threads: one per this many sub-envs, at most the machine's cores (a
 #: batch of fewer than 8 steps on one thread).
 _ENVS_PER_THREAD: int = 8
-_BATCHED_RESET_OPTIONS = {"R0": (3, 3), "omega0": (3,)}
 
 
 def _autoreset_mode(value: object) -> AutoresetMode:
@@ -172,7 +171,7 @@ class AttitudeVectorEnv(gymnasium.vector.VectorEnv):
               ) -> tuple[NDArray[Any], dict[str, Any]]:
         """Reset every sub-env (or those of ``options["reset_mask"]``); see the class doc."""
         N = self.num_envs
-        seeds = self._seeds(seed)
+        seeds = sub_env_seeds(seed, self.num_envs)
         options = {} if options is None else options
         if not isinstance(options, dict):
             raise ValueError(f"reset options must be a dict, got {options!r}")
@@ -184,7 +183,7 @@ class AttitudeVectorEnv(gymnasium.vector.VectorEnv):
             if mask.dtype != np.bool_ or mask.shape != (N,) or not mask.any():
                 raise ValueError(f"options['reset_mask'] must be a boolean array of shape ({N},) with at least one True, got {given!r}")
         history = options.pop("action_history", None)
-        per_row = self._row_options(options, mask)
+        per_row = sub_env_options(options, mask, self.num_envs, self._inner.init_max_angle_rad, self._inner.init_max_rate_rad_s)
         if history is not None:
             history = self._history(history, mask)
         if not self._started and not mask.all():
@@ -264,7 +263,8 @@ class AttitudeVectorEnv(gymnasium.vector.VectorEnv):
             self._obs[:] = self._observation(obs12)
         elif n_moving:
             self._obs[moving] = self._observation(obs12)[moving]
-        info = self._step_info(moving, bad, scal, cost_rate, cost_torque, torque_applied, terminated, issued, applied, substeps)
+        info = step_info(self.plant, self._period is not None, moving, bad, scal, cost_rate, cost_torque, torque_applied, terminated, issued,
+                         applied, substeps)
         ended = terminated | truncated
         if mode is AutoresetMode.SAME_STEP and ended.any():
             final_info = masked(info, ended)
@@ -297,44 +297,12 @@ class AttitudeVectorEnv(gymnasium.vector.VectorEnv):
 
     # -- internals ---------------------------------------------------------------------------
 
-    def _seeds(self, seed: int | Sequence[int | None] | None) -> list[int | None]:
-        N = self.num_envs
-        if seed is None:
-            return [None] * N
-        if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-            return [_validate.integer(seed, "seed", low=0) + i for i in range(N)]
-        if isinstance(seed, (list, tuple, np.ndarray)) and len(seed) == N:
-            return [None if s is None else _validate.integer(s, "seed", low=0) for s in seed]
-        raise ValueError(f"seed must be None, an int or a list of {N} ints (one per sub-env), got {seed!r}")
-
     def _actions(self, actions: ArrayLike) -> NDArray[np.float64]:
         N = self.num_envs
         a = np.asarray(actions)
         if a.shape != (N, 3) or a.dtype.kind not in "fiu":
             raise ValueError(f"actions must be a real array of shape ({N}, 3), a torque per sub-env, got shape {a.shape} dtype {a.dtype}")
         return a.astype(np.float64)  # a copy: the rows of non-finite actions are zeroed in it
-
-    def _row_options(self, options: dict[str, Any], mask: NDArray[np.bool_]) -> list[dict[str, Any]]:
-        """One single-env options dict per sub-env to reset, each checked as the single env
-        checks it (before any state changes)."""
-        N = self.num_envs
-        batched = {}
-        for key, shape in _BATCHED_RESET_OPTIONS.items():
-            if key in options:
-                value = np.asarray(options[key], dtype=object if np.ndim(options[key]) == 0 else None)
-                if value.shape == (N,) + shape:
-                    batched[key] = value
-                elif value.shape != shape:
-                    raise ValueError(f"options[{key!r}] must have shape {shape} (every sub-env) or {(N,) + shape} (one per sub-env), "
-                                     f"got {value.shape}")
-        rows = []
-        probe = np.random.default_rng(0)
-        inner = self._inner
-        for i in np.flatnonzero(mask).tolist():
-            opts = {**options, **{k: v[i] for k, v in batched.items()}}
-            initial_state(probe, opts, inner.init_max_angle_rad, inner.init_max_rate_rad_s)  # raises on a bad option
-            rows.append(opts)
-        return rows
 
     def _history(self, history: ArrayLike, mask: NDArray[np.bool_]) -> NDArray[np.float64]:
         if self._jitter is not None:
@@ -403,34 +371,6 @@ class AttitudeVectorEnv(gymnasium.vector.VectorEnv):
             pending = self._decisions.reshape(self.num_envs, -1).astype(self.dtype)
             obs = np.concatenate([obs, np.clip(pending, self._obs_low[12:], self._obs_high_box[12:])], axis=1)
         return obs
-
-    def _step_info(self, moving: NDArray[np.bool_], bad: NDArray[np.bool_], scal: NDArray[np.float64], cost_rate: Any,
-                   cost_torque: Any, torque_applied: Any, terminated: NDArray[np.bool_], issued: NDArray[np.float64],
-                   applied: NDArray[Any], substeps: NDArray[np.int64]) -> dict[str, Any]:
-        """The step's info in the vector convention: the single env's keys for the sub-envs
-        that moved; ``diverged`` and ``diverged_reason`` for those that ended."""
-        plant = self.plant
-        t = (np.minimum(plant.k, plant.end) - plant.start) * CONTROL_DT
-        info = state_info(t, plant, scal[:, 0], scal[:, 1])
-        info.update(cost_rate=cost_rate, cost_torque=cost_torque, torque_applied_Nm=torque_applied, diverged=terminated.copy(),
-                    action_issued=issued, action_applied=applied)
-        if self._period is not None:
-            info["substeps"] = substeps
-        out: dict[str, Any] = {}
-        for key, value in info.items():
-            out[key], out["_" + key] = value, moving.copy()
-        if bad.any():
-            out["_diverged"] = moving | bad
-        if terminated.any():
-            reasons = np.full(self.num_envs, None, dtype=object)
-            warnings = np.full(self.num_envs, None, dtype=object)
-            for i in np.flatnonzero(terminated).tolist():
-                reasons[i] = plant.reason(i)
-                if plant.end_kind(i) is EndKind.MUJOCO_WARNING:
-                    warnings[i] = plant.end_detail(i)
-            out["diverged_reason"], out["_diverged_reason"] = reasons, terminated.copy()
-            out["mujoco_warning"], out["_mujoco_warning"] = warnings, np.array([w is not None for w in warnings])
-        return out
 
 
 def make_attitude_vector_env(num_envs: int = 1, **kwargs: Any) -> AttitudeVectorEnv:
