@@ -1,14 +1,14 @@
 """Where the compiled (numba) kernels live: built with the wheel, found from any install.
 
 Compiling the plant's and the controllers' kernels takes 10-30 s on two cores, which a first
-run used to pay (and an install whose ``site-packages`` is read-only paid on every run). So:
+run would pay (and an install whose ``site-packages`` is read-only would pay on every run). So:
 
 * **The wheel carries them.** The build hook (``hatch_build.py``) runs :func:`compile_kernels`
   in the build environment and ships numba's cache files (``*.nbi`` index, ``*.nbc`` object
   code) in each kernel package's ``__pycache__``. numba's source stamp is a hash of the file's
   content and its index records numba's version and the CPU the code was built for, so an
   install on the machine that built it (``pip install .`` builds it there) loads them; any
-  other numba or CPU is a cache miss and compiles, as before.
+  other numba or CPU is a cache miss and compiles.
 * **A read-only install still finds them.** numba caches next to the source only when that
   ``__pycache__`` is writable; otherwise it would fall back to an empty user cache and compile.
   :func:`use_packaged_cache` puts a locator first in numba's list, for this package's files

@@ -4,11 +4,10 @@ Importing the package, building numba's target context and importing matplotlib 
 about 2e5 long-lived container objects. CPython's cyclic collector is triggered by
 allocations, and each full collection walks every tracked object, so while those objects
 are being created it runs over an ever larger heap for nothing: none of them is garbage.
-At interpreter exit its final collections walk them all once more. Measured with
-``python benchmarks/bench_sweep.py`` (its fixed-cost breakdown): the command's interpreter
-start and exit took 0.35-0.37 s before :func:`freeze_for_exit`, 0.07 s with it. The saving
-of the pauses is smaller and was not measured apart (the sweep end to end against the
-commit before both: ``bench_sweep.py --against``).
+At interpreter exit its final collections walk them all once more. ``python
+benchmarks/bench_sweep.py`` gives the fixed costs of a command: with :func:`freeze_for_exit`
+the interpreter's start and exit take about 0.07 s, against 0.35-0.37 s without it; the
+saving of the pauses is smaller and is not measured apart.
 
 * :func:`gc_paused` pauses the collector while a block builds long-lived objects (the
   package's imports, a worker's kernel set-up, matplotlib), and restores it after; a

@@ -1,4 +1,4 @@
-"""The env for learning (issue 14): control period, float32, the training id, per-env reset.
+"""The env for learning: control period, float32, the training id, per-env reset.
 
 - ``control_period_s = k ms`` stepped once equals the 1 ms env stepped k times, exactly,
   with the delay still on the 1 ms grid (a shifted copy of the issued actions);

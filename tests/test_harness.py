@@ -152,7 +152,7 @@ class _MarkPrepared:
 def test_a_process_pool_starts_its_workers_at_start_and_unfreezes_the_parent(tmp_path):
     """start() launches every worker (fork) and runs their prepare() before any batch is
     submitted, so they load their kernels while the harness builds its episodes; the gc
-    freeze around the fork is undone in the parent. run() then works as before."""
+    freeze around the fork is undone in the parent. run() then works as it did."""
     import gc
     import time
 

@@ -1,4 +1,4 @@
-"""The Ray executor (issue 11): the same rows as the local executors, faults, plugins.
+"""The Ray executor: the same rows as the local executors, faults, plugins.
 
 A real Ray cluster on loopback is started by the module fixture (``ray start --head``,
 2 CPUs, no dashboard) and stopped after; every Ray driver is a CLI subprocess connecting to

@@ -498,7 +498,7 @@ def test_correlated_attitude_estimate_error_has_its_first_order_spectrum():
     lag = 50  # one tau: the autocorrelation is exp(-1)
     rho = np.mean(err[lag:] * err[:-lag]) / np.mean(err**2)
     assert rho == pytest.approx(math.exp(-1.0), abs=0.04)
-    white = BatchPlant([PlantParams(attitude_noise_rad=sigma)] * B)  # tau = 0: white, as before
+    white = BatchPlant([PlantParams(attitude_noise_rad=sigma)] * B)  # tau = 0: white noise
     white.reset(np.tile([1.0, 0, 0, 0], (B, 1)), np.zeros((B, 3)))
     e0 = log_so3(white.sense()[0]).copy()
     white.actuate(np.zeros((B, 3)))

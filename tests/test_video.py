@@ -1,4 +1,4 @@
-"""Videos (issue 14): ``episode --video/--gif/--compare`` and the env's frame rate.
+"""Videos: ``episode --video/--gif/--compare`` and the env's frame rate.
 
 A short clip has the promised frame count and frame rate, decodes, and its frames are not
 blank; side by side is two panels wide; the env's ``render_fps`` equals the frames it makes

@@ -45,8 +45,8 @@ def build_parser() -> argparse.ArgumentParser:
 def run_command_line() -> int:
     """The ``quadattitude`` program (console script, ``python -m quadattitude.cli``):
     :func:`main` on ``sys.argv``, then :func:`quadattitude._startup.freeze_for_exit`, which
-    spares the interpreter's final garbage collections (start and exit: 0.35-0.37 s before,
-    0.07 s after). In-process callers (tests, notebooks) call :func:`main`, which leaves the
+    spares the interpreter's final garbage collections (start and exit: about 0.07 s with it,
+    0.35-0.37 s without). In-process callers (tests, notebooks) call :func:`main`, which leaves the
     collector alone."""
     from .._startup import freeze_for_exit
 

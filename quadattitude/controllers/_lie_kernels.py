@@ -20,7 +20,7 @@ use_packaged_cache()  # before the first @njit(cache=True)
 #: IEEE meaning, so a diverging state stays detectable. A prediction then differs from the
 #: unfused arithmetic by rounding (~1e-16), and a horizon step runs about 1.4x faster for
 #: one vehicle and 1.2x per vehicle in a batch of 8 (``benchmarks/bench_sweep.py --against``). Lee's law kappa is not fused:
-#: it is cheap, and Lee's episodes stay digit for digit those of earlier releases.
+#: it is cheap, and unfused Lee episodes are the plain IEEE arithmetic of eq. (2).
 _CONTRACT = {"contract"}
 
 
