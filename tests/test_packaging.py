@@ -11,12 +11,14 @@ import quadattitude as qa
 
 @pytest.mark.slow
 def test_model_files_are_found_from_any_directory(tmp_path):
-    code = "import quadattitude as qa; m = qa.load_model(); print(qa.model_path()); print(m.nq, m.nu)"
+    # the package the subprocess imports from a foreign directory (the installed one; under
+    # `python -m pytest` this process may import the checkout instead, a different copy)
+    code = "import quadattitude as qa; m = qa.load_model(); print(qa.model_path()); print(m.nq, m.nu); print(qa.__file__)"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=tmp_path, timeout=120)
     assert r.returncode == 0, r.stderr
-    path, sizes = r.stdout.split("\n")[:2]
+    path, sizes, init = r.stdout.split("\n")[:3]
     assert Path(path).is_file() and sizes == "4 3"
-    package = Path(qa.__file__).resolve().parent
+    package = Path(init).resolve().parent
     if (package / "models").is_dir():  # a wheel: the models are inside the package
         assert Path(path).resolve().parent == package / "models"
     else:  # editable or source tree: the repository's models/

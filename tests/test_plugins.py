@@ -7,40 +7,20 @@ directory by the test itself, then found by ``quadattitude sweep`` through the e
 
 from __future__ import annotations
 
-import base64
 import csv
-import hashlib
 import os
 import re
 import subprocess
 import sys
-import zipfile
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 import quadattitude as qa
 
 REPO = Path(__file__).resolve().parents[1]
 
-DAMPER = '''
-"""A pure rate damper, -gain * Omega, as a third-party controller."""
-import numpy as np
-
-
-class Damper:
-    """-gain * Omega_body (N m), ignoring the attitude and the delay."""
-
-    def __init__(self, *, delay, control_dt, gain=0.5):
-        self.gain = gain
-
-    def reset(self, torque_history=None):
-        pass
-
-    def __call__(self, R, omega_body):
-        return -self.gain * np.asarray(omega_body)
-'''
+from damper_plugin_wheel import DAMPER, build_damper_wheel  # noqa: E402  (tests/ is on pythonpath: pyproject)
 
 
 def _env(*paths: Path) -> dict[str, str]:
@@ -58,37 +38,12 @@ def _final_rates(out: Path) -> dict[tuple[str, str], float]:
         return {(r["controller"], r["delay"]): float(r["final_rate"]) for r in csv.DictReader(fh)}
 
 
-def _build_wheel(out_dir: Path) -> Path:
-    """``qa_damper-0.1-py3-none-any.whl``: the module and its dist-info, entry point included.
-
-    Written directly (a wheel is a zip archive, PEP 427), so that no build backend or network
-    is needed; pip then installs it as it installs any wheel.
-    """
-    name, version = "qa_damper", "0.1"
-    dist = f"{name}-{version}.dist-info"
-    files = {
-        f"{name}.py": DAMPER,
-        f"{dist}/METADATA": f"Metadata-Version: 2.1\nName: qa-damper\nVersion: {version}\n",
-        f"{dist}/WHEEL": "Wheel-Version: 1.0\nGenerator: quadattitude-tests\nRoot-Is-Purelib: true\nTag: py3-none-any\n",
-        f"{dist}/entry_points.txt": "[quadattitude.controllers]\ndamper = qa_damper:Damper\n",
-    }
-    record = []
-    for path, text in files.items():
-        digest = base64.urlsafe_b64encode(hashlib.sha256(text.encode()).digest()).rstrip(b"=").decode()
-        record.append(f"{path},sha256={digest},{len(text.encode())}")
-    record.append(f"{dist}/RECORD,,")
-    files[f"{dist}/RECORD"] = "\n".join(record) + "\n"
-    wheel = out_dir / f"{name}-{version}-py3-none-any.whl"
-    with zipfile.ZipFile(wheel, "w") as zf:
-        for path, text in files.items():
-            zf.writestr(path, text)
-    return wheel
 
 
 @pytest.fixture(scope="module")
 def installed_damper(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The distribution ``qa-damper``, entry point ``damper = qa_damper:Damper``, pip-installed."""
-    wheel = _build_wheel(tmp_path_factory.mktemp("qa_damper_wheel"))
+    wheel = build_damper_wheel(tmp_path_factory.mktemp("qa_damper_wheel"))
     target = tmp_path_factory.mktemp("qa_damper_site")
     done = subprocess.run(
         [sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-index", "--target", str(target), str(wheel)],

@@ -23,8 +23,7 @@ import pytest
 
 from quadattitude.harness.store import read_results
 
-sys.path.insert(0, str(Path(__file__).parent))
-from test_plugins import DAMPER, _build_wheel  # noqa: E402  (the third-party damper and its wheel)
+from damper_plugin_wheel import DAMPER, build_damper_wheel  # tests/ is on pythonpath (pyproject): the damper and its wheel
 from quadattitude.harness.sweep import SweepConfig, run_sweep
 
 HAVE_RAY = shutil.which("ray") is not None and subprocess.run([sys.executable, "-c", "import ray"], capture_output=True).returncode == 0
@@ -257,7 +256,7 @@ def test_a_plugin_on_the_drivers_path_only_reaches_the_ray_workers(cluster, tmp_
 @needs_ray
 def test_an_entry_point_controller_installed_beside_the_driver_reaches_the_ray_workers(cluster, tmp_path):
     (tmp_path / "wheel").mkdir()
-    wheel = _build_wheel(tmp_path / "wheel")
+    wheel = build_damper_wheel(tmp_path / "wheel")
     target = tmp_path / "site"
     done = subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-index", "--target", str(target), str(wheel)],
                           capture_output=True, text=True, timeout=300)
