@@ -194,20 +194,22 @@ def test_one_run_owns_an_output_directory(tmp_path):
             assert len(err.strip().splitlines()) == 1 and ("in use by another quadattitude run" in err or "already holds a sweep" in err), err
     rs = rows(out / "results.csv")
     assert sorted(int(r["episode"]) for r in rs) == list(range(8))
-    # a --resume while a sweep runs is refused, and the sweep's rows stay exactly once
+    # a --resume while another run owns the directory is refused, and the rows stay exactly
+    # once: this process holds the directory's lock, as a running sweep does (no long sweep
+    # needs to be caught mid-run)
+    from quadattitude.harness.lock import OutputLock
+
     out2 = tmp_path / "t"
-    # long enough (128 episodes of 20 s, 10 s or more) that the resume surely starts while it runs
-    long_args = ["sweep", "--delays", "0.05,0.1", "--inertia-scales", "0.8,0.9,1,1.1", "--initial", "random:8", "--horizon", "20",
-                 "--out", str(out2), "--quiet", "--jobs", "1"]
-    first = _cli(*long_args)
-    for _ in range(200):
-        if (out2 / "config.json").exists():
-            break
-        time.sleep(0.05)
-    second = _cli(*long_args, "--resume")
-    assert second.wait(timeout=300) == 2 and "in use by another quadattitude run" in second.stderr.read()
-    assert first.wait(timeout=300) == 0
-    assert sorted(int(r["episode"]) for r in rows(out2 / "results.csv")) == list(range(128))
+    small = ["sweep", "--delays", "0.05", "--inertia-scales", "1", "--initial", "random:2", "--horizon", "1", "--out", str(out2),
+             "--quiet", "--jobs", "1"]
+    assert _cli(*small).wait(timeout=300) == 0
+    before = (out2 / "results.csv").read_bytes()
+    with OutputLock(out2):
+        second = _cli(*small, "--resume")
+        assert second.wait(timeout=300) == 2 and "in use by another quadattitude run" in second.stderr.read()
+    assert (out2 / "results.csv").read_bytes() == before
+    assert _cli(*small, "--resume").wait(timeout=300) == 0  # released: the resume finds nothing to do
+    assert sorted(int(r["episode"]) for r in rows(out2 / "results.csv")) == [0, 1, 2, 3]
 
 
 @pytest.mark.slow
@@ -274,8 +276,8 @@ def _running(pid: int) -> bool:
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc and relies on PR_SET_PDEATHSIG")
 @pytest.mark.parametrize("start_method", ["fork", "spawn"])
 def test_workers_exit_when_the_sweep_is_killed(tmp_path, start_method):
-    p = _cli("sweep", "--delays", "0.05,0.1,0.15,0.2", "--initial", "random:4", "--horizon", "10", "--jobs", "2",
-             "--start-method", start_method, "--out", str(tmp_path / "s"), "--quiet")
+    grid = ["--delays", "0.05,0.1", "--inertia-scales", "0.9,1,1.1", "--initial", "random:4", "--horizon", "3", "--jobs", "2"]
+    p = _cli("sweep", *grid, "--start-method", start_method, "--out", str(tmp_path / "s"), "--quiet")
     workers: list[int] = []
     for _ in range(600):
         workers = _children(p.pid)
@@ -285,17 +287,19 @@ def test_workers_exit_when_the_sweep_is_killed(tmp_path, start_method):
     assert len(workers) >= 2, "the sweep did not start its workers"
     os.kill(p.pid, signal.SIGKILL)
     p.wait()
-    deadline = time.time() + 5
+    # PR_SET_PDEATHSIG signals them at once; the deadline only bounds a busy machine's scheduling
+    # (a worker that outlives its parent never exits, so a long deadline still catches one)
+    deadline = time.time() + 60
     alive = workers
     while alive and time.time() < deadline:
         time.sleep(0.05)
         alive = [w for w in workers if _running(w)]
     assert not alive, f"workers {alive} outlived their parent"
     # and the killed directory resumes to completion
-    r = subprocess.run([sys.executable, "-m", "quadattitude.cli", "sweep", "--delays", "0.05,0.1,0.15,0.2", "--initial", "random:4",
-                        "--horizon", "10", "--jobs", "2", "--out", str(tmp_path / "s"), "--quiet", "--resume"], capture_output=True, text=True, timeout=600)
+    r = subprocess.run([sys.executable, "-m", "quadattitude.cli", "sweep", *grid, "--out", str(tmp_path / "s"), "--quiet", "--resume"],
+                       capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
-    assert sorted(int(x["episode"]) for x in rows(tmp_path / "s" / "results.csv")) == list(range(2 * 4 * 7 * 4))
+    assert sorted(int(x["episode"]) for x in rows(tmp_path / "s" / "results.csv")) == list(range(2 * 2 * 3 * 4))
 
 
 def test_env_rewards_stay_finite_and_observations_inside_the_space():
