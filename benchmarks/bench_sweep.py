@@ -40,6 +40,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -220,11 +221,12 @@ def episode_wall() -> float:
     return time.perf_counter() - t0
 
 
-def against(other: str, repeat: int) -> None:
-    """The standard ``quadattitude sweep`` end to end, this checkout against ``other``
-    (``PYTHONPATH``, each run from its own directory, as ``bench_env.py --against``),
-    alternating, ``repeat`` pairs after one unmeasured run of each (kernels compiled), the
-    side that runs first alternating from pair to pair; then the predictor's ns likewise."""
+def against(other: str, repeat: int, only: Sequence[str] = ("standard", "large")) -> None:
+    """The sweeps of ``only`` (default: the standard one and the 2,100-episode one) end to
+    end, this checkout against ``other`` (``PYTHONPATH``, each run from its own directory, as
+    ``bench_env.py --against``), alternating, ``repeat`` pairs after one unmeasured run of each
+    (kernels compiled), the side that runs first alternating from pair to pair; then the
+    predictor's ns likewise."""
     here = str(Path(__file__).resolve().parents[1])
     sides = {"this checkout": here, other: str(Path(other).resolve())}
     envs = {}
@@ -233,17 +235,19 @@ def against(other: str, repeat: int) -> None:
         probe = subprocess.run([sys.executable, "-c", "import quadattitude; print(quadattitude.__file__)"],
                                env=envs[name], cwd=path, capture_output=True, text=True, check=True)
         assert probe.stdout.startswith(path), (probe.stdout, path)
-    walls: dict[str, list[float]] = {name: [] for name in sides}
+    workloads = [w for w in WORKLOADS if w.name in only]
+    walls: dict[tuple[str, str], list[float]] = {(w.name, name): [] for w in workloads for name in sides}
     with tempfile.TemporaryDirectory() as tmp:
-        for i in range(repeat + 1):
-            # which side runs first alternates: with one fixed order, this checkout against
-            # itself gave 0.79-0.88 in one pair, so the order may favour a side
-            for j, (name, path) in enumerate(list(sides.items())[:: 1 if i % 2 else -1]):
-                t0 = time.perf_counter()
-                subprocess.run([sys.executable, "-m", "quadattitude.cli", "sweep", "--quiet", "--out", str(Path(tmp) / f"run{i}-side{j}")],
-                               env=envs[name], cwd=path, check=True)
-                if i:
-                    walls[name].append(time.perf_counter() - t0)
+        for w in workloads:
+            for i in range(repeat + 1):
+                # which side runs first alternates: with one fixed order, this checkout against
+                # itself gave 0.79-0.88 in one pair, so the order may favour a side
+                for j, (name, path) in enumerate(list(sides.items())[:: 1 if i % 2 else -1]):
+                    t0 = time.perf_counter()
+                    subprocess.run([sys.executable, "-m", "quadattitude.cli", "sweep", *w.args, "--quiet",
+                                    "--out", str(Path(tmp) / f"{w.name}-run{i}-side{j}")], env=envs[name], cwd=path, check=True)
+                    if i:
+                        walls[(w.name, name)].append(time.perf_counter() - t0)
     # the predictor's ns per horizon step, in a fresh interpreter of each checkout, alternating
     code = (f"import sys; sys.path.insert(0, {str(Path(__file__).resolve().parent)!r}); import bench_sweep; "
             "print(bench_sweep.predictor_ns_per_step(1), bench_sweep.predictor_ns_per_step(8))")
@@ -253,28 +257,32 @@ def against(other: str, repeat: int) -> None:
             out = subprocess.run([sys.executable, "-c", code], env=envs[name], cwd=path, capture_output=True, text=True, check=True)
             one, eight = (float(x) for x in out.stdout.split()[-2:])
             ns[name].append((one, eight))
-    for name, v in walls.items():
-        print(f"{name}: standard sweep end to end {spread(v, '.3f')} s; predictor per horizon step "
-              f"{spread([x[0] for x in ns[name]], '.1f')} ns (one vehicle), {spread([x[1] for x in ns[name]], '.1f')} ns (batch of 8)")
     a, b = "this checkout", other
-    print(f"this / other, per pair: sweep {spread([x / y for x, y in zip(walls[a], walls[b])], '.3f')}; "
-          f"predictor one vehicle {spread([x[0] / y[0] for x, y in zip(ns[a], ns[b])], '.3f')}, "
+    for w in workloads:
+        for name in sides:
+            print(f"{name}: {w.name} sweep ({w.episodes} episodes) end to end {spread(walls[(w.name, name)], '.3f')} s")
+        print(f"this / other, per pair: {w.name} sweep {spread([x / y for x, y in zip(walls[(w.name, a)], walls[(w.name, b)])], '.3f')}"
+              " (target <= 1: no slower)")
+    for name in sides:
+        print(f"{name}: predictor per horizon step {spread([x[0] for x in ns[name]], '.1f')} ns (one vehicle), "
+              f"{spread([x[1] for x in ns[name]], '.1f')} ns (batch of 8)")
+    print(f"this / other, per pair: predictor one vehicle {spread([x[0] / y[0] for x, y in zip(ns[a], ns[b])], '.3f')}, "
           f"batch of 8 {spread([x[1] / y[1] for x, y in zip(ns[a], ns[b])], '.3f')}")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
-    ap.add_argument("--only", default=",".join(w.name for w in WORKLOADS), help="comma list of workloads")
+    ap.add_argument("--only", default=None, help="comma list of workloads (default: all; with --against: standard,large)")
     ap.add_argument("--against", default=None, metavar="DIR",
-                    help="instead: the standard sweep end to end, this checkout against the one in DIR (a git worktree), alternating")
+                    help="instead: the sweeps end to end, this checkout against the one in DIR (a git worktree), alternating")
     args = ap.parse_args()
-    if args.against:
-        return against(args.against, args.repeat)
-    names = [n for n in args.only.split(",") if n]
+    names = [n for n in (args.only or ("standard,large" if args.against else ",".join(w.name for w in WORKLOADS))).split(",") if n]
     unknown = set(names) - {w.name for w in WORKLOADS}
     if unknown:
         ap.error(f"--only: unknown workload(s) {', '.join(sorted(unknown))}")
+    if args.against:
+        return against(args.against, args.repeat, names)
     workloads = [w for w in WORKLOADS if w.name in names]
     ncpu = len(os.sched_getaffinity(0))
     from quadattitude.controllers import _kernels as controller_kernels

@@ -68,14 +68,14 @@ def suite_from_args(a: argparse.Namespace) -> Any:
 
 def run(a: argparse.Namespace) -> int:
     from ..harness.lock import OutputLock
+    from ..harness.sweep import check_output
 
     if a.resume and a.out is None:
         raise ValueError("--resume needs --out DIR, the directory of the bench run to finish")
     plugins = c.load_plugins(a)
     suite = suite_from_args(a)
     out = Path(a.out) if a.out else c.timestamped("bench")
-    if a.resume and not out.is_dir():
-        raise ValueError(f"--resume: {out} does not exist; nothing to resume")
+    check_output(out, a.resume, a.force, "bench run")
     executor, address, jobs = c.executor_choice(a)
     bars: dict[str, c.Progress] = {}
 
@@ -93,11 +93,11 @@ def run(a: argparse.Namespace) -> int:
 
 def _bench_and_report(a: argparse.Namespace, suite: Any, out: Path, plugins: Any, where: tuple[str, str | None, int | None],
                       bars: dict, progress: Any, t0: float) -> int:
-    from ..harness.bench import run_bench
+    from ..harness.bench import bench_in_held
 
     executor, address, jobs = where
     try:
-        card = run_bench(suite, out, tuned_paths=a.tuned, plugins=plugins, jobs=jobs, resume=a.resume, progress=progress,
+        card = bench_in_held(suite, out, tuned_paths=a.tuned, plugins=plugins, jobs=jobs, resume=a.resume, progress=progress,
                          force=a.force, notify=c.notice, executor=executor, ray_address=address, use_packaged=not a.untuned)
     finally:
         for bar in bars.values():

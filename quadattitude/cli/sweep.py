@@ -63,7 +63,7 @@ def run(a: argparse.Namespace) -> int:
     from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R
     from ..harness.grid import parse_inertia_scales, parse_initial, parse_numbers, parse_set
     from ..harness.lock import OutputLock
-    from ..harness.sweep import SweepConfig
+    from ..harness.sweep import SweepConfig, check_output
 
     if a.resume and a.out is None:
         raise ValueError("--resume needs --out DIR, the directory of the sweep to finish")
@@ -90,9 +90,8 @@ def run(a: argparse.Namespace) -> int:
     config.validate()
     out = Path(a.out) if a.out else c.timestamped("sweep")
     executor, address, jobs = c.executor_choice(a)
+    check_output(out, a.resume, a.force)
     bar = c.Progress("sweep", a.quiet)
-    if a.resume and not out.is_dir():
-        raise ValueError(f"--resume: {out} does not exist; nothing to resume")
     t0 = time.perf_counter()
     with OutputLock(out):  # held until the reports are written, not only while episodes run
         return _sweep_and_report(a, config, out, (executor, address, jobs), bar, t0)
@@ -101,11 +100,11 @@ def run(a: argparse.Namespace) -> int:
 def _sweep_and_report(a: argparse.Namespace, config: Any, out: Path, where: tuple[str, str | None, int | None], bar: c.Progress, t0: float) -> int:
     from ..harness.report import scenario_summary, settling_tables, tables_markdown
     from ..harness.store import iter_results
-    from ..harness.sweep import sweep_into
+    from ..harness.sweep import sweep_in_held
 
     try:
         executor, address, jobs = where
-        csv_path = sweep_into(config, out, jobs=jobs, resume=a.resume, progress=bar, while_waiting=_load_plotting,
+        csv_path = sweep_in_held(config, out, jobs=jobs, resume=a.resume, progress=bar, while_waiting=_load_plotting,
                               start_method=a.start_method, force=a.force, notify=c.notice, executor=executor, ray_address=address)
     finally:
         bar.close()

@@ -32,10 +32,11 @@ from .scorecard import ScoreCard, score_card
 from .lock import OutputLock, SweepRefused
 from .store import _differences, _versions
 from .suites import DEFAULT_SUITE, MAX_BENCH_EPISODES, SUITES, BenchSuite, packaged_tuned
-from .sweep import SweepConfig, run_sweep
+from .store import read_results
+from .sweep import SweepConfig, check_output, sweep_in_held
 from .tuned import load_tuned
 
-__all__ = ["BenchSuite", "SUITES", "DEFAULT_SUITE", "run_bench", "bench_configs", "MAX_BENCH_EPISODES", "packaged_tuned"]
+__all__ = ["BenchSuite", "SUITES", "DEFAULT_SUITE", "run_bench", "bench_in_held", "bench_configs", "MAX_BENCH_EPISODES", "packaged_tuned"]
 
 def _tuned_by_scenario(
     paths: Sequence[str], suite: BenchSuite, packaged: Sequence[str] = (),
@@ -129,16 +130,39 @@ def run_bench(
     through one connection for the whole run. ``use_packaged``: the suite's own tuned files
     (False: every entry without a ``--tuned`` file runs with its defaults).
     """
-    suite.validate()
     out = Path(out_dir)
-    if resume and force:
-        raise ValueError("--resume and --force contradict each other: finish the bench run in --out, or replace it")
+    check_output(out, resume, force, "bench run")
+    with OutputLock(out):
+        return bench_in_held(suite, out, tuned_paths=tuned_paths, plugins=plugins, jobs=jobs, resume=resume, progress=progress,
+                             start_method=start_method, force=force, notify=notify, executor=executor, ray_address=ray_address,
+                             use_packaged=use_packaged)
+
+
+def bench_in_held(
+    suite: BenchSuite,
+    out: Path,
+    *,
+    tuned_paths: Sequence[str] = (),
+    plugins: Sequence[str] = (),
+    jobs: int | None = 1,
+    resume: bool = False,
+    progress: Callable[[str, int, int], None] | None = None,
+    start_method: str = "fork",
+    force: bool = False,
+    notify: Callable[[str], None] | None = None,
+    executor: str = "local",
+    ray_address: str | None = None,
+    use_packaged: bool = True,
+) -> ScoreCard:
+    """:func:`run_bench` for a caller that checked the directory (:func:`~quadattitude.harness.sweep.check_output`)
+    and holds ``out``'s :class:`~quadattitude.harness.lock.OutputLock` (the ``bench`` command,
+    until the card's files are written)."""
+    suite.validate()
     configs = bench_configs(suite, tuned_paths, plugins, use_packaged)
     for config, _ in configs.values():
         config.validate()
     with contextlib.ExitStack() as locks:
-        # the run's directory and every scenario's sweep stay ours until the card is scored
-        locks.enter_context(OutputLock(out))
+        # every scenario's sweep stays ours until the card is scored
         if executor == "ray":
             from ..runner.ray import ray_session
 
@@ -190,8 +214,10 @@ def _run_locked(
     for name, (config, sources) in configs.items():
         sub = out / name
         tick = None if progress is None else (lambda d, t, _n=name: progress(_n, d, t))
-        part = run_sweep(config, sub, jobs=jobs, resume=resume and existed[name], progress=tick, start_method=start_method,
-                         force=force, notify=notify, executor=where[0], ray_address=where[1])
+        # validated above, its directory locked: the sweep runs in it without checking or locking again
+        csv_path = sweep_in_held(config, sub, jobs=jobs, resume=resume and existed[name], progress=tick, start_method=start_method,
+                                 force=force, notify=notify, executor=where[0], ray_address=where[1])
+        part = sorted(read_results(csv_path), key=lambda r: int(r["episode"]))
         rows.extend(part)
         for c in suite.controllers:
             for d in {float(r["delay"]) for r in part}:

@@ -18,24 +18,18 @@ class OutputLock:
     directory itself, released when the run ends or its process dies (no lock file is left).
 
     Entering creates the directory if needed; a second run on the same directory is refused
-    (``SweepRefused``) at once. A directory this lock created is removed again when the run
-    is refused before writing anything into it. Re-entrant within a process: the CLI holds
-    it around a sweep and its reports, and the sweep's own entry does not lock again.
+    (``SweepRefused``) at once, from another process or this one: a run takes it once (the
+    command around its run and reports; the library entry points otherwise). A directory this
+    lock created is removed again when the run is refused before writing anything into it.
     """
 
     def __init__(self, path: Path, option: str = "--out") -> None:
         self.path = Path(path)
         self.option = option
         self._fd: int | None = None
-        self._key = ""
         self.created = False
 
     def __enter__(self) -> OutputLock:
-        key = os.path.realpath(self.path)
-        if key in _HELD_PATHS:  # this process already owns it (the CLI around a sweep): re-enter
-            _HELD_PATHS[key][1] += 1
-            self._key = key
-            return self
         if self.path.exists() and not self.path.is_dir():
             raise SweepRefused(f"{self.option} {self.path} exists and is not a directory")
         self.created = not self.path.exists()
@@ -50,18 +44,10 @@ class OutputLock:
             os.close(fd)
             raise SweepRefused(f"{self.option} {self.path} is in use by another quadattitude run; wait for it or choose another {self.option}") from None
         self._fd = fd
-        self._key = os.path.realpath(self.path)
         _HELD_LOCKS.add(fd)
-        _HELD_PATHS[self._key] = [fd, 1]
         return self
 
     def __exit__(self, exc_type: object, exc: object, tb: object) -> None:
-        held = _HELD_PATHS.get(self._key)
-        if held is not None:
-            held[1] -= 1
-            if held[1] > 0:
-                return
-            del _HELD_PATHS[self._key]
         if self._fd is not None:
             _HELD_LOCKS.discard(self._fd)
             os.close(self._fd)  # releases the lock
@@ -76,8 +62,6 @@ class OutputLock:
 #: Lock descriptors this process holds; forked workers close their copies (which does not
 #: release the parent's lock).
 _HELD_LOCKS: set[int] = set()
-#: realpath -> [descriptor, depth] of the directories this process owns (re-entrant).
-_HELD_PATHS: dict[str, list[int]] = {}
 
 
 def close_inherited_locks() -> None:
@@ -89,7 +73,6 @@ def close_inherited_locks() -> None:
         except OSError:
             pass
     _HELD_LOCKS.clear()
-    _HELD_PATHS.clear()
 
 
 if hasattr(os, "register_at_fork"):

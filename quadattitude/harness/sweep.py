@@ -35,6 +35,8 @@ __all__ = [
     "episodes",
     "run_sweep",
     "sweep_into",
+    "sweep_in_held",
+    "check_output",
     "read_results",
     "SweepRefused",
 ]
@@ -129,7 +131,7 @@ def sweep_into(
     the episodes missing from it (damaged lines are set aside and their episodes run
     again; ``notify(message)`` says so). ``force=True`` replaces a sweep or files of the
     same names already in ``out_dir``. One run owns ``out_dir`` at a time
-    (:class:`~quadattitude.harness.store.OutputLock`). ``executor`` runs the batches
+    (:class:`~quadattitude.harness.lock.OutputLock`). ``executor`` runs the batches
     (default: in this process for ``jobs=1``, else a process pool of ``jobs`` workers with
     ``start_method``): an :class:`~quadattitude.runner.Executor`, or its name,
     ``"local"`` or ``"ray"`` (Ray tasks at ``ray_address``, with ``jobs`` workers; see
@@ -138,6 +140,39 @@ def sweep_into(
     (the CLI loads matplotlib there).
     """
     config.validate()
+    out = Path(out_dir)
+    check_output(out, resume, force)
+    with OutputLock(out):
+        return sweep_in_held(config, out, jobs=jobs, resume=resume, progress=progress, while_waiting=while_waiting, executor=executor,
+                             start_method=start_method, force=force, notify=notify, ray_address=ray_address)
+
+
+def check_output(out: Path, resume: bool, force: bool, what: str = "sweep") -> None:
+    """Refuse (before anything is locked or written) ``--resume`` with ``--force``, and a
+    ``--resume`` of a directory that does not exist."""
+    if resume and force:
+        raise ValueError(f"--resume and --force contradict each other: finish the {what} in --out, or replace it")
+    if resume and not Path(out).is_dir():
+        raise SweepRefused(f"--resume: {out} does not exist; nothing to resume")
+
+
+def sweep_in_held(
+    config: SweepConfig,
+    out: Path,
+    *,
+    jobs: int | None = 1,
+    resume: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+    while_waiting: Callable[[], None] | None = None,
+    executor: Executor | str | None = None,
+    start_method: str = "fork",
+    force: bool = False,
+    notify: Callable[[str], None] | None = None,
+    ray_address: str | None = None,
+) -> Path:
+    """:func:`sweep_into` for a caller that has validated ``config``, checked the directory
+    (:func:`check_output`) and holds ``out``'s :class:`~quadattitude.harness.lock.OutputLock`
+    (the ``sweep`` command, which keeps it until its reports are written; a bench run)."""
     jobs = None if jobs is None else _validate.positive_int(jobs, "--jobs")
     if isinstance(executor, str):
         from ..runner.executors import EXECUTORS
@@ -148,13 +183,7 @@ def sweep_into(
             from ..runner.ray import require_ray
 
             require_ray()  # before anything is written
-    out = Path(out_dir)
-    if resume and force:
-        raise ValueError("--resume and --force contradict each other: finish the sweep in --out, or replace it")
-    if resume and not out.is_dir():
-        raise SweepRefused(f"--resume: {out} does not exist; nothing to resume")
-    with OutputLock(out):
-        return _run_locked(config, out, jobs, resume, progress, while_waiting, executor, start_method, force, notify, ray_address)
+    return _run_locked(config, Path(out), jobs, resume, progress, while_waiting, executor, start_method, force, notify, ray_address)
 
 
 def _belongs(all_eps: Sequence[Episode], config: SweepConfig) -> Callable[[dict[str, str]], str | None]:
