@@ -37,8 +37,9 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 def _load_plotting() -> None:
-    """Import matplotlib and load its fonts: done while sweep workers compute."""
-    from ..plots import warm_up
+    """Import matplotlib, the heatmap's module and the fonts: done while sweep workers compute
+    (the figures load lazily, so the heatmap is imported here by name)."""
+    from ..plots import plot_settling_heatmaps, warm_up  # noqa: F401  (loaded now, drawn after the sweep)
 
     warm_up()
 
