@@ -27,7 +27,7 @@ The ``margin`` command is ``quadattitude.cli.margin``.
 
 Importing this package is cheap: the names below are loaded from their submodule on first
 use (PEP 562), so neither the simulator nor matplotlib is imported until needed, and
-``quadattitude`` itself, which imports :func:`lee_delay_margin`, loads only ``margins``.
+``quadattitude`` itself, which imports :func:`~quadattitude.lee_delay_margin`, loads only ``margins``.
 """
 
 from __future__ import annotations

@@ -1,10 +1,9 @@
 """The runner: one episode pipeline under every study, and the executors it runs on.
 
-:mod:`~quadattitude.runner.episodes` describes an episode (:class:`Episode`), cuts a study's
-episodes into lockstep batches with one rule and bound (:func:`plan_batches`,
-:data:`MAX_BATCH`) and runs them (:func:`run_episodes`) in this process or on an executor
-(:mod:`~quadattitude.runner.executors`: a local process pool; :mod:`~quadattitude.runner.ray`:
-Ray tasks, found by name). The studies (:mod:`quadattitude.harness`,
+``runner.episodes`` describes an episode (:class:`Episode`), cuts a study's episodes into
+lockstep batches with one rule and bound (:func:`plan_batches`, ``MAX_BATCH`` = 64) and runs
+them (:func:`run_episodes`) in this process or on an executor (``runner.executors``: a local
+process pool; ``runner.ray``: Ray tasks, found by name). The studies (:mod:`quadattitude.harness`,
 :mod:`quadattitude.analysis`) sit above it and never import each other.
 """
 

@@ -6,8 +6,8 @@ grid, inertia scale, start, the id of its random streams, the world it runs in) 
 them to :func:`run_episodes`, which
 
 1. cuts them into lockstep batches with one rule (:func:`plan_batches`, at most
-   :data:`MAX_BATCH` episodes each, one world per batch);
-2. runs each batch in this process or on an executor (:mod:`quadattitude.runner.executors`)
+   ``MAX_BATCH`` episodes each, one world per batch);
+2. runs each batch in this process or on an executor (``runner.executors``)
    started with the :class:`EpisodesJob`: one world becomes its plants and its run terms
    (:meth:`~quadattitude.plant.Scenario.plant_for`, :meth:`~quadattitude.plant.Scenario.run_terms`)
    in :func:`run_episode_batch` and nowhere else;
@@ -145,7 +145,7 @@ def prepare_worker(plugins: Sequence[str], specs: Sequence[ControllerSpec]) -> N
 
 @dataclass(frozen=True)
 class EpisodesJob:
-    """The :class:`~quadattitude.runner.executors.BatchJob` of :class:`EpisodeBatch` es: it
+    """The :class:`~quadattitude.runner.BatchJob` of :class:`EpisodeBatch` es: it
     carries the controllers' specs, so a worker started with ``spawn`` knows controllers
     registered at run time, and the plugins that register them."""
 
@@ -168,7 +168,7 @@ def plan_batches(episodes: Sequence[Episode], workers: int, max_batch: int = MAX
 
     At least ``workers`` batches (fewer only when there are fewer episodes). Episodes of a
     delay-compensating controller go in pieces of one cell (controller, options, D_hat), up
-    to :data:`LANES` long, so that a piece fills one vector block of the predictor with a
+    to ``LANES`` long, so that a piece fills one vector block of the predictor with a
     single horizon; pieces are dealt longest horizon first to the batch with the least
     horizon work (LPT). The other episodes are then dealt round-robin in order of
     (controller, options, delay), so that similar ones spread evenly, which balances physics
@@ -222,9 +222,9 @@ def run_episodes(
     """The metrics of ``episodes`` by key, run in this process or on ``executor`` (started
     with an :class:`EpisodesJob`, see :func:`episode_executor`).
 
-    ``worlds`` maps each episode's ``scenario`` to its world (one :class:`Scenario`: every
+    ``worlds`` maps each episode's ``scenario`` to its world (one :class:`~quadattitude.plant.Scenario`: every
     episode runs there). ``options`` are the controllers' options by name, ``stream`` the
-    random stream of every episode's noise (:func:`~quadattitude.plant.params.episode_seed`),
+    random stream of every episode's noise (:func:`~quadattitude.plant.episode_seed`),
     ``base_plant`` the plant an inertia scale multiplies (default ``PlantParams()``), ``rank``
     the order of the controllers in a batch. ``done(n, total)`` counts episodes finished,
     ``on_batch(BatchDone)`` gets each batch as it finishes, ``tick(steps)`` counts control
@@ -273,7 +273,7 @@ def episode_executor(
     """An executor started with the :class:`EpisodesJob` of ``controllers`` (and the
     ``plugins`` that register them), closed on exit; None (run in this process) for one
     local job. Pass it as ``executor=`` to :func:`run_episodes` and the studies
-    (:func:`~quadattitude.harness.tune.tune`, :func:`~quadattitude.analysis.monte_carlo`,
+    (``harness.tune.tune``, :func:`~quadattitude.analysis.monte_carlo`,
     the robustness maps); ``max_batches`` caps the workers (never more than batches)."""
     if kind == "local" and (jobs or 0) == 1:
         yield None

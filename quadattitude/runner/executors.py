@@ -12,15 +12,15 @@ result as it arrives, in any order.
   controllers' specs and the ``--plugin`` modules) is sent to every worker, so controllers
   registered at run time, by a plugin or by an entry point all reach it.
 
-* :class:`~quadattitude.runner.ray.RayExecutor`: Ray tasks on a cluster (``--executor
-  ray``, the extra ``quadattitude[ray]``), found by name in :data:`EXECUTORS`: this module
+* ``runner.ray.RayExecutor``: Ray tasks on a cluster (``--executor
+  ray``, the extra ``quadattitude[ray]``), found by name in ``EXECUTORS``: this module
   does not import it.
 
 A new executor is one class with ``workers``, ``start``, ``run`` and ``close``; ``run`` may
 be called several times between ``start`` and ``close`` (a tune runs one call per CMA-ES
 generation). A job's result is whatever it returns for a batch (the runner's: a
-:class:`~quadattitude.runner.episodes.BatchDone`). A new executor kind is one entry of
-:data:`EXECUTORS`, ``"module:Class"`` with the constructor of :class:`~quadattitude.runner.ray.RayExecutor`.
+:class:`~quadattitude.runner.BatchDone`). A new executor kind is one entry of
+``EXECUTORS``, ``"module:Class"`` with the constructor of ``runner.ray.RayExecutor``.
 """
 
 from __future__ import annotations
@@ -256,8 +256,8 @@ def make_executor(
     ``"local"``: :class:`InProcess` for one job (or one batch), else a :class:`ProcessPool`
     of at most ``jobs`` workers and at most ``available_cores()`` (the episodes are
     CPU-bound; more processes only add start-up and switching, and the rows do not depend on
-    the count). Any other kind (``"ray"``: :class:`~quadattitude.runner.ray.RayExecutor`) is
-    its class from :data:`EXECUTORS`, at ``ray_address`` with ``jobs`` workers (default: the
+    the count). Any other kind (``"ray"``: ``runner.ray.RayExecutor``) is
+    its class from ``EXECUTORS``, at ``ray_address`` with ``jobs`` workers (default: the
     cluster's CPUs).
     """
     if kind not in EXECUTORS:

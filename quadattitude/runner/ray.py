@@ -1,7 +1,7 @@
 """The Ray executor: the batches of a sweep, a bench, a tune or a margin map as Ray tasks.
 
 Install with ``pip install "quadattitude[ray]"``. Each Ray task runs one batch through the
-same batched simulator as the local executors (:class:`~quadattitude.runner.executors.BatchJob`);
+same batched simulator as the local executors (:class:`~quadattitude.runner.BatchJob`);
 the driver keeps everything else: the durable fsync'd CSV, ``--resume`` and the progress bar.
 At most ``workers`` tasks are in flight (``--jobs N``: N at once; default: the cluster's
 CPUs) and results are taken as tasks finish, so the driver's memory does not grow with

@@ -1,4 +1,4 @@
-"""One episode of the delayed closed loop: :func:`simulate` and its :class:`Trajectory`.
+"""One episode of the delayed closed loop: :func:`~quadattitude.simulate` and its :class:`~quadattitude.Trajectory`.
 
 :func:`~quadattitude.simulate` is :func:`~quadattitude.run_batch` (:mod:`quadattitude.sim.loop`)
 for a batch of one, with the full trajectory recorded: eq. (1), ``I Omega' = -Omega x I
@@ -64,7 +64,7 @@ class Trajectory:
         return np.degrees(attitude_error_angle(self.R))
 
     def metrics(self) -> EpisodeMetrics:
-        """Convergence, settling time, effort, ... (see :mod:`quadattitude.metrics`)."""
+        """Convergence, settling time, effort, ... (see :mod:`quadattitude.sim.metrics`)."""
         return episode_metrics(
             self.t, self.R, self.omega, self.torque_applied, self.control_dt, self.diverged, self.reason,
             success_angle_deg=self.success_band[0], success_rate=self.success_band[1], saturated_steps=self.saturated_steps,

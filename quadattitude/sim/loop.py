@@ -61,7 +61,7 @@ class BatchResult:
     success_band: tuple[float, float] = (1.0, 0.01)
     #: (B,) control periods in which any actuator of the row was at its limit
     saturated_steps: NDArray[np.int64] | None = None
-    #: the settling rule (:mod:`quadattitude.metrics`): None, to the end; W, a dwell of W s
+    #: the settling rule (:mod:`quadattitude.sim.metrics`): None, to the end; W, a dwell of W s
     success_dwell_s: float | None = None
 
     def metrics(self, b: int) -> EpisodeMetrics:
@@ -213,11 +213,11 @@ def run_batch(
         (angle in deg, rate in rad/s) within which the metrics count an episode as settled.
     delay_process
         ``(delay_min_s, delay_max_s, delay_hold_prob)``: the true lag varies around ``delay``
-        (a :class:`~quadattitude.delay.JitterDelayLine`, drawing from a child of each row's
+        (a :class:`~quadattitude.sim.delay.JitterDelayLine`, drawing from a child of each row's
         seed); ``delay`` stays what the controllers are told. None: the FIFO delay.
     success_dwell_s
         The settling rule: None, in the band to the end; W, the first dwell of W s
-        (:mod:`quadattitude.metrics`).
+        (:mod:`quadattitude.sim.metrics`).
     """
     R0 = np.asarray(R0, dtype=float)
     B = len(R0)
