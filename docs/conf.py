@@ -73,7 +73,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 # the module that assigns it; autodoc reads comments only from the module it documents. Copy
 # each re-exported constant's comment into the analyzer of the package that re-exports it.
 _REEXPORTING = ("quadattitude", "quadattitude.controllers", "quadattitude.plant", "quadattitude.env",
-                "quadattitude.harness", "quadattitude.analysis", "quadattitude.model")
+                "quadattitude.harness", "quadattitude.runner", "quadattitude.sim", "quadattitude.analysis", "quadattitude.model")
 
 
 def _assignment_comment(modname: str, name: str, depth: int = 0) -> list[str] | None:
