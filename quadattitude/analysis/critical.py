@@ -15,7 +15,7 @@ from ..controllers import DEFAULT_K_OMEGA, DEFAULT_K_R, Controller, Lee
 from ..model import CONTROL_DT, PAPER_INERTIA
 from ..sim.loop import run_batch
 from ..so3 import exp_so3
-from ..runner import MAX_BATCH
+from ..runner import MAX_BATCH as _RUNNER_BATCH
 from . import checks
 from ._common import AXIS_NAMES, ProgressCallback, _axis, _check_points, _gain_pair, _plain
 from ._search import _Side, _search
@@ -23,6 +23,11 @@ from .envelope import SKIP_PERIODS, envelope_growth_rate
 from .margins import crossover_frequency, lee_delay_margin
 
 __all__ = ["CriticalDelay", "critical_delay", "critical_delays"]
+
+#: Episodes per :func:`~quadattitude.run_batch` call at most: this study records whole
+#: trajectories (3 doubles per episode and sample), so its bound is memory's, not the runner's
+#: (whose batches return metrics only).
+TRAJECTORY_BATCH: int = 4 * _RUNNER_BATCH
 
 #: Initial rotation (deg) about one body axis for the critical-delay experiment: small
 #: enough that e_R = sin(theta) is linear to 0.13 %, large enough to stay far above noise.
@@ -134,8 +139,8 @@ def _lee_rates(specs: list[_AxisSpec], points: list[tuple[int, int]], amplitude_
     for p in todo:
         by_horizon.setdefault(specs[p[0]].horizon_s, []).append(p)
     for horizon, pts in sorted(by_horizon.items()):
-        for start in range(0, len(pts), MAX_BATCH):
-            chunk = pts[start : start + MAX_BATCH]
+        for start in range(0, len(pts), TRAJECTORY_BATCH):
+            chunk = pts[start : start + TRAJECTORY_BATCH]
             n = _validate.horizon_steps(horizon, control_dt)
             groups: list[tuple[Controller, range]] = []
             probes = []
