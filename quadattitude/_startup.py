@@ -5,7 +5,7 @@ about 2e5 long-lived container objects. CPython's cyclic collector is triggered 
 allocations, and each full collection walks every tracked object, so while those objects
 are being created it runs over an ever larger heap for nothing: none of them is garbage.
 At interpreter exit its final collections walk them all once more. ``python
-benchmarks/bench_sweep.py`` gives the fixed costs of a command: with :func:`freeze_for_exit`
+benchmarks/perf_sweep.py`` gives the fixed costs of a command: with :func:`freeze_for_exit`
 the interpreter's start and exit take about 0.07 s, against 0.35-0.37 s without it; the
 saving of the pauses is smaller and is not measured apart.
 

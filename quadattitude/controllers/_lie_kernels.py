@@ -19,7 +19,7 @@ use_packaged_cache()  # before the first @njit(cache=True)
 #: add into one FMA (one rounding instead of two), nothing else; NaN and infinity keep their
 #: IEEE meaning, so a diverging state stays detectable. A prediction then differs from the
 #: unfused arithmetic by rounding (~1e-16), and a horizon step runs about 1.4x faster for
-#: one vehicle and 1.2x per vehicle in a batch of 8 (``benchmarks/bench_sweep.py --against``). Lee's law kappa is not fused:
+#: one vehicle and 1.2x per vehicle in a batch of 8 (``benchmarks/perf_sweep.py --against``). Lee's law kappa is not fused:
 #: it is cheap, and unfused Lee episodes are the plain IEEE arithmetic of eq. (2).
 _CONTRACT = {"contract"}
 

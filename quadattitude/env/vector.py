@@ -37,7 +37,7 @@ from .wrappers import ControlPeriod, InputDelay
 
 __all__ = ["AttitudeVectorEnv", "MAX_NUM_ENVS", "make_attitude_vector_env"]
 
-#: The largest ``num_envs``. ``benchmarks/bench_env.py --vector`` measures about 6 KB and, at
+#: The largest ``num_envs``. ``benchmarks/perf_env.py --vector`` measures about 6 KB and, at
 #: 1024 sub-envs, about 170k sub-env steps/s on two cores: 65,536 sub-envs would take some
 #: 0.4 GB and 0.4 s a step, a batch better split across processes.
 MAX_NUM_ENVS: int = 65_536

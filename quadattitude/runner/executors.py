@@ -176,7 +176,7 @@ class ProcessPool:
         a no-op. Around that fork the parent's objects are frozen out of the cyclic collector
         (``gc.freeze``, then ``gc.unfreeze`` in the parent: CPython's recipe for fork): the
         workers' collections then never write to the pages they share with the parent, which
-        would copy those pages into every worker (``benchmarks/bench_memory.py``).
+        would copy those pages into every worker (``benchmarks/perf_memory.py``).
         """
         ctx = mp.get_context(self.start_method)
         self._counter = ctx.Value("q", 0)

@@ -1,6 +1,6 @@
 """Scale-out figures: a Monte Carlo sweep on the local process pool and on Ray, same cores.
 
-    python benchmarks/bench_ray.py [--repeat 5] [--initial random:25] [--horizon 2]
+    python benchmarks/perf_ray.py [--repeat 5] [--initial random:25] [--horizon 2]
 
 The sweep is the standard grid (lee, predictor x 6 delays x 7 inertia scales) from
 ``--initial random:25`` starts with a 2 s horizon: 2,100 episodes, about 4 million physics
@@ -71,7 +71,7 @@ def run_once(tmp: Path, executor: str, jobs: int, address: str | None, initial: 
     res = subprocess.run([sys.executable, "-c", CHILD, str(out / "s"), executor, str(jobs), address or "-", initial, str(horizon)],
                          capture_output=True, text=True, check=False, env=dict(os.environ, **LOOPBACK))
     if res.returncode != 0:
-        raise SystemExit(f"bench_ray: the {executor} run failed: {res.stderr.strip().splitlines()[-1:]}")
+        raise SystemExit(f"perf_ray: the {executor} run failed: {res.stderr.strip().splitlines()[-1:]}")
     shutil.rmtree(out)
     return json.loads(res.stdout.strip().splitlines()[-1])
 
@@ -83,10 +83,10 @@ def main() -> int:
     p.add_argument("--horizon", type=float, default=2.0)
     a = p.parse_args()
     if shutil.which("ray") is None:
-        print('bench_ray: needs Ray (pip install ".[ray]")', file=sys.stderr)
+        print('perf_ray: needs Ray (pip install ".[ray]")', file=sys.stderr)
         return 2
     port = _free_port()
-    tmp = Path(tempfile.mkdtemp(prefix="bench_ray-"))
+    tmp = Path(tempfile.mkdtemp(prefix="perf_ray-"))
     env = dict(os.environ, RAY_USAGE_STATS_ENABLED="0", **LOOPBACK)
     subprocess.run(["ray", "start", "--head", "--num-cpus=2", "--include-dashboard=false", "--node-ip-address=127.0.0.1",
                     f"--port={port}", f"--temp-dir={tmp / 'ray'}", "--disable-usage-stats"], check=True, capture_output=True, env=env)

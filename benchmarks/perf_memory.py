@@ -1,6 +1,6 @@
 """Peak memory of a 100,000-episode sweep against a 1,000-episode one.
 
-    python benchmarks/bench_memory.py [--repeat 5] [--jobs 2]
+    python benchmarks/perf_memory.py [--repeat 5] [--jobs 2]
 
 Runs ``quadattitude sweep --initial random:N --horizon 0.02`` as a subprocess for N = 12
 (84 x 12 = 1,008 episodes) and N = 1200 (100,800 episodes), alternating, ``--repeat`` times.
@@ -71,7 +71,7 @@ def peak_memory(n_initial: int, out: Path, jobs: int) -> tuple[float, float, int
         time.sleep(0.02)
     wall = time.perf_counter() - t0
     if proc.returncode != 0:
-        sys.exit(f"bench_memory: {' '.join(cmd)} exited with {proc.returncode}")
+        sys.exit(f"perf_memory: {' '.join(cmd)} exited with {proc.returncode}")
     with open(out / "results.csv") as fh:
         rows = sum(1 for _ in fh) - 1
     return peak / 1024, wall, rows

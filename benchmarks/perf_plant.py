@@ -1,6 +1,6 @@
 """Cost of the plant layer per control step, against a bare ``mujoco.batch.Batch`` loop, in one run.
 
-    python benchmarks/bench_plant.py [--repeat 7] [--steps 2000]
+    python benchmarks/perf_plant.py [--repeat 7] [--steps 2000]
 
 For batch sizes 1, 8 and 64 it times, alternately in the same process,
 

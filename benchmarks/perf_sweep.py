@@ -1,7 +1,7 @@
 """Speed of the harness against the physics engine's own speed, measured in one run.
 
-    python benchmarks/bench_sweep.py [--repeat 5] [--only standard,large,realistic]
-    python benchmarks/bench_sweep.py --against DIR [--repeat 5]   # before/after, end to end
+    python benchmarks/perf_sweep.py [--repeat 5] [--only standard,large,realistic]
+    python benchmarks/perf_sweep.py --against DIR [--repeat 5]   # before/after, end to end
 
 For each workload, ``--repeat`` times, alternating so that both see the same load:
 
@@ -224,7 +224,7 @@ def episode_wall() -> float:
 def against(other: str, repeat: int, only: Sequence[str] = ("standard", "large")) -> None:
     """The sweeps of ``only`` (default: the standard one and the 2,100-episode one) end to
     end, this checkout against ``other`` (``PYTHONPATH``, each run from its own directory, as
-    ``bench_env.py --against``), alternating, ``repeat`` pairs after one unmeasured run of each
+    ``perf_env.py --against``), alternating, ``repeat`` pairs after one unmeasured run of each
     (kernels compiled), the side that runs first alternating from pair to pair; then the
     predictor's ns likewise."""
     here = str(Path(__file__).resolve().parents[1])
@@ -249,8 +249,8 @@ def against(other: str, repeat: int, only: Sequence[str] = ("standard", "large")
                     if i:
                         walls[(w.name, name)].append(time.perf_counter() - t0)
     # the predictor's ns per horizon step, in a fresh interpreter of each checkout, alternating
-    code = (f"import sys; sys.path.insert(0, {str(Path(__file__).resolve().parent)!r}); import bench_sweep; "
-            "print(bench_sweep.predictor_ns_per_step(1), bench_sweep.predictor_ns_per_step(8))")
+    code = (f"import sys; sys.path.insert(0, {str(Path(__file__).resolve().parent)!r}); import perf_sweep; "
+            "print(perf_sweep.predictor_ns_per_step(1), perf_sweep.predictor_ns_per_step(8))")
     ns: dict[str, list[tuple[float, float]]] = {name: [] for name in sides}
     for i in range(repeat):
         for name, path in list(sides.items())[:: -1 if i % 2 else 1]:

@@ -1,6 +1,6 @@
 """The first run after a fresh install, and runs from a read-only install, against a warm run.
 
-    python benchmarks/bench_startup.py [--repeat 5]
+    python benchmarks/perf_startup.py [--repeat 5]
 
 Builds this checkout's wheel twice from a clean copy, as ``pip install .`` does: as shipped (the build hook
 compiles the numba kernels into it, ``hatch_build.py``) and, as the baseline measured in the
@@ -42,7 +42,7 @@ def spread(xs: list[float], fmt: str = ".2f") -> str:
 def run(cmd: list[str], **kw) -> subprocess.CompletedProcess:
     proc = subprocess.run(cmd, capture_output=True, text=True, **kw)
     if proc.returncode != 0:
-        sys.exit(f"bench_startup: {' '.join(cmd[:4])} ... failed:\n{proc.stderr[-3000:]}")
+        sys.exit(f"perf_startup: {' '.join(cmd[:4])} ... failed:\n{proc.stderr[-3000:]}")
     return proc
 
 

@@ -1,6 +1,6 @@
 """Gymnasium env speed against a bare ``mj_step`` loop, and sync vs async vector envs.
 
-    python benchmarks/bench_env.py [--repeat 5] [--steps 20000]
+    python benchmarks/perf_env.py [--repeat 5] [--steps 20000]
 
 Prints, each the median [min, max] of ``--repeat`` runs, in one process, alternating:
 
@@ -171,7 +171,7 @@ def vector_table(repeat: int) -> int:
     for n in (256, 1024, 4096):
         out = subprocess.run([sys.executable, "-c", MEMORY, str(n)], capture_output=True, text=True)
         if out.returncode != 0:
-            raise SystemExit(f"bench_env: memory at N = {n}: {out.stderr.strip().splitlines()[-1:]}")
+            raise SystemExit(f"perf_env: memory at N = {n}: {out.stderr.strip().splitlines()[-1:]}")
         used = int(out.stdout.strip().splitlines()[-1])
         per.append(used / n)
         print(f"  N = {n}: {used / 2**20:.0f} MB, {used / n / 1024:.0f} KB per sub-env" + (" (target <= 2048 MB)" if n == 4096 else ""))
@@ -211,10 +211,10 @@ def step_costs(n: int) -> dict[str, float]:
 ONE_ENV = """
 import sys
 sys.path.insert(0, {bench!r})
-import bench_env, quadattitude
+import perf_env, quadattitude
 assert quadattitude.__file__.startswith(sys.argv[1]), (quadattitude.__file__, sys.argv[1])
-bench_env.env_rate(bench_env.ENV_ID, 500)  # kernels loaded (or compiled) outside the timing
-print(bench_env.env_rate(bench_env.ENV_ID, {n}))
+perf_env.env_rate(perf_env.ENV_ID, 500)  # kernels loaded (or compiled) outside the timing
+print(perf_env.env_rate(perf_env.ENV_ID, {n}))
 """
 
 
@@ -230,7 +230,7 @@ def against(other: str, repeat: int, n: int) -> int:
             # cwd = the checkout: ``python -c`` puts the working directory first on sys.path
             out = subprocess.run([sys.executable, "-c", code, path], env=env, capture_output=True, text=True, cwd=path)
             if out.returncode != 0:
-                raise SystemExit(f"bench_env: {name}: {out.stderr.strip().splitlines()[-1:]}")
+                raise SystemExit(f"perf_env: {name}: {out.stderr.strip().splitlines()[-1:]}")
             runs[name].append(float(out.stdout.strip().splitlines()[-1]))
     for name, v in runs.items():
         print(f"{name}: {ENV_ID} steps/s median {statistics.median(v) / 1e3:.1f}k, runs " + ", ".join(f"{x / 1e3:.1f}k" for x in v))
