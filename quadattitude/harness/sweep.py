@@ -284,7 +284,7 @@ def _run_locked(
 
             run_episodes(todo, worlds, config.horizon, config.seed, {n: config.options_for(n) for n in config.controllers},
                          control_dt=config.control_dt, executor=executor, base_plant=config.plant, rank=config.controllers,
-                         on_batch=write, tick=tick, idle=while_waiting)
+                         on_batch=write, tick=tick, idle=while_waiting, keep=False)
         if progress:
             progress(total, total)
     finally:

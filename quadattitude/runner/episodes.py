@@ -218,29 +218,31 @@ def run_episodes(
     on_batch: Callable[[BatchDone], None] | None = None,
     tick: Callable[[int], None] | None = None,
     idle: Callable[[], None] | None = None,
+    keep: bool = True,
 ) -> dict[Hashable, EpisodeMetrics]:
     """The metrics of ``episodes`` by key, run in this process or on ``executor`` (started
     with an :class:`EpisodesJob`, see :func:`episode_executor`).
 
-    ``worlds`` maps each episode's ``scenario`` to its world (one :class:`~quadattitude.plant.Scenario`: every
-    episode runs there). ``options`` are the controllers' options by name, ``stream`` the
+    ``worlds`` maps each episode's ``scenario`` to its world (or is the one
+    :class:`~quadattitude.plant.Scenario` they all name). ``options`` are the controllers' options by name, ``stream`` the
     random stream of every episode's noise (:func:`~quadattitude.plant.episode_seed`),
     ``base_plant`` the plant an inertia scale multiplies (default ``PlantParams()``), ``rank``
     the order of the controllers in a batch. ``done(n, total)`` counts episodes finished,
     ``on_batch(BatchDone)`` gets each batch as it finishes, ``tick(steps)`` counts control
     steps as they run, and ``idle()`` runs once in this process while workers compute.
+    ``keep=False`` returns nothing and holds no metrics (a sweep streams them to its CSV
+    through ``on_batch``, so its memory does not grow with the grid).
     """
     if not episodes:
         return {}
-    one = worlds if isinstance(worlds, Scenario) else None
+    table = {worlds.name: worlds} if isinstance(worlds, Scenario) else worlds
     by_world: dict[str, list[Episode]] = {}
     for e in episodes:
-        by_world.setdefault(one.name if one is not None else e.scenario, []).append(e)
+        by_world.setdefault(e.scenario, []).append(e)
     workers = 1 if executor is None else max(1, int(executor.workers))
     opts = {k: dict(v) for k, v in (options or {}).items()}
     batches = [
-        EpisodeBatch(tuple(part), one if one is not None else worlds[name], horizon_s, seed, opts, control_dt, stream,  # type: ignore[index]
-                     base_plant, None if rank is None else tuple(rank))
+        EpisodeBatch(tuple(part), table[name], horizon_s, seed, opts, control_dt, stream, base_plant, None if rank is None else tuple(rank))
         for name, eps in by_world.items()
         for part in plan_batches(eps, workers)
     ]
@@ -250,12 +252,15 @@ def run_episodes(
         results = (run_episode_batch(b, tick) for b in batches)
     else:
         results = executor.run(batches, progress=tick, idle=idle)
+    finished_n = 0
     for finished in results:
-        out.update(finished.metrics)
+        finished_n += len(finished.metrics)
+        if keep:
+            out.update(finished.metrics)
         if on_batch is not None:
             on_batch(finished)
         if done is not None:
-            done(len(out), len(episodes))
+            done(finished_n, len(episodes))
     return out
 
 
