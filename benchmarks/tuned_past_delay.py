@@ -4,7 +4,7 @@
 
 For every ``*.json`` in DIR (default ``benchmarks/tuned``) and every tuned delay D: the
 controller with the options tuned at D and D_hat = D (if it compensates a delay), in the
-world it was tuned for, from ``--starts`` evaluation starts (seed 0, the evaluation stream,
+scenario it was tuned for, from ``--starts`` evaluation starts (seed 0, the evaluation stream,
 the same noise per start), at the true delay D and at ``factor`` x D (rounded to 1 ms).
 Prints settled / starts at each, and how many diverged: a robust tuning keeps them close.
 """
@@ -37,7 +37,7 @@ def main() -> int:
     w0 = np.array([w for _, _, w in ics])
     for path in sorted(glob.glob(str(Path(a.dir) / "*.json"))):
         data = json.loads(Path(path).read_text())
-        name, world = data["controller"], as_scenario(data["scenario"]["name"])
+        name, scenario = data["controller"], as_scenario(data["scenario"]["name"])
         compensates = controller_spec(name).compensates_delay
         cells = []
         for entry in data["delays"]:
@@ -45,13 +45,13 @@ def main() -> int:
             for factor in (1.0, a.factor):
                 true = round(factor * D * 1000) / 1000
                 order, groups = controller_groups([(name, true, D if compensates else None)] * a.starts, {name: entry["options"]},
-                                                  actuator_limits=ActuatorLimits.of(world.plant_params()))
-                res = run_batch(groups, true, 10.0, R0[order], w0[order], [world.plant_params()] * a.starts,
-                                seeds=[episode_seed(0, i) for i in order], success_band=(world.success_angle_deg, world.success_rate_rad_s),
-                                delay_process=world.delay_process, success_dwell_s=world.success_dwell_s)
+                                                  actuator_limits=ActuatorLimits.of(scenario.plant_params()))
+                res = run_batch(groups, true, 10.0, R0[order], w0[order], [scenario.plant_params()] * a.starts,
+                                seeds=[episode_seed(0, i) for i in order], success_band=(scenario.success_angle_deg, scenario.success_rate_rad_s),
+                                delay_process=scenario.delay_process, success_dwell_s=scenario.success_dwell_s)
                 settled = sum(res.metrics(b).converged for b in range(a.starts))
                 cells.append(f"D={D:g}x{factor:g}:{settled}/{a.starts}" + (f"({int(res.diverged.sum())} diverged)" if res.diverged.any() else ""))
-        print(name, world.name, " ".join(cells), flush=True)
+        print(name, scenario.name, " ".join(cells), flush=True)
     return 0
 
 

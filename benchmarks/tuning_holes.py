@@ -25,8 +25,8 @@ from quadattitude.plant.params import STREAM_TUNE
 from quadattitude.plant.scenario import scenario as as_scenario
 
 
-def tuned(entry: str, world: str) -> dict[float, dict[str, float]]:
-    text = resources.files("quadattitude").joinpath(f"tuned/bench-2/{entry}-{world}.json").read_text()
+def tuned(entry: str, scenario: str) -> dict[float, dict[str, float]]:
+    text = resources.files("quadattitude").joinpath(f"tuned/bench-2/{entry}-{scenario}.json").read_text()
     return {round(r["delay_s"], 9): r["options"] for r in json.loads(text)["delays"]}
 
 
@@ -35,10 +35,10 @@ def main() -> None:
     R0 = np.array([r for _, r, _ in ics])
     w0 = np.array([w for _, _, w in ics])
     conditions = robust_conditions(ROBUST_DELAY, ROBUST_INERTIA)
-    world = as_scenario("rotors")
+    scenario = as_scenario("rotors")
 
     def score(entry: str, options: dict[str, float], d: float) -> str:
-        (j,), (k,) = evaluate_candidates(entry, [options], {}, d, world, R0, w0, 10.0, 10.0, 0, None, conditions)
+        (j,), (k,) = evaluate_candidates(entry, [options], {}, d, scenario, R0, w0, 10.0, 10.0, 0, None, conditions)
         return f"{j:.2f} / {k} of 16"
 
     pd, pd_i, px4 = tuned("pd", "rotors"), tuned("pd-i", "rotors"), tuned("px4", "rotors")

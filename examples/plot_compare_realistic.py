@@ -1,14 +1,14 @@
 """
-Controllers in the realistic world
+Controllers in the realistic scenario
 ==================================
 
-The ``realistic`` world has the x500's rotors (at most 2.99 N m), a 50 ms motor lag, a noisy
+The ``realistic`` scenario has the x500's rotors (at most 2.99 N m), a 50 ms motor lag, a noisy
 IMU with a turn-on gyro bias, a constant 0.05 N m disturbance torque, gusts and a jittering
 delay. This example compares four entries of the benchmark suite there: Lee's geometric
 controller (``lee``), PX4's attitude cascade (``px4``), the paper's predictor (``predictor``)
 and the predictor with a disturbance observer (``predictor-dob``). It runs them at two delays
 from a handful of random starts. This is a reduced ``quadattitude bench``, run through the
-Python API: every entry uses the options the package ships for this world and delay, and
+Python API: every entry uses the options the package ships for this scenario and delay, and
 all entries start from the same states with the same noise. It prints the success rate and
 median settling time per cell and draws the score card's figure.
 """
@@ -18,7 +18,7 @@ median settling time per cell and draws the score card's figure.
 # ---------------
 # ``quadattitude-bench/2`` is the suite that ``quadattitude bench`` runs.
 # ``with_changes`` replaces some of its axes, and the suite id becomes
-# ``quadattitude-bench/2+custom``. The run writes one sweep directory per world into a
+# ``quadattitude-bench/2+custom``. The run writes one sweep directory per scenario into a
 # temporary directory and returns the score card.
 
 import tempfile
@@ -42,7 +42,7 @@ card = run_bench(suite, tempfile.mkdtemp(prefix="quadattitude-example-"))
 # %%
 # Success and settling time
 # -------------------------
-# Success means settling in the world's band (attitude error below 5 deg and
+# Success means settling in the scenario's band (attitude error below 5 deg and
 # ``|Omega|`` below 0.11 rad/s for a first dwell of 1 s) within the 10 s horizon. The
 # interval is the 95 % Wilson interval. The median settling time counts an episode that
 # never settled as never settling, so it reads "> 10" when half or more did not settle. The
@@ -81,5 +81,5 @@ print(card.separation("realistic"))
 # the 10 s line is a median that did not settle.
 
 fig = plot_scorecard(card)
-fig.set_size_inches(8.0, 6.4)  # one column per world: give a single world the room of two
+fig.set_size_inches(8.0, 6.4)  # one column per scenario: give a single scenario the room of two
 plt.show()

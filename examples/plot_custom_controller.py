@@ -74,7 +74,7 @@ for option in spec.options:
 # Against ``lee`` at D = 0.1 s
 # ----------------------------
 # Both by name, from the paper's initial condition (90 degrees about y,
-# Omega(0) = (0.2, 0.1, 0.5) rad/s), in the paper's world. The built-in ``lee`` with the
+# Omega(0) = (0.2, 0.1, 0.5) rad/s), in the paper's scenario. The built-in ``lee`` with the
 # same gains must give the same trajectory: a check that the law is written right.
 
 trajectories = {

@@ -14,7 +14,7 @@ prints the settling times at the paper's four delays, and draws Figs. 1-3 with
 # %%
 # Two episodes at D = 0.1 s
 # -------------------------
-# :func:`quadattitude.simulate` defaults to the paper's world: its initial condition
+# :func:`quadattitude.simulate` defaults to the paper's scenario: its initial condition
 # (R(0) = 90 degrees about the body y axis, Omega(0) = (0.2, 0.1, 0.5) rad/s), its inertia
 # diag(0.082, 0.0845, 0.1377) kg m^2 and a 10 s horizon. Both controllers use the default
 # gains k_R = 2, k_Omega = 1.5; the predictor compensates the true delay (D_hat = D).

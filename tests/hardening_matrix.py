@@ -576,7 +576,7 @@ def plugins(tmp: Path) -> None:
 DEEP_JSON = "[" * 100_000 + "]" * 100_000  # valid JSON, nested past Python's recursion limit
 
 
-def toml(text: str, name: str = "world.toml") -> Callable[[Path], None]:
+def toml(text: str, name: str = "scenario.toml") -> Callable[[Path], None]:
     def setup(tmp: Path) -> None:
         write(tmp, name, text + "\n")
 
@@ -600,8 +600,8 @@ def _fingerprint(record: dict[str, Any]) -> str:
     return hashlib.sha256(json.dumps(defining, sort_keys=True, separators=(",", ":")).encode()).hexdigest()[:16]
 
 
-def _shipped(controller: str = "predictor", world: str = "rotors") -> dict[str, Any]:
-    return json.loads((TUNED_DIR / f"{controller}-{world}.json").read_text())
+def _shipped(controller: str = "predictor", scenario: str = "rotors") -> dict[str, Any]:
+    return json.loads((TUNED_DIR / f"{controller}-{scenario}.json").read_text())
 
 
 def tuned_variant(kind: str) -> Callable[[Path], None]:
@@ -625,7 +625,7 @@ def tuned_variant(kind: str) -> Callable[[Path], None]:
             d["fingerprint"] = _fingerprint(d["scenario"])
         elif kind == "fingerprint_edited":  # fingerprint no longer that of its record
             d["fingerprint"] = "0123456789abcdef"
-        elif kind == "no_fingerprint_changed":  # an older file without fingerprint, world changed
+        elif kind == "no_fingerprint_changed":  # an older file without fingerprint, scenario changed
             del d["fingerprint"]
             d["scenario"]["torque_limit_Nm"] = 0.5
         elif kind == "unknown_option":  # an option the controller does not declare
@@ -937,7 +937,7 @@ def cases() -> list[Case]:
         "paper (built-in)": ('name = "paper"\ntorque_limit_Nm = 1.0', ("'paper'",)),
         "empty": ('name = ""', ("''",)),
         "..": ('name = ".."', ("'..'",)),
-        "spaces": ('name = "my world"', ("my world",)),
+        "spaces": ('name = "my scenario"', ("my scenario",)),
         "non-string": ('name = ["x"]', ("['x']",)),
         "base list": ('base = ["paper"]', ("base", "['paper']")),
         "base table": ("base = {x=1}", ("base", "{'x': 1}")),
@@ -946,21 +946,21 @@ def cases() -> list[Case]:
     no_abs = lambda r, t: ["/abs/x exists"] if Path("/abs/x").exists() else []  # noqa: E731
     for label, (text, needles) in hostile.items():
         add(2, f"bench toml {label}", ONE_LINE + ", nothing outside --out", setup=toml(text),
-            argv=["bench", "--controllers", "lee", "--scenarios", "world.toml", *BENCH_SMALL, "--out", "out"],
-            check=refused("world.toml", *needles, no_new_dirs=True, extra=no_abs))
+            argv=["bench", "--controllers", "lee", "--scenarios", "scenario.toml", *BENCH_SMALL, "--out", "out"],
+            check=refused("scenario.toml", *needles, no_new_dirs=True, extra=no_abs))
     for label in ("../escaped", "/abs/x", "nested array 5000"):
         text, needles = hostile[label]
         add(2, f"sweep toml {label}", ONE_LINE, setup=toml(text),
-            argv=["sweep", "--controllers", "lee", "--scenarios", "world.toml", *SWEEP_SMALL, "--out", "out"],
-            check=refused("world.toml", *needles, no_new_dirs=True, extra=no_abs))
+            argv=["sweep", "--controllers", "lee", "--scenarios", "scenario.toml", *SWEEP_SMALL, "--out", "out"],
+            check=refused("scenario.toml", *needles, no_new_dirs=True, extra=no_abs))
     for label in ("../escaped", "nested array 5000"):
         text, needles = hostile[label]
-        add(2, f"scenarios FILE {label}", ONE_LINE, setup=toml(text), argv=["scenarios", "world.toml"],
-            check=refused("world.toml", *needles, no_new_dirs=True))
+        add(2, f"scenarios FILE {label}", ONE_LINE, setup=toml(text), argv=["scenarios", "scenario.toml"],
+            check=refused("scenario.toml", *needles, no_new_dirs=True))
     add(2, "episode toml ../escaped", ONE_LINE, setup=toml(hostile["../escaped"][0]),
-        argv=["episode", "--controller", "lee", *EPISODE_SMALL, "--scenario", "world.toml"], check=refused("world.toml", "../escaped", no_new_dirs=True))
+        argv=["episode", "--controller", "lee", *EPISODE_SMALL, "--scenario", "scenario.toml"], check=refused("scenario.toml", "../escaped", no_new_dirs=True))
     add(2, "tune toml a/b/c", ONE_LINE, setup=toml(hostile["a/b/c"][0]),
-        argv=["tune", "--controller", "lee", *TUNE_SMALL, "--scenario", "world.toml", "--out", "t"], check=refused("world.toml", "a/b/c", no_new_dirs=True))
+        argv=["tune", "--controller", "lee", *TUNE_SMALL, "--scenario", "scenario.toml", "--out", "t"], check=refused("scenario.toml", "a/b/c", no_new_dirs=True))
     add(2, "bench file paper.toml without a name", ONE_LINE, setup=toml("torque_limit_Nm = 1.0", "paper.toml"),
         argv=["bench", "--controllers", "lee", "--scenarios", "paper.toml", *BENCH_SMALL, "--out", "out"], check=refused("paper.toml", no_new_dirs=True))
 
@@ -968,23 +968,23 @@ def cases() -> list[Case]:
         outside = sorted(f for f in set(r.after) - set(r.before) if not f.startswith("out/"))
         return [f"written outside --out: {outside}"] if outside else []
 
-    add(2, "bench good toml name", "exit 0, out/my-world/ and nothing outside --out", setup=toml('base = "rotors"\nname = "my-world"'),
-        argv=["bench", "--controllers", "lee", "--scenarios", "world.toml", *BENCH_SMALL, "--out", "out"],
-        check=works(has_files("out/my-world/results.csv", "out/scorecard.md"), only_in_out), timeout=120)
+    add(2, "bench good toml name", "exit 0, out/my-scenario/ and nothing outside --out", setup=toml('base = "rotors"\nname = "my-scenario"'),
+        argv=["bench", "--controllers", "lee", "--scenarios", "scenario.toml", *BENCH_SMALL, "--out", "out"],
+        check=works(has_files("out/my-scenario/results.csv", "out/scorecard.md"), only_in_out), timeout=120)
 
     # -- 3: physics the integrator cannot do ------------------------------------------------
     bound = "0.000359"
     for tau, shown in (("0.0003", "0.0003"), ("1e-9", "1e-09")):
         add(3, f"episode toml motor_tau_s={tau}", ONE_LINE + ", the bound given", setup=toml(f"motor_tau_s = {tau}"),
-            argv=["episode", "--controller", "lee", *EPISODE_SMALL, "--scenario", "world.toml"], check=refused("motor_tau_s", shown, bound))
+            argv=["episode", "--controller", "lee", *EPISODE_SMALL, "--scenario", "scenario.toml"], check=refused("motor_tau_s", shown, bound))
     add(3, "sweep toml motor_tau_s=0.0003", ONE_LINE + ", the bound given", setup=toml("motor_tau_s = 0.0003"),
-        argv=["sweep", "--controllers", "lee", "--scenarios", "world.toml", *SWEEP_SMALL, "--out", "s"],
+        argv=["sweep", "--controllers", "lee", "--scenarios", "scenario.toml", *SWEEP_SMALL, "--out", "s"],
         check=refused("motor_tau_s", "0.0003", bound, no_new_dirs=True))
     add(3, "bench toml motor_tau_s=0.0003", ONE_LINE + ", the bound given", setup=toml("motor_tau_s = 0.0003"),
-        argv=["bench", "--controllers", "lee", "--scenarios", "world.toml", *BENCH_SMALL, "--out", "b"],
+        argv=["bench", "--controllers", "lee", "--scenarios", "scenario.toml", *BENCH_SMALL, "--out", "b"],
         check=refused("motor_tau_s", "0.0003", bound, no_new_dirs=True))
     add(3, "episode toml motor_tau_s=nan", ONE_LINE, setup=toml("motor_tau_s = nan"),
-        argv=["episode", "--controller", "lee", *EPISODE_SMALL, "--scenario", "world.toml"], check=refused("motor_tau_s", "nan"))
+        argv=["episode", "--controller", "lee", *EPISODE_SMALL, "--scenario", "scenario.toml"], check=refused("motor_tau_s", "nan"))
     add(3, "episode --set predictor-lag.tau_model_s=0.0003", ONE_LINE + ", the bound given",
         argv=["episode", "--controller", "predictor-lag", "--set", "predictor-lag.tau_model_s=0.0003", *EPISODE_SMALL],
         check=refused("tau_model_s", "0.0003", bound))
@@ -998,7 +998,7 @@ def cases() -> list[Case]:
         py="import quadattitude as qa\nqa.Scenario(name='x', motor_tau_s=0.0003)", check=lib_refused("motor_tau_s", bound))
     for tau in ("0", "0.0004", "0.05"):
         add(3, f"episode toml motor_tau_s={tau} accepted", "exit 0, predictor not diverged", setup=toml(f'name = "lag"\nmotor_tau_s = {tau}'),
-            argv=["episode", "--controller", "predictor", *EPISODE_SMALL, "--scenario", "world.toml", "--json"],
+            argv=["episode", "--controller", "predictor", *EPISODE_SMALL, "--scenario", "scenario.toml", "--json"],
             check=works(json_out(lambda d: [] if d.get("diverged") is False else [f"diverged: {d.get('reason')}"])))
     for tau in ("0.0004", "0.05"):
         add(3, f"episode --set predictor-lag.tau_model_s={tau} accepted", "exit 0",
@@ -1022,15 +1022,15 @@ def cases() -> list[Case]:
         for cmd in commands:
             add(4, f"{cmd} --tuned {kind}", ONE_LINE, setup=tuned_variant(kind), argv=argv_of[cmd],
                 check=refused("--tuned" if kind != "unknown_option" else "predictor", *needles, no_new_dirs=cmd != "episode"))
-    add(4, "sweep shipped rotors file in paper", ONE_LINE + " (another world)", setup=tuned_variant("shipped"),
+    add(4, "sweep shipped rotors file in paper", ONE_LINE + " (another scenario)", setup=tuned_variant("shipped"),
         argv=["sweep", "--controllers", "predictor", "--scenarios", "paper", *SWEEP_SMALL, "--tuned", "tuned.json", "--out", "s"],
         check=refused("--tuned", "tuned.json", "rotors", no_new_dirs=True))
     add(4, "tune --set predictor.delay_model=0.3", ONE_LINE,
         argv=["tune", "--controller", "predictor", "--set", "predictor.delay_model=0.3", *TUNE_SMALL, "--out", "t"],
         check=refused("delay_model", "0.3", no_new_dirs=True))
-    add(4, "episode shipped tuned file, its world", "exit 0", setup=tuned_variant("shipped"), argv=[*episode_tuned, "--quiet"], check=works())
-    add(4, "sweep shipped tuned file, its world", "exit 0", setup=tuned_variant("shipped"), argv=sweep_tuned, check=works(has_files("s/results.csv")))
-    add(4, "bench shipped tuned file, its world", "exit 0", setup=tuned_variant("shipped"), argv=bench_tuned,
+    add(4, "episode shipped tuned file, its scenario", "exit 0", setup=tuned_variant("shipped"), argv=[*episode_tuned, "--quiet"], check=works())
+    add(4, "sweep shipped tuned file, its scenario", "exit 0", setup=tuned_variant("shipped"), argv=sweep_tuned, check=works(has_files("s/results.csv")))
+    add(4, "bench shipped tuned file, its scenario", "exit 0", setup=tuned_variant("shipped"), argv=bench_tuned,
         check=works(has_files("b/scorecard.md")), timeout=120)
 
     # -- 5: buggy controllers ---------------------------------------------------------------

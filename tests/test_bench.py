@@ -240,7 +240,7 @@ def test_the_shipped_tuned_files_together_configure_the_standard_suite():
     from quadattitude.harness.bench import SUITES, bench_configs
 
     files = sorted(str(p) for p in SHIPPED.glob("*.json"))
-    assert len(files) == 8  # every entry of the suite in both its worlds, with the same budget
+    assert len(files) == 8  # every entry of the suite in both its scenarios, with the same budget
     configs = bench_configs(SUITES["quadattitude-bench/1"], files)
     sources = {w: cfg[1] for w, cfg in configs.items()}
     assert all(v.startswith("tuned: ") for w in ("paper", "realistic") for v in sources[w].values())
@@ -253,12 +253,12 @@ def test_a_tuned_file_matches_its_world_by_what_defines_it(tmp_path):
     from quadattitude.harness.bench import SUITES, bench_configs
 
     data = json.loads((SHIPPED / "lee-realistic.json").read_text())
-    data["scenario"]["band_reason"] = "reworded"  # prose: the world is the same
+    data["scenario"]["band_reason"] = "reworded"  # prose: the scenario is the same
     same = tmp_path / "same.json"
     same.write_text(json.dumps(data))
     assert bench_configs(SUITES["quadattitude-bench/1"], [str(same)])["realistic"][1]["lee"] == f"tuned: {same}"
-    data["scenario"]["gust_sigma_Nm"] = 0.03  # physics: another world
+    data["scenario"]["gust_sigma_Nm"] = 0.03  # physics: another scenario
     other = tmp_path / "other.json"
     other.write_text(json.dumps(data))
-    with pytest.raises(ValueError, match="was tuned in a different 'realistic' world"):
+    with pytest.raises(ValueError, match="was tuned in a different 'realistic' scenario"):
         bench_configs(SUITES["quadattitude-bench/1"], [str(other)])

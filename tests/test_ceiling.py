@@ -47,7 +47,7 @@ def test_arrival_bound_of_the_saturated_world_by_hand():
 @pytest.mark.parametrize("delay", [0.05, 0.3])
 def test_every_named_band_is_passable_by_the_reference(name, delay):
     c = ceiling(name, delay, paths=300)
-    assert c.success_rate >= 0.99, c  # the card's 4,000 paths: >= 99.9 % in every world at every delay
+    assert c.success_rate >= 0.99, c  # the card's 4,000 paths: >= 99.9 % in every scenario at every delay
 
 
 def test_the_old_rate_band_was_beyond_physics_at_large_delays():

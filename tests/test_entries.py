@@ -1,4 +1,4 @@
-"""The entries that address what a world contains: integral action, PX4's cascade, the
+"""The entries that address what a scenario contains: integral action, PX4's cascade, the
 disturbance-observer predictor, and prediction through the declared actuator limits.
 
 Closed forms: a constant body torque d holds Lee's loop at sin(theta) = |d| / k_R and the
@@ -48,7 +48,7 @@ def test_a_constant_torque_holds_lee_and_the_predictor_at_their_closed_forms():
     pred = qa.simulate("predictor", delay=D, scenario=CONST, horizon=20.0).metrics()["final_angle_deg"]
     theta = math.asin((d / k_R) * (1 + k_O * D / I)) + d * D**2 / (2 * I)
     assert pred == pytest.approx(math.degrees(theta), abs=2e-3)  # 10.907 deg
-    # the lag-aware predictor in a lagged world: at rest the motors produce the command, the same closed form
+    # the lag-aware predictor in a lagged scenario: at rest the motors produce the command, the same closed form
     lagged = Scenario(name="const-lag", motor_tau_s=0.05, disturbance_torque_Nm=(d, 0.0, 0.0))
     lag = qa.simulate("predictor-lag", delay=D, scenario=lagged, horizon=20.0).metrics()["final_angle_deg"]
     assert lag == pytest.approx(math.degrees(theta), abs=2e-3)
@@ -64,10 +64,10 @@ def test_predictor_dob_has_no_steady_error_under_a_constant_torque():
 @pytest.mark.slow
 @pytest.mark.parametrize("name", ["lee-i", "pd-i"])
 def test_integral_action_removes_the_steady_error(name):
-    world = Scenario(name="const3", disturbance_torque_Nm=(0.05, 0.02, -0.03))
-    m = qa.simulate(name, delay=0.05, scenario=world, horizon=40.0).metrics()
+    scenario = Scenario(name="const3", disturbance_torque_Nm=(0.05, 0.02, -0.03))
+    m = qa.simulate(name, delay=0.05, scenario=scenario, horizon=40.0).metrics()
     assert m["final_angle_deg"] < 1e-3  # without it: asin(0.0616 / 2) = 1.766 deg
-    base = qa.simulate(name.removesuffix("-i"), delay=0.05, scenario=world, horizon=40.0).metrics()
+    base = qa.simulate(name.removesuffix("-i"), delay=0.05, scenario=scenario, horizon=40.0).metrics()
     assert base["final_angle_deg"] == pytest.approx(math.degrees(math.asin(math.sqrt(0.05**2 + 0.02**2 + 0.03**2) / 2)), abs=1e-6)
 
 
@@ -107,11 +107,11 @@ def test_the_integrator_fades_out_of_its_zone():
 
 
 def test_the_observer_error_decays_at_its_bandwidth():
-    world = Scenario(name="const4", disturbance_torque_Nm=(0.05, -0.03, 0.02))
-    d = np.array(world.disturbance_torque_Nm)
+    scenario = Scenario(name="const4", disturbance_torque_Nm=(0.05, -0.03, 0.02))
+    d = np.array(scenario.disturbance_torque_Nm)
     for D, lam in ((0.1, 5.0), (0.0, 20.0)):
         rec = Recorder(make_controller("predictor-dob", delay=D, observer_bandwidth_rad_s=lam), "disturbance_estimate")
-        run_batch([(rec, [0])], D, 2.0, np.eye(3)[None], np.zeros((1, 3)), [world.plant_params()])
+        run_batch([(rec, [0])], D, 2.0, np.eye(3)[None], np.zeros((1, 3)), [scenario.plant_params()])
         d_hat = np.array(rec.log)[:, 0]
         t = np.arange(len(d_hat)) * 1e-3
         # exact for a linear plant; the gyroscopic term moves it by < 4e-7 N m (|Omega| < 0.02 rad/s here)
@@ -149,22 +149,22 @@ def test_the_declared_limits_are_the_plants_own_rule():
     assert ActuatorLimits.of(scenario("paper").plant_params()).authority_Nm == (math.inf,) * 3
 
 
-@pytest.mark.parametrize("name, world", [
+@pytest.mark.parametrize("name, scenario", [
     ("predictor", Scenario(name="box", torque_limit_Nm=0.5)),
     ("predictor-lag", Scenario(name="rotor-lag", actuation="rotors", motor_tau_s=0.05)),
 ])
-def test_a_predictor_that_knows_the_limits_predicts_the_plant_exactly(name, world):
+def test_a_predictor_that_knows_the_limits_predicts_the_plant_exactly(name, scenario):
     """Exact model, saturating start: with limit_in_model the prediction made at t is the true
     state at t + D (to rounding); without it, it is not."""
     D, N = 0.1, 100
     R0 = exp_so3(np.array([[2.0, -1.0, 0.5]]))
     w0 = np.array([[1.0, -1.0, 0.5]])
-    limits = ActuatorLimits.of(world.plant_params())
+    limits = ActuatorLimits.of(scenario.plant_params())
     errors = []
     for limit in (True, False):
         c = make_controller(name, delay=D, limit_in_model=limit, actuator_limits=limits)
         rec = Recorder(c, "omega_pred")
-        res = run_batch([(rec, [0])], D, 1.5, R0, w0, [world.plant_params()], record_full=True)
+        res = run_batch([(rec, [0])], D, 1.5, R0, w0, [scenario.plant_params()], record_full=True)
         pred = np.array(rec.log)[:, 0]
         errors.append(np.max(np.abs(pred[: -N] - res.omega[0, N : len(pred)])))
         assert res.saturated_steps[0] > 100  # the limits bind for a good part of the run

@@ -518,7 +518,7 @@ def test_rendered_frame_shows_the_attitude(tmp_path, gl_backend):
         assert len(np.unique(frame.reshape(-1, 3), axis=0)) > 100
         red = (frame[..., 0] > 150) & (frame[..., 1] < 80) & (frame[..., 2] < 80)
         assert red.sum() > 50  # the body's x axis is drawn
-    # the body x axis points along world x when level and straight down at R(0) (90 deg about y)
+    # the body x axis points along scenario x when level and straight down at R(0) (90 deg about y)
     assert np.abs(level.astype(int) - paper.astype(int)).max() > 100
     red_rows = [np.nonzero((f[..., 0] > 150) & (f[..., 1] < 80) & (f[..., 2] < 80))[0] for f in (level, paper)]
     assert np.ptp(red_rows[1]) > 2 * np.ptp(red_rows[0])

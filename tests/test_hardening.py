@@ -458,8 +458,8 @@ def test_a_lag_rk4_cannot_integrate_is_refused_with_its_bound():
         with pytest.raises(ValueError, match=r"tau_model_s = .* is below 0.000359 s"):
             qa.make_controller("predictor-lag", delay=0.1, tau_model_s=tau)
     # just above the bound the loop is the fast-lag loop it should be, not a blow-up
-    world = qa.Scenario(name="fast-lag", motor_tau_s=0.0004)
-    m = qa.simulate("predictor", 0.1, 10.0, scenario=world).metrics()
+    scenario = qa.Scenario(name="fast-lag", motor_tau_s=0.0004)
+    m = qa.simulate("predictor", 0.1, 10.0, scenario=scenario).metrics()
     assert m.converged and not m.diverged and m.peak_torque < 3.0
     assert PlantParams(motor_tau_s=0.0).motor_tau_s == 0.0
 
@@ -479,13 +479,13 @@ def test_a_scenario_name_is_data_not_a_path(tmp_path, text, needle):
     import subprocess
     import sys
 
-    f = tmp_path / "world.toml"
+    f = tmp_path / "scenario.toml"
     f.write_text(text + "\n")
     out = tmp_path / "out"
     res = subprocess.run([sys.executable, "-m", "quadattitude.cli", "bench", "--quick", "--scenarios", str(f), "--controllers", "lee",
                           "--out", str(out)], capture_output=True, text=True, timeout=120)
     assert res.returncode == 2 and len(res.stderr.strip().splitlines()) == 1 and needle in res.stderr, res.stderr
-    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["world.toml"]
+    assert not out.exists() and sorted(p.name for p in tmp_path.iterdir()) == ["scenario.toml"]
 
 
 @pytest.mark.slow
@@ -497,9 +497,9 @@ def test_a_tuned_file_cannot_misstate_the_experiment(tmp_path):
     from quadattitude.harness.tuned import TUNED_FORMAT
     from quadattitude.plant import SCENARIOS
 
-    def tuned(name, world, delays):
+    def tuned(name, scenario, delays):
         path = tmp_path / name
-        path.write_text(json.dumps({"format": TUNED_FORMAT, "controller": "predictor", "scenario": SCENARIOS[world].as_dict(),
+        path.write_text(json.dumps({"format": TUNED_FORMAT, "controller": "predictor", "scenario": SCENARIOS[scenario].as_dict(),
                                     "delays": [{"delay_s": d, "options": o} for d, o in delays]}))
         return str(path)
 

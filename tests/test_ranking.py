@@ -96,8 +96,8 @@ def test_every_entry_of_a_sweep_sees_the_same_starts_and_noise(tmp_path):
 
     row = next(r for r in rows if r["controller"] == "pd" and r["initial"] == "random-2" and r["delay"] == "0.2")
     ep = next(e for e in episodes(config) if e.key == int(row["episode"]))
-    world = config.worlds()["realistic"]
-    res = qa.run_batch([(qa.make_controller("pd", delay=0.2), [0])], 0.2, 0.5, ep.R0[None], ep.omega0[None], [world.plant_params()],
+    scenario = config.scenarios_by_name()["realistic"]
+    res = qa.run_batch([(qa.make_controller("pd", delay=0.2), [0])], 0.2, 0.5, ep.R0[None], ep.omega0[None], [scenario.plant_params()],
                        seeds=[episode_seed(0, int(row["noise_seed"].split(":")[1]))], success_band=(5.0, 0.11),
-                       delay_process=world.delay_process, success_dwell_s=1.0)
+                       delay_process=scenario.delay_process, success_dwell_s=1.0)
     assert repr(res.metrics(0).rms_angle_deg) == row["rms_angle_deg"]

@@ -113,7 +113,7 @@ def test_ray_sweep_gives_the_local_rows(cluster, reference, tmp_path):
     assert res.returncode == 0, res.stderr[-3000:]
     assert "with Ray" in res.stdout
     assert _rows(out / "results.csv") == reference
-    # noise was on: the realistic world's IMU makes final rates differ from the paper's
+    # noise was on: the realistic scenario's IMU makes final rates differ from the paper's
     assert len({r["final_rate"] for r in reference}) == len(reference)
 
 

@@ -1,4 +1,4 @@
-"""Real-world effects and scenarios, against closed forms and invariants.
+"""Real-scenario effects and scenarios, against closed forms and invariants.
 
 Tolerances: deterministic effects (saturation, lag, constant disturbance) are exact up to the
 integrator (RK4 at 1 ms: 1e-9 and tighter); random ones are judged by confidence bands of
@@ -44,8 +44,8 @@ def test_paper_scenario_is_the_default_world_bit_for_bit():
 
 
 def test_saturation_applies_the_clipped_command_and_the_metrics_see_it():
-    world = Scenario(name="limit", torque_limit_Nm=0.8)
-    traj = qa.simulate("lee", 0.05, 3.0, scenario=world)
+    scenario = Scenario(name="limit", torque_limit_Nm=0.8)
+    traj = qa.simulate("lee", 0.05, 3.0, scenario=scenario)
     N = 50
     delayed = np.vstack([np.zeros((N, 3)), traj.torque_cmd[:-N]])
     np.testing.assert_array_equal(traj.torque_applied, np.clip(delayed, -0.8, 0.8))
@@ -80,11 +80,11 @@ def _gyro_errors(params: PlantParams, steps: int, seed: int) -> tuple[np.ndarray
 
 
 def test_gyro_noise_and_bias_match_their_specification():
-    world = SCENARIOS["noisy-imu"]
-    sigma = gyro_sigma_per_sample(world.gyro_noise_density)
+    scenario = SCENARIOS["noisy-imu"]
+    sigma = gyro_sigma_per_sample(scenario.gyro_noise_density)
     assert sigma == pytest.approx(3.39e-4 * math.sqrt(1000.0))  # 0.0107 rad/s at 1 kHz
     n = 20000
-    errors, bias = _gyro_errors(world.plant_params(), n, seed=3)
+    errors, bias = _gyro_errors(scenario.plant_params(), n, seed=3)
     white = errors - bias
     np.testing.assert_array_less(np.abs(white.mean(axis=0)), 4 * sigma / math.sqrt(n))
     np.testing.assert_array_less(np.abs(white.std(axis=0) - sigma), 4 * sigma / math.sqrt(2 * n))
@@ -92,9 +92,9 @@ def test_gyro_noise_and_bias_match_their_specification():
     half = n // 2
     np.testing.assert_array_less(np.abs(errors[:half].mean(0) - errors[half:].mean(0)), 4 * sigma * math.sqrt(2 / half))
     # same seed, same stream; another seed, another bias
-    again, bias_again = _gyro_errors(world.plant_params(), 200, seed=3)
+    again, bias_again = _gyro_errors(scenario.plant_params(), 200, seed=3)
     assert np.array_equal(again, errors[:200]) and np.array_equal(bias_again, bias)
-    _, other = _gyro_errors(world.plant_params(), 1, seed=4)
+    _, other = _gyro_errors(scenario.plant_params(), 1, seed=4)
     assert not np.allclose(other, bias)
 
 
@@ -201,8 +201,8 @@ def test_sweep_scenario_axis_is_reproducible_and_recorded(tmp_path):
 
     row = next(r for r in one if r["scenario"] == "noisy-imu" and r["controller"] == "lee")
     ep = next(e for e in episodes(config) if e.key == int(row["episode"]))
-    world = config.worlds()["noisy-imu"]
-    res = qa.run_batch([(qa.Lee(), [0])], 0.1, 1.0, ep.R0[None], ep.omega0[None], [world.plant_for(ep.inertia_scale, config.plant)],
+    scenario = config.scenarios_by_name()["noisy-imu"]
+    res = qa.run_batch([(qa.Lee(), [0])], 0.1, 1.0, ep.R0[None], ep.omega0[None], [scenario.plant_for(ep.inertia_scale, config.plant)],
                        seeds=[episode_seed(config.seed, ep.seed_id)], success_band=(3.0, 0.05), success_dwell_s=1.0)
     m = res.metrics(0)
     assert repr(m.rms_angle_deg) == row["rms_angle_deg"] and repr(m.final_rate) == row["final_rate"]
@@ -429,15 +429,15 @@ def test_predictor_lag_with_the_exact_lag_is_the_undelayed_lagged_loop_shifted(D
     """Plant and model with the same motor lag: after t = D the delayed loop is the
     undelayed one (with that lag), started from the state the vehicle coasted to."""
     tau = 0.05
-    world = Scenario(name="lag", motor_tau_s=tau)
-    delayed = qa.simulate("predictor-lag", D, 5.0, scenario=world, tau_model_s=tau)
+    scenario = Scenario(name="lag", motor_tau_s=tau)
+    delayed = qa.simulate("predictor-lag", D, 5.0, scenario=scenario, tau_model_s=tau)
     N = round(D / 0.001)
-    undelayed = qa.simulate("predictor-lag", 0.0, 5.0 - D, scenario=world, tau_model_s=tau, R0=delayed.R[N], omega0=delayed.omega[N])
+    undelayed = qa.simulate("predictor-lag", 0.0, 5.0 - D, scenario=scenario, tau_model_s=tau, R0=delayed.R[N], omega0=delayed.omega[N])
     np.testing.assert_allclose(delayed.R[N:], undelayed.R, rtol=0, atol=1e-12)
     np.testing.assert_allclose(delayed.omega[N:], undelayed.omega, rtol=0, atol=1e-12)
     np.testing.assert_allclose(delayed.torque_applied[N:], undelayed.torque_applied, rtol=0, atol=1e-12)
     # the plain predictor ignores the lag: its loop is not that one
-    plain = qa.simulate("predictor", D, 5.0, scenario=world)
+    plain = qa.simulate("predictor", D, 5.0, scenario=scenario)
     assert np.abs(plain.R[N:] - undelayed.R).max() > 1e-3
 
 
@@ -532,13 +532,13 @@ def test_noisy_settling_times_do_not_move_with_the_horizon():
     ics = initial_conditions("random", 6, 4)
     R0 = np.array([r for _, r, _ in ics])
     w0 = np.array([w for _, _, w in ics])
-    world = qa.plant.SCENARIOS["realistic"]
+    scenario = qa.plant.SCENARIOS["realistic"]
     out = {}
     for horizon in (10.0, 20.0):
         ctrl = qa.make_controller("predictor", delay=0.1)
-        res = qa.run_batch([(ctrl, range(6))], 0.1, horizon, R0, w0, [world.plant_params()] * 6,
+        res = qa.run_batch([(ctrl, range(6))], 0.1, horizon, R0, w0, [scenario.plant_params()] * 6,
                            seeds=[qa.plant.episode_seed(0, i) for i in range(6)], success_band=(5.0, 0.11),
-                           delay_process=world.delay_process, success_dwell_s=world.success_dwell_s)
+                           delay_process=scenario.delay_process, success_dwell_s=scenario.success_dwell_s)
         out[horizon] = [res.metrics(b).settling_time for b in range(6)]
     settled = [i for i, s in enumerate(out[10.0]) if s is not None]
     assert len(settled) >= 3

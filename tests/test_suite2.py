@@ -1,4 +1,4 @@
-"""Bench suite 2: physical ranked worlds, the suite's tuned files and the command that makes them."""
+"""Bench suite 2: physical ranked scenarios, the suite's tuned files and the command that makes them."""
 
 from __future__ import annotations
 
@@ -21,19 +21,19 @@ ENTRIES = ("lee", "lee-i", "pd", "pd-i", "px4", "predictor", "predictor-omega", 
 
 def test_suite_2_ranks_only_worlds_with_actuator_limits():
     assert SUITE2.controllers == ENTRIES and SUITE2.n_initial == 64
-    assert SUITE2.scenarios == ("paper", "rotors", "realistic") and SUITE2.ranked_worlds() == ("rotors", "realistic")
+    assert SUITE2.scenarios == ("paper", "rotors", "realistic") and SUITE2.ranked_scenarios() == ("rotors", "realistic")
     assert suite_by_id("2") is SUITE2 and suite_by_id("2", quick=True).suite_id == "quadattitude-bench/2-quick"
     assert suite_by_id("1").controllers == ("lee", "pd", "predictor", "predictor-omega")  # suite 1 by its id
     custom = SUITE2.with_changes(scenarios=("saturated", "gusty"))
-    assert custom.ranked_worlds() == ("saturated",) and custom.suite_id == "quadattitude-bench/2+custom"
+    assert custom.ranked_scenarios() == ("saturated",) and custom.suite_id == "quadattitude-bench/2+custom"
     with pytest.raises(ValueError, match="no such suite"):
         suite_by_id("3")
 
 
-def _tuned(path: Path, world: dict, *, fingerprint: str | None = None, controller: str = "lee") -> Path:
+def _tuned(path: Path, scenario: dict, *, fingerprint: str | None = None, controller: str = "lee") -> Path:
     data = {
-        "format": "quadattitude-tuned/1", "controller": controller, "scenario": world,
-        "fingerprint": fingerprint_of(defining_fields(world)) if fingerprint is None else fingerprint,
+        "format": "quadattitude-tuned/1", "controller": controller, "scenario": scenario,
+        "fingerprint": fingerprint_of(defining_fields(scenario)) if fingerprint is None else fingerprint,
         "suite": "quadattitude-bench/2",
         "delays": [{"delay_s": d, "options": {"k_R": 1.0, "k_Omega": 1.0}, "objective": 1.0, "converged": 1, "evaluations": 2}
                    for d in (0.1, 0.3)],
@@ -43,19 +43,19 @@ def _tuned(path: Path, world: dict, *, fingerprint: str | None = None, controlle
 
 
 def test_a_tuned_file_for_another_definition_of_the_world_is_refused_in_one_line(tmp_path, capsys):
-    world = SCENARIOS["realistic"].as_dict()
-    other = _tuned(tmp_path / "other.json", {**world, "gust_sigma_Nm": 0.03})
+    scenario = SCENARIOS["realistic"].as_dict()
+    other = _tuned(tmp_path / "other.json", {**scenario, "gust_sigma_Nm": 0.03})
     out = tmp_path / "b"
     assert main(["bench", "--quick", "--tuned", str(other), "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "another definition of 'realistic'" in err[0] and fingerprint_of(defining_fields({**world, "gust_sigma_Nm": 0.03})) in err[0]
+    assert len(err) == 1 and "another definition of 'realistic'" in err[0] and fingerprint_of(defining_fields({**scenario, "gust_sigma_Nm": 0.03})) in err[0]
     assert not out.exists()
     # a fingerprint that is not its own record's: edited by hand
-    forged = _tuned(tmp_path / "forged.json", world, fingerprint="0" * 16)
+    forged = _tuned(tmp_path / "forged.json", scenario, fingerprint="0" * 16)
     with pytest.raises(ValueError, match="is damaged: its fingerprint"):
         load_tuned(str(forged))
-    # the right one replaces the suite's own file for that entry and world
-    mine = _tuned(tmp_path / "mine.json", world)
+    # the right one replaces the suite's own file for that entry and scenario
+    mine = _tuned(tmp_path / "mine.json", scenario)
     sources = bench_configs(suite_by_id("2", quick=True), [str(mine)])["realistic"][1]
     assert sources["lee"] == f"tuned: {mine}"
 
@@ -71,8 +71,8 @@ def test_tune_suite_tunes_every_entry_alike_and_resumes_to_the_same_files(tmp_pa
     assert record["plan"]["budget"] == 2 and set(record["runs"]) == {"lee-rotors", "pd-i-rotors", "lee-realistic", "pd-i-realistic"}
     for name in files[:-1]:
         data = load_tuned(str(out / name))
-        world = SCENARIOS[data["scenario"]["name"]]
-        assert data["suite"] == "quadattitude-bench/2" and data["fingerprint"] == world.fingerprint
+        scenario = SCENARIOS[data["scenario"]["name"]]
+        assert data["suite"] == "quadattitude-bench/2" and data["fingerprint"] == scenario.fingerprint
         assert data["budget"] == 2 and data["n_initial"] == 2 and len(data["delays"]) == 6
         assert all(e["evaluations"] == 2 for e in data["delays"])
     assert "k_I" in load_tuned(str(out / "pd-i-rotors.json"))["delays"][0]["options"]
@@ -116,15 +116,15 @@ def test_bench_suite_2_quick_ranks_the_physical_worlds(tmp_path, capsys):
     card = json.loads((out / "scorecard.json").read_text())
     assert card["suite"]["suite_id"] == "quadattitude-bench/2-quick"
     assert len(card["cells"]) == 9 * 3 * 2 and all(c["n"] == 8 for c in card["cells"])
-    assert card["worlds"]["paper"] == {"ranked": False, "authority_Nm": None}
-    assert card["worlds"]["rotors"]["ranked"] and card["worlds"]["rotors"]["authority_Nm"] == pytest.approx(2.992, abs=1e-3)
+    assert card["scenarios"]["paper"] == {"ranked": False, "authority_Nm": None}
+    assert card["scenarios"]["rotors"]["ranked"] and card["scenarios"]["rotors"]["authority_Nm"] == pytest.approx(2.992, abs=1e-3)
     for s in card["summary"]:
         if s["scenario"] == "paper":
             assert s["rank"] is None
         else:
-            assert s["rank"] >= 1 and s["peak_torque_max_Nm"] <= card["worlds"][s["scenario"]]["authority_Nm"] + 1e-9
+            assert s["rank"] >= 1 and s["peak_torque_max_Nm"] <= card["scenarios"][s["scenario"]]["authority_Nm"] + 1e-9
     assert "| paper | - |" in text and "Not ranked" in text and "best entry" in text
-    # the entries of the ranked worlds run with the suite's tuned files, shipped in the package
+    # the entries of the ranked scenarios run with the suite's tuned files, shipped in the package
     shipped = packaged_tuned(SUITES["quadattitude-bench/2-quick"])
     for s in card["summary"]:
         if s["scenario"] != "paper" and shipped:
@@ -145,9 +145,9 @@ def test_the_suite_ships_its_tuned_files_every_entry_tuned_alike():
     seen = set()
     for path in files:
         data = load_tuned(path)
-        world = SCENARIOS[data["scenario"]["name"]]
-        seen.add((data["controller"], world.name))
-        assert data["suite"] == "quadattitude-bench/2" and data["fingerprint"] == world.fingerprint
+        scenario = SCENARIOS[data["scenario"]["name"]]
+        seen.add((data["controller"], scenario.name))
+        assert data["suite"] == "quadattitude-bench/2" and data["fingerprint"] == scenario.fingerprint
         assert data["budget"] == SUITE_BUDGET and data["n_initial"] == SUITE_STARTS and data["seed"] == 0
         assert [e["delay_s"] for e in data["delays"]] == pytest.approx(list(SUITE2.delays_s))
         assert all(e["evaluations"] == SUITE_BUDGET for e in data["delays"])

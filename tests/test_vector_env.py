@@ -2,7 +2,7 @@
 
 - ``make_vec`` returns :class:`AttitudeVectorEnv` from the registered vector entry point;
 - against ``make_vec(..., "sync")`` (Gymnasium's own loop over single envs) every array of
-  every step is equal, info included, across autoresets, in both autoreset modes, in worlds
+  every step is equal, info included, across autoresets, in both autoreset modes, in scenarios
   with noise, gusts, rotors, a motor lag and a varying delay, with held decisions and with
   the commands in flight observed, on divergence too;
 - the rows-level restarts the vector env is built on (delay line, varying delay, plant) are

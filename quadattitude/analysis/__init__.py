@@ -13,8 +13,8 @@ inertia variations and delay mismatch", section 5 and 6), answered with numbers:
   ``stats``) and settling-time distribution (median with an order-statistic interval,
   quartiles) over random initial conditions.
 * ``ceiling()`` (``ceiling``): the success rate of the perfect-knowledge reference in
-  a world at a delay, what no causal controller can beat; the score card shows it beside the
-  entries and every named world's band is passable by it.
+  a scenario at a delay, what no causal controller can beat; the score card shows it beside the
+  entries and every named scenario's band is passable by it.
 
 Computation returns frozen dataclasses with ``markdown()`` and ``as_dict()``; the
 ``plot_*`` functions (``quadattitude.plots.stability``) draw them and return the Figure.

@@ -123,7 +123,7 @@ def monte_carlo(
     scale = _validate.gain(inertia_scale, "inertia_scale")
     horizon = checks.horizon(horizon_s, control_dt)
     options = _options(names, controller_options)
-    world = as_scenario(scenario)
+    scenario = as_scenario(scenario)
     ics = initial_conditions("random", int(n_initial), int(seed))
     R0 = np.array([r for _, r, _ in ics])
     w0 = np.array([w for _, _, w in ics])
@@ -137,7 +137,7 @@ def monte_carlo(
     if progress is not None:
         progress(0.0)
     metrics = _converged(
-        eps, k_R, k_Omega, horizon, control_dt, np.tile(R0, (reps, 1, 1)), np.tile(w0, (reps, 1)), options, world, int(seed),
+        eps, k_R, k_Omega, horizon, control_dt, np.tile(R0, (reps, 1, 1)), np.tile(w0, (reps, 1)), options, scenario, int(seed),
         seed_ids=[i % len(ics) for i in range(len(eps))], executor=executor,
         done=None if progress is None else (lambda n, total: progress(n / total)),
     )

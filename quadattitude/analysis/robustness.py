@@ -140,7 +140,7 @@ def _converged(
     R0: NDArray[np.float64] | None = None,
     omega0: NDArray[np.float64] | None = None,
     controller_options: Mapping[str, Mapping[str, Any]] | None = None,
-    world: Scenario | None = None,
+    scenario: Scenario | None = None,
     seed: int = 0,
     seed_ids: Sequence[int] | None = None,
     executor: Executor | None = None,
@@ -154,7 +154,7 @@ def _converged(
     Random effects: ``episode_seed(seed, id)``, id = the initial condition's index (one
     stream per start, the same in every cell whatever else shares the run).
     """
-    w = SCENARIOS["paper"] if world is None else world
+    w = SCENARIOS["paper"] if scenario is None else scenario
     names = sorted({e[0] for e in episodes})
     options = {n: {k: v for k, v in (("k_R", k_R), ("k_Omega", k_Omega)) if controller_spec(n).has_option(k)} for n in names}
     for n, opts in (controller_options or {}).items():
@@ -185,7 +185,7 @@ def _robustness(
     control_dt: float,
     progress: ProgressCallback | None,
     controller_options: Mapping[str, Mapping[str, Any]] | None = None,
-    world: Scenario | None = None,
+    scenario: Scenario | None = None,
     executor: Executor | None = None,
 ) -> RobustnessMap:
     dt = control_dt
@@ -203,7 +203,7 @@ def _robustness(
     noms = [nominal if nominal is not None else float(c.delay_steps) for c in cells]
     if progress is not None:
         progress(0.0)
-    first = _converged([episode(c, x) for c, x in zip(cells, noms)], k_R, k_Omega, horizon_s, dt, controller_options=controller_options, world=world,
+    first = _converged([episode(c, x) for c, x in zip(cells, noms)], k_R, k_Omega, horizon_s, dt, controller_options=controller_options, scenario=scenario,
                        executor=executor)
     sides: list[_Side] = []
     for ci, (c, x, m) in enumerate(zip(cells, noms, first)):
@@ -220,7 +220,7 @@ def _robustness(
                 sides.append(_Side(key=ci, good=x, edge=e, tol=tol, integer=integer))
 
     def judge(points: list[tuple[Any, float]]) -> list[bool]:
-        ms = _converged([episode(cells[ci], x) for ci, x in points], k_R, k_Omega, horizon_s, dt, controller_options=controller_options, world=world,
+        ms = _converged([episode(cells[ci], x) for ci, x in points], k_R, k_Omega, horizon_s, dt, controller_options=controller_options, scenario=scenario,
                         executor=executor)
         for (ci, x), m in zip(points, ms):
             cells[ci].results[x] = m.converged

@@ -20,10 +20,10 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         description="Run the versioned benchmark suite: every controller x scenario x delay from the same random "
         "initial conditions and noise streams, then score it (success rate with 95 % Wilson interval, median settling time with its "
         "interval, RMS error mean and CVaR0.5, steady time in band and RMS error, effort, saturation), rank the entries by "
-        "paired sign tests (ties marked) and show each world's perfect-knowledge ceiling, into scorecard.md, scorecard.json "
+        "paired sign tests (ties marked) and show each scenario's perfect-knowledge ceiling, into scorecard.md, scorecard.json "
         "and scorecard.png. "
         "Default suite quadattitude-bench/2: controllers lee,lee-i,pd,pd-i,px4,predictor,predictor-omega,predictor-lag,predictor-dob, "
-        "each with its options tuned per ranked world and delay (shipped with the package); scenarios paper (the reproduction, not "
+        "each with its options tuned per ranked scenario and delay (shipped with the package); scenarios paper (the reproduction, not "
         "ranked), rotors, realistic (ranked: they have actuator limits); D = 0.05..0.30 s; 64 starts.",
     )
     b.add_argument("--suite", default="quadattitude-bench/2",

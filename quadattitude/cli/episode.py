@@ -26,7 +26,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     c.add_plugins(e)
     e.add_argument("--delay", type=c.finite, required=True, help="true input delay D in s")
     e.add_argument("--delay-model", type=c.finite, default=None, help="D_hat in s for controllers that compensate a delay (default: D)")
-    e.add_argument("--scenario", default="paper", help="the world: a named scenario (quadattitude scenarios) or a TOML file (default: paper); --seed seeds its noise")
+    e.add_argument("--scenario", default="paper", help="a named scenario (quadattitude scenarios) or a TOML file (default: paper); --seed seeds its noise")
     e.add_argument("--inertia-scale", default="1", help="plant/model inertia scale, s or sx/sy/sz (default 1)")
     c.add_gains(e)
     e.add_argument("--tuned", default=None, metavar="FILE", help="tuned.json of quadattitude tune: the controller's options at --delay (then --set overrides)")
@@ -114,12 +114,12 @@ def run(a: argparse.Namespace) -> int:
     for spec in specs:
         options: dict[str, Any] = {}
         if a.tuned is not None:
-            from ..harness.tuned import check_tuned_world, load_tuned, tuned_options
+            from ..harness.tuned import check_tuned_scenario, load_tuned, tuned_options
 
             data = load_tuned(a.tuned)
             if data["controller"] != spec.name:
                 raise ValueError(f"--tuned {a.tuned} tunes {data['controller']!r}, not --controller {spec.name!r}")
-            check_tuned_world(data, a.tuned, as_scenario(a.scenario))
+            check_tuned_scenario(data, a.tuned, as_scenario(a.scenario))
             options.update(spec.resolve(tuned_options(data, a.delay)))
         options.update(c.controller_options(a, names).get(spec.name, {}))
         if a.delay_model is not None:
@@ -138,13 +138,13 @@ def run(a: argparse.Namespace) -> int:
         if plot.suffix.lower() != ".png":
             raise ValueError(f"--plot {_validate.show(str(plot))}: the figure is a PNG; give a path ending in .png")
         _validate.writable_dir(plot.parent, "--plot: directory")
-    world = as_scenario(a.scenario)
-    plant = world.plant_params(inertia=np.asarray(scale) * PAPER_INERTIA)
-    trajs = {name: simulate(name, a.delay, a.horizon, R0=R0, omega0=w0, plant=plant, scenario=world, seed=a.seed, **per[name]) for name in names}
+    scenario = as_scenario(a.scenario)
+    plant = scenario.plant_params(inertia=np.asarray(scale) * PAPER_INERTIA)
+    trajs = {name: simulate(name, a.delay, a.horizon, R0=R0, omega0=w0, plant=plant, scenario=scenario, seed=a.seed, **per[name]) for name in names}
     if plot is not None:
         from ..plots import plot_trajectories
 
-        plot_trajectories(trajs, plot, title=f"{' vs '.join(names)} in {world.name}, D = {a.delay:g} s, scale {'/'.join(f'{s:g}' for s in scale)}")
+        plot_trajectories(trajs, plot, title=f"{' vs '.join(names)} in {scenario.name}, D = {a.delay:g} s, scale {'/'.join(f'{s:g}' for s in scale)}")
     wrote: dict[str, str] = {}
     if videos:
         import time

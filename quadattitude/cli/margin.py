@@ -49,7 +49,7 @@ def add_parser(subparsers: Any) -> argparse.ArgumentParser:
     m.add_argument("--robustness", nargs="?", const="both", default=None, choices=("both", "scale", "mismatch"),
                    help="also map the tolerated inertia scale and/or delay mismatch per delay (default when given: both)")
     c.add_controllers(m, "predictor,predictor-omega,lee", " of the robustness maps and Monte Carlo (lee has no mismatch map)")
-    m.add_argument("--scenario", default="paper", help="the world of the robustness maps and Monte Carlo: a named scenario or a TOML file (default: paper)")
+    m.add_argument("--scenario", default="paper", help="the scenario of the robustness maps and Monte Carlo: a named scenario or a TOML file (default: paper)")
     c.add_set(m)
     c.add_plugins(m)
     c.add_delays(m)
@@ -122,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
     options = parse_set(args.set_options, names)
     from ..plant.scenario import scenario as as_scenario
 
-    world = as_scenario(args.scenario)
+    scenario = as_scenario(args.scenario)
     if args.robustness in ("both", "mismatch") and not mismatch_names:
         raise ValueError("--robustness mismatch needs a controller with a model delay (predictor, predictor-omega) in --controllers")
     if args.robustness in ("both", "mismatch") and min(delays) <= 0:
@@ -152,21 +152,21 @@ def run(args: argparse.Namespace) -> int:
             bar, tick = _bar("inertia-scale map", quiet)
             try:
                 maps.append(inertia_scale_map(names, delays, scale_range=scale_range, horizon_s=horizon, progress=tick, controller_options=options,
-                                              scenario=world, executor=executor))
+                                              scenario=scenario, executor=executor))
             finally:
                 bar.close()
         if args.robustness in ("both", "mismatch"):
             bar, tick = _bar("delay-mismatch map", quiet)
             try:
                 maps.append(delay_mismatch_map(mismatch_names, delays, mismatch_range=mismatch_range, horizon_s=horizon, progress=tick,
-                                               controller_options={n: o for n, o in options.items() if n in mismatch_names}, scenario=world,
+                                               controller_options={n: o for n, o in options.items() if n in mismatch_names}, scenario=scenario,
                                                executor=executor))
             finally:
                 bar.close()
         if kind == "random":
             bar, tick = _bar("monte carlo", quiet)
             try:
-                mc = monte_carlo(names, delays, n_initial, args.seed, horizon_s=horizon, progress=tick, controller_options=options, scenario=world,
+                mc = monte_carlo(names, delays, n_initial, args.seed, horizon_s=horizon, progress=tick, controller_options=options, scenario=scenario,
                                  executor=executor)
             finally:
                 bar.close()
@@ -183,9 +183,9 @@ def run(args: argparse.Namespace) -> int:
         plot_monte_carlo(mc, out / "monte_carlo.png")
         files.append("monte_carlo.png")
     text = _report(table, maps, mc, mismatch_skipped=[n for n in names if n not in mismatch_names] if args.robustness in ("both", "mismatch") else [],
-                   band=(world.success_angle_deg, world.success_rate_rad_s))
-    if world.name != "paper":
-        text = f"Robustness maps and Monte Carlo in the scenario {world.name} ({world.description}); success band {world.band_text}.\n\n" + text
+                   band=(scenario.success_angle_deg, scenario.success_rate_rad_s))
+    if scenario.name != "paper":
+        text = f"Robustness maps and Monte Carlo in the scenario {scenario.name} ({scenario.description}); success band {scenario.band_text}.\n\n" + text
     from .._atomic import write_text_atomic
 
     write_text_atomic(out / "margin.md", text + "\n")
@@ -193,7 +193,7 @@ def run(args: argparse.Namespace) -> int:
         "margin_table": table.as_dict(),
         "robustness": {m.kind: m.as_dict() for m in maps},
         "monte_carlo": None if mc is None else mc.as_dict(),
-        "scenario": world.as_dict(),
+        "scenario": scenario.as_dict(),
         "wall_s": wall,
     }
     write_text_atomic(out / "margin.json", json.dumps(record, indent=1) + "\n")

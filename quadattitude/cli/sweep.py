@@ -15,7 +15,7 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     s = sub.add_parser("sweep", help="run a grid of episodes (default: the standard 84-episode grid)")
     c.add_controllers(s, "lee,predictor")
-    s.add_argument("--scenarios", default="paper", help="comma list of worlds: named scenarios (quadattitude scenarios) or TOML files (default: paper)")
+    s.add_argument("--scenarios", default="paper", help="comma list of scenarios: names (quadattitude scenarios) or TOML files (default: paper)")
     c.add_set(s)
     c.add_plugins(s)
     c.add_delays(s)
@@ -45,15 +45,15 @@ def _load_plotting() -> None:
 
 
 def _tuned(paths: list[str], scenarios: tuple[str, ...]) -> tuple[Any, ...]:
-    from ..harness.tuned import check_tuned_world, load_tuned
+    from ..harness.tuned import check_tuned_scenario, load_tuned
     from ..plant.scenario import scenario as as_scenario
 
     out = []
     for path in paths:
         data = load_tuned(path)
         if len(scenarios) != 1:
-            raise ValueError(f"--tuned {path}: tuned options belong to one world; run the sweep in that --scenarios alone")
-        check_tuned_world(data, path, as_scenario(scenarios[0]))
+            raise ValueError(f"--tuned {path}: tuned options belong to one scenario; run the sweep in that --scenarios alone")
+        check_tuned_scenario(data, path, as_scenario(scenarios[0]))
         out.append((data["controller"], tuple((e["delay_s"], e["options"]) for e in data["delays"])))
     if len({name for name, _ in out}) != len(out):
         raise ValueError("--tuned: two files tune the same controller")

@@ -16,7 +16,7 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     t = sub.add_parser("tune", help="tune a controller's tunable options for a scenario, per delay (needs quadattitude[tune])")
     t.add_argument("--controller", required=True, help="registered controller; its tunable options are searched in their declared ranges")
-    t.add_argument("--scenario", default="paper", help="the world: a named scenario or a TOML file (default: paper)")
+    t.add_argument("--scenario", default="paper", help="a named scenario or a TOML file (default: paper)")
     c.add_delays(t)
     c.add_initial(t, "'random:N': the fixed initial conditions every candidate runs from (default random:16)")
     t.set_defaults(initial="random:16")
@@ -56,7 +56,7 @@ def run(a: argparse.Namespace) -> int:
     robust_conditions(a.robust_delay, a.robust_inertia)  # refused before anything is written
     from ..plant.scenario import scenario as as_scenario
 
-    world = as_scenario(a.scenario)
+    scenario = as_scenario(a.scenario)
     _validate.integer(a.budget, "--budget", low=1, high=100_000)
     fixed, _ = searched_options(spec, fixed)
     if a.resume and a.force:
@@ -69,7 +69,7 @@ def run(a: argparse.Namespace) -> int:
         raise ValueError(f"--resume: {log_path} does not exist; nothing to resume")
     if not a.resume:
         c.refuse_existing([target, out / "tuned.md", log_path], a.force)
-    header = {"controller": spec.name, "scenario": world.as_dict(), "delays_s": [round(float(d), 9) for d in delays], "n_initial": n,
+    header = {"controller": spec.name, "scenario": scenario.as_dict(), "delays_s": [round(float(d), 9) for d in delays], "n_initial": n,
               "seed": a.seed, "budget": a.budget, "horizon_s": a.horizon, "fixed_options": fixed, "robust_delay": a.robust_delay,
               "robust_inertia": a.robust_inertia, "stream": "tune", "keep_start": True}
     kind, address, jobs = c.executor_choice(a)
@@ -83,7 +83,7 @@ def run(a: argparse.Namespace) -> int:
         log = EvaluationLog.open(log_path, header, resume=a.resume)
         try:
             with episode_executor([spec.name], plugins, jobs=jobs, kind=kind, ray_address=address) as executor:
-                result = tune(spec.name, delays, scenario=world, n_initial=n, seed=a.seed, budget=a.budget,
+                result = tune(spec.name, delays, scenario=scenario, n_initial=n, seed=a.seed, budget=a.budget,
                               horizon_s=a.horizon, fixed_options=fixed, progress=bar, executor=executor,
                               robust_delay=a.robust_delay, robust_inertia=a.robust_inertia, log=log)
         finally:

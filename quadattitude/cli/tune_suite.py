@@ -1,4 +1,4 @@
-"""``quadattitude tune-suite``: every entry of a bench suite tuned for each ranked world, with one budget rule."""
+"""``quadattitude tune-suite``: every entry of a bench suite tuned for each ranked scenario, with one budget rule."""
 
 from __future__ import annotations
 
@@ -15,9 +15,9 @@ __all__ = ["add_parser", "run"]
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     t = sub.add_parser(
         "tune-suite",
-        help="tune every entry of a bench suite for each of its ranked worlds and delays, alike (needs quadattitude[tune])",
-        description="One quadattitude tune run per ranked world and entry of the suite, all with the same budget (or budget per searched option), starts, seed and "
-        "robust objective, into OUT/runs/<entry>-<world>/; the tuned files are copied to OUT/<entry>-<world>.json (what "
+        help="tune every entry of a bench suite for each of its ranked scenarios and delays, alike (needs quadattitude[tune])",
+        description="One quadattitude tune run per ranked scenario and entry of the suite, all with the same budget (or budget per searched option), starts, seed and "
+        "robust objective, into OUT/runs/<entry>-<scenario>/; the tuned files are copied to OUT/<entry>-<scenario>.json (what "
         "quadattitude/tuned/bench-2 ships) and OUT/tune-suite.json records the plan and each run's time. --resume goes on "
         "after a kill (finished runs are kept, a killed one replays its evaluations.jsonl) and ends at the same files.",
     )
@@ -25,9 +25,9 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     t.add_argument("--controllers", default=None, help="comma list: tune only these entries of the suite")
     budget = t.add_mutually_exclusive_group()
     budget.add_argument("--budget", type=c.positive_int, default=None,
-                        help="candidate evaluations per world, entry and delay (default 30, the shipped files')")
+                        help="candidate evaluations per scenario, entry and delay (default 30, the shipped files')")
     budget.add_argument("--budget-per-option", type=c.positive_int, default=None, metavar="N",
-                        help="instead: candidate evaluations per world, entry and delay per searched option of the entry "
+                        help="instead: candidate evaluations per scenario, entry and delay per searched option of the entry "
                         "(15: 30 for two options, 60 for four)")
     c.add_initial(t, "'random:N': the tuning starts every candidate runs from (default random:16, the suite's)")
     t.set_defaults(initial="random:16")
@@ -84,5 +84,5 @@ def run(a: argparse.Namespace) -> int:
                 bar.close()
     if not a.quiet:
         print(f"{len(runs)} runs ({suite.suite_id}) in {time.perf_counter() - t0:.0f} s this time, "
-              f"{record['total_wall_s']:.0f} s of tuning in all; wrote {out}/<entry>-<world>.json and tune-suite.json")
+              f"{record['total_wall_s']:.0f} s of tuning in all; wrote {out}/<entry>-<scenario>.json and tune-suite.json")
     return 0

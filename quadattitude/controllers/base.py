@@ -205,8 +205,8 @@ class ControllerSpec:
     episode. ``wants_delay`` / ``wants_control_dt``: the factory receives the true delay
     ``delay`` (s) and the control period ``control_dt`` (s) as keywords.
     ``accepts_any``: the factory takes ``**options`` beyond the declared ones.
-    ``wants_limits``: the factory receives ``actuator_limits``, the world's declared torque
-    limits (:class:`~quadattitude.plant.ActuatorLimits`; unlimited where the world
+    ``wants_limits``: the factory receives ``actuator_limits``, the scenario's declared torque
+    limits (:class:`~quadattitude.plant.ActuatorLimits`; unlimited where the scenario
     has none), as a real controller knows its motors' range.
     """
 

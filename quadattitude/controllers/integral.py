@@ -42,7 +42,7 @@ DEFAULT_K_I: float = 0.5
 #: Default clamp of the integral torque, N m: PX4's MC_RR_INT_LIM / MC_PR_INT_LIM = 0.3 of the
 #: normalised torque, 0.3 x 4.23 N m per unit for the x500's rotors (quadattitude.controllers.px4).
 DEFAULT_I_LIMIT_NM: float = 1.27
-#: Default zone of the integrator, |e_R| = sin 15 deg: three times the 5 deg band of the worlds
+#: Default zone of the integrator, |e_R| = sin 15 deg: three times the 5 deg band of the scenarios
 #: with a disturbance, so that it is fully on wherever a band is held and off in the transient.
 DEFAULT_I_ZONE: float = math.sin(math.radians(15.0))
 

@@ -48,11 +48,11 @@ class Predictor:
     control_dt
         Control period in s (default 1 ms, the model's timestep).
     limit_in_model
-        Predict with the torque the world's declared actuator limits let through
+        Predict with the torque the scenario's declared actuator limits let through
         (``actuator_limits``: the box clamp or the rotors' allocation) instead of the
         command (default False: the paper's model).
     actuator_limits
-        The world's :class:`~quadattitude.plant.ActuatorLimits` (passed by the harness).
+        The scenario's :class:`~quadattitude.plant.ActuatorLimits` (passed by the harness).
     """
 
     _mode = _kernels._MODE_FULL
@@ -220,7 +220,7 @@ def predictor_omega_factory(*, delay: float, control_dt: float = CONTROL_DT, del
 #: Actuator-aware prediction (off by default: the paper's model integrates the command).
 LIMIT_IN_MODEL_OPTION = Option(
     "limit_in_model", "bool", False,
-    doc="predict with the torque the world's declared actuator limits let through (box clamp or rotor allocation); default off, the paper's model",
+    doc="predict with the torque the scenario's declared actuator limits let through (box clamp or rotor allocation); default off, the paper's model",
 )
 _OPTIONS = [DELAY_MODEL_OPTION, K_R_OPTION, K_OMEGA_OPTION, INERTIA_MODEL_OPTION, LIMIT_IN_MODEL_OPTION]
 register(

@@ -12,7 +12,7 @@ With an exact model and a constant d, d_hat -> d as exp(-lambda t) and the loop 
 observer has settled is the undelayed Lee loop: zero steady attitude error. With d = 0 and
 d_hat(0) = 0 it is :class:`~quadattitude.controllers.predictor.Predictor` (to rounding).
 
-**Actuator-aware prediction** (``limit_in_model``): the world's declared limits
+**Actuator-aware prediction** (``limit_in_model``): the scenario's declared limits
 (:class:`~quadattitude.plant.ActuatorLimits`) turn each command into the torque the
 actuators will produce (the box clamp, or the rotors' allocation), and the model integrates
 that, so that the prediction and the observer see the torque that will really act. The
@@ -37,7 +37,7 @@ from .predictor import DELAY_MODEL_OPTION, Predictor
 
 __all__ = ["PredictorDOB", "DEFAULT_OBSERVER_BANDWIDTH"]
 
-#: Default observer bandwidth, rad/s: the gusty worlds' gust correlation rate 1 / 0.5 s = 2
+#: Default observer bandwidth, rad/s: the gusty scenarios' gust correlation rate 1 / 0.5 s = 2
 #: rad/s times 2.5, so that the estimate follows the gusts' slow part, while the gyro noise it
 #: passes stays lambda I sigma = 0.004 N m (ADIS16448 at 1 kHz), a tenth of the 0.05 N m torque.
 DEFAULT_OBSERVER_BANDWIDTH: float = 5.0
@@ -55,9 +55,9 @@ class PredictorDOB(Predictor):
     tau_model_s
         A first-order actuator lag in the model, s (0: none), as ``predictor-lag``'s.
     limit_in_model
-        Model the world's declared actuator limits (``actuator_limits``).
+        Model the scenario's declared actuator limits (``actuator_limits``).
     actuator_limits
-        The world's :class:`~quadattitude.plant.ActuatorLimits` (passed by the harness).
+        The scenario's :class:`~quadattitude.plant.ActuatorLimits` (passed by the harness).
     """
 
     def __init__(
@@ -133,7 +133,7 @@ class PredictorDOB(Predictor):
 
     @property
     def disturbance_estimate(self) -> NDArray[np.float64] | None:
-        """d_hat (B, 3), N m: the body torque the observer attributes to the world."""
+        """d_hat (B, 3), N m: the body torque the observer attributes to the scenario."""
         return None if self._d_hat is None else self._d_hat.copy()
 
     def in_flight(self) -> NDArray[np.float64]:
@@ -163,11 +163,11 @@ OBSERVER_OPTION = Option(
 )
 TAU_MODEL_DOB_OPTION = Option(
     "tau_model_s", "float", 0.0, low=0.0, tunable=True, search=(0.001, 0.2),
-    doc="a first-order actuator lag in the model, s (0: none; the motor-lag and realistic worlds' motors: 0.05)",
+    doc="a first-order actuator lag in the model, s (0: none; the motor-lag and realistic scenarios' motors: 0.05)",
 )
 LIMIT_IN_MODEL_OPTION = Option(
     "limit_in_model", "bool", True,
-    doc="predict with the torque the world's declared actuator limits let through (box clamp or rotor allocation)",
+    doc="predict with the torque the scenario's declared actuator limits let through (box clamp or rotor allocation)",
 )
 register(
     "predictor-dob", predictor_dob_factory,

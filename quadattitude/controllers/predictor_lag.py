@@ -30,7 +30,7 @@ class PredictorLag(Predictor):
     plant, the closed loop after t = D is the undelayed loop with that lag.
 
     ``tau_model_s = 0`` is :class:`Predictor` exactly (its own kernel). With
-    ``limit_in_model`` (the default) in a world with declared actuator limits, the lag acts
+    ``limit_in_model`` (the default) in a scenario with declared actuator limits, the lag acts
     on the torque the limits let through, as the plant's does: the model then runs on the
     kernel of :class:`~quadattitude.controllers.predictor_dob.PredictorDOB` with the observer
     off.
@@ -42,7 +42,7 @@ class PredictorLag(Predictor):
     tau_model_s
         The lag's time constant in the model, s (>= 0).
     limit_in_model, actuator_limits
-        Model the world's declared actuator limits (default True), and those limits.
+        Model the scenario's declared actuator limits (default True), and those limits.
     """
 
     def __init__(
@@ -142,7 +142,7 @@ register(
     "predictor-lag", predictor_lag_factory,
     options=[DELAY_MODEL_OPTION, K_R_OPTION, K_OMEGA_OPTION, INERTIA_MODEL_OPTION, TAU_MODEL_OPTION,
              Option("limit_in_model", "bool", True,
-                    doc="the lag acts on the torque the world's declared actuator limits let through (box clamp or rotor allocation)")],
+                    doc="the lag acts on the torque the scenario's declared actuator limits let through (box clamp or rotor allocation)")],
     compensates_delay=True,
     summary="predictor feedback whose model has a first-order actuator lag tau_model_s (predicts the motor torque too)",
 )

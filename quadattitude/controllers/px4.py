@@ -4,7 +4,7 @@
 model): with the setpoint q_d = identity and the attitude q (body to world, wxyz),
 
 * the reduced setpoint ``q_red = shortest_arc(e_z, e_z_d) * q`` (tilt first; ``e_z`` the body
-  z axis in the world, ``e_z_d = (0, 0, 1)``; ``q_red = q_d`` in the 180 deg corner case);
+  z axis in the world frame, ``e_z_d = (0, 0, 1)``; ``q_red = q_d`` in the 180 deg corner case);
 * the yaw mix ``q_mix = canonical(q_red^-1 q_d)``, ``q_d' = q_red * (cos(w acos q_mix,w), 0, 0,
   sin(w asin q_mix,z))`` with the yaw weight w = ``MC_YAW_WEIGHT`` = 0.4;
 * the error ``eq = 2 imag(canonical(q^-1 q_d'))`` and the rate setpoint ``Omega_sp = eq * (P,

@@ -226,7 +226,7 @@ def controller_spec(name: str) -> ControllerSpec:
 def make_controller(name: str, *, delay: Any = None, control_dt: float | None = None, actuator_limits: Any = None, **options: Any) -> Controller:
     """Build the registered controller ``name`` with keyword ``options`` (checked against its spec).
 
-    ``delay`` (the true delay, s), ``control_dt`` (s) and ``actuator_limits`` (the world's
+    ``delay`` (the true delay, s), ``control_dt`` (s) and ``actuator_limits`` (the scenario's
     :class:`~quadattitude.plant.ActuatorLimits`, None: unlimited) reach the factory
     when its spec wants them and are ignored otherwise.
     """

@@ -162,7 +162,7 @@ class AttitudeEnv(gymnasium.Env, gymnasium.utils.EzPickle):
         ``inertia`` and the scenario's effects; ``inertia_scale`` still applies): the same
         record :func:`quadattitude.simulate` takes, so every plant effect reaches the env.
     scenario
-        The world (a name of ``quadattitude.plant.SCENARIOS``, a TOML file or a
+        The scenario (a name of ``quadattitude.plant.SCENARIOS``, a TOML file or a
         :class:`~quadattitude.plant.Scenario`): its effects act on the plant. The observation is
         then the *measured* state (IMU errors included); ``info["R_true"]`` and
         ``info["omega_body_true"]`` hold the true one, which the reward and termination

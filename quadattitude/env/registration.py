@@ -98,13 +98,13 @@ def make_attitude_env(
         msaa=msaa,
         shadows=shadows,
     )
-    world = as_scenario(scenario)
+    scenario = as_scenario(scenario)
     period = _validate.hold_period(control_period_s)
     held = abs(period - CONTROL_DT) > 1e-12
     if not held and reward_scale != 1.0:
         raise ValueError(f"reward_scale scales the reward of a held action; it needs control_period_s > {CONTROL_DT:g} s")
     delayed = InputDelay(env, delay_s=delay, control_dt=CONTROL_DT, observe_in_flight=False if held else observe_in_flight,
-                         delay_process=world.delay_process)
+                         delay_process=scenario.delay_process)
     delayed._recorded_in_env_kwargs = True
     if not held:
         return delayed

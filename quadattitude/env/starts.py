@@ -116,7 +116,7 @@ def sub_env_options(options: dict[str, Any], mask: NDArray[np.bool_], num_envs: 
 
 def env_plant(inertia: ArrayLike | None, inertia_scale: float | ArrayLike, plant: PlantParams | None, scenario: str | Scenario
               ) -> tuple[Scenario, PlantParams]:
-    """The env's world and vehicle: ``plant`` as given, else the world's effects, with the
+    """The env's scenario and vehicle: ``plant`` as given, else the scenario's effects, with the
     principal moments ``inertia`` (default the paper's) times ``inertia_scale``."""
     if plant is not None:
         if not isinstance(plant, PlantParams):
@@ -124,8 +124,8 @@ def env_plant(inertia: ArrayLike | None, inertia_scale: float | ArrayLike, plant
         if inertia is not None:
             raise ValueError("pass either inertia or plant, not both")
         inertia = plant.inertia
-    world = as_scenario(scenario)
-    base = world.plant_params() if plant is None else plant
+    scenario = as_scenario(scenario)
+    base = scenario.plant_params() if plant is None else plant
     nominal = _validate.inertia(PAPER_INERTIA if inertia is None else inertia, "inertia")
     moments = _validate.inertia(nominal * inertia_scale_factor(inertia_scale), "inertia * inertia_scale")
-    return world, dataclasses.replace(base, inertia=moments)
+    return scenario, dataclasses.replace(base, inertia=moments)

@@ -12,7 +12,7 @@ controller runs with its documented defaults, and the card says which.
 The suites (:mod:`quadattitude.harness.suites`): ``quadattitude-bench/2``, the default, and
 ``quadattitude-bench/1``, each with a ``-quick`` variant. A suite's own tuned files (shipped in
 the package) are used unless the run asks for defaults; a ``--tuned`` file replaces the one
-for its controller and world. Changing an axis makes the id ``<id>+custom`` and the card
+for its controller and scenario. Changing an axis makes the id ``<id>+custom`` and the card
 records the axes actually run.
 """
 
@@ -44,13 +44,13 @@ def _tuned_by_scenario(
     """``{scenario: {controller: (path, ((delay_s, options), ...))}}`` from tuned.json files:
     the suite's ``packaged`` ones first, then ``paths`` (which replace them)."""
     paths = list(packaged) + list(paths)
-    worlds = {name: as_scenario(name) for name in suite.scenarios}
-    by_name = {w.name: w for w in worlds.values()}
+    scenarios = {name: as_scenario(name) for name in suite.scenarios}
+    by_name = {w.name: w for w in scenarios.values()}
     out: dict[str, dict[str, tuple[str, tuple[tuple[float, dict[str, Any]], ...]]]] = {}
     for path in paths:
         data = load_tuned(path)
-        name, world = data["controller"], data["scenario"]
-        sc = world.get("name") if isinstance(world, dict) else None
+        name, scenario = data["controller"], data["scenario"]
+        sc = scenario.get("name") if isinstance(scenario, dict) else None
         if name not in suite.controllers:
             raise ValueError(f"--tuned {path} tunes {name!r}, which is not in the suite's controllers ({', '.join(suite.controllers)})")
         if sc not in by_name:
@@ -58,8 +58,8 @@ def _tuned_by_scenario(
         if "fingerprint" in data and data["fingerprint"] != by_name[sc].fingerprint:
             raise ValueError(f"--tuned {path} was tuned for another definition of {sc!r} (fingerprint {data['fingerprint']}, "
                              f"this suite's {by_name[sc].fingerprint})")
-        if by_name[sc].defining() != defining_fields(world):
-            raise ValueError(f"--tuned {path} was tuned in a different {sc!r} world than this suite's (its parameters differ)")
+        if by_name[sc].defining() != defining_fields(scenario):
+            raise ValueError(f"--tuned {path} was tuned in a different {sc!r} scenario than this suite's (its parameters differ)")
         if name in out.get(sc, {}):
             if path in packaged or out[sc][name][0] not in packaged:
                 raise ValueError(f"--tuned: {out[sc][name][0]} and {path} both tune {name} in {sc}")
@@ -227,8 +227,8 @@ def _run_locked(
 
     from ..plant.limits import ActuatorLimits
 
-    worlds = {name: config.worlds()[name] for name, (config, _) in configs.items()}
-    ceilings = {name: {d: ceiling(w, d, horizon_s=suite.horizon_s).as_dict() for d in suite.delays_s} for name, w in worlds.items()}
-    authority = {name: ActuatorLimits.of(w.plant_params()).max_torque_norm_Nm for name, w in worlds.items()}
-    ranked = [name for name, w in worlds.items() if suite.ranked(w)]
+    scenarios = {name: config.scenarios_by_name()[name] for name, (config, _) in configs.items()}
+    ceilings = {name: {d: ceiling(w, d, horizon_s=suite.horizon_s).as_dict() for d in suite.delays_s} for name, w in scenarios.items()}
+    authority = {name: ActuatorLimits.of(w.plant_params()).max_torque_norm_Nm for name, w in scenarios.items()}
+    ranked = [name for name, w in scenarios.items() if suite.ranked(w)]
     return score_card(rows, suite.as_dict(), options=options, versions=_versions(), ceilings=ceilings, ranked=ranked, authority=authority)

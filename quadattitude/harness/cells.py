@@ -36,11 +36,11 @@ ESTIMATORS: dict[str, str] = {
     "rms_final_mean_deg": "mean over episodes of the RMS attitude error over the final window (180 deg for a diverged episode)",
     "rank": "1 + the number of entries that beat it in a paired comparison (exact sign test on success, then on the horizon "
             "RMS error, over the episodes both ran from the same start and noise; Holm-corrected, family-wise 5 %); equal ranks are ties",
-    "ceiling": "success rate of the perfect-knowledge reference controller in the world at that delay (quadattitude.analysis.ceiling)",
+    "ceiling": "success rate of the perfect-knowledge reference controller in the scenario at that delay (quadattitude.analysis.ceiling)",
     "peak_torque_median_Nm": "median over episodes of the episode's peak |U_applied| (N m)",
     "peak_torque_max_Nm": "largest peak |U_applied| of any episode (N m)",
-    "authority_Nm": "the largest |tau| the world's declared actuators produce in any direction (N m; null: unlimited)",
-    "ranked": "whether the suite ranks the world (suite 2: only worlds with declared actuator limits)",
+    "authority_Nm": "the largest |tau| the scenario's declared actuators produce in any direction (N m; null: unlimited)",
+    "ranked": "whether the suite ranks the scenario (suite 2: only scenarios with declared actuator limits)",
 }
 #: Success rate a delay must reach to count as handled in the summary row.
 RELIABLE_SUCCESS: float = 0.95
@@ -133,7 +133,7 @@ class ScoreSummary:
     options_source: str = "defaults"
     #: mean over the delays of the cells' RMS-error CVaR0.5, deg (the tie-breaker of the ranking)
     rms_cvar50_mean_deg: float = math.nan
-    #: peak |U_applied| over all the entry's episodes in the world: median and largest, N m
+    #: peak |U_applied| over all the entry's episodes in the scenario: median and largest, N m
     peak_torque_median_Nm: float = math.nan
     peak_torque_max_Nm: float = math.nan
 

@@ -1,5 +1,5 @@
 """A sweep's configuration: :class:`SweepConfig`, the grid of a benchmark sweep (controllers x
-delays x inertia scales x delay mismatch x starts x worlds), its checks and its JSON record.
+delays x inertia scales x delay mismatch x starts x scenarios), its checks and its JSON record.
 
 :func:`~quadattitude.harness.sweep.episodes` expands it into the runner's episodes and
 :func:`~quadattitude.harness.sweep.run_sweep` runs them.
@@ -38,13 +38,13 @@ def _freeze_options(options: Mapping[str, Mapping[str, Any]] | _Options) -> _Opt
     return tuple(sorted(out))
 
 
-def _worlds(specs: tuple[str, ...]) -> tuple[tuple[str, Scenario], ...]:
+def _resolve_scenarios(specs: tuple[str, ...]) -> tuple[tuple[str, Scenario], ...]:
     out: dict[str, Scenario] = {}
     for spec in specs:
-        world = as_scenario(spec)
-        if world.name in out:
-            raise ValueError(f"--scenarios: two scenarios are named {world.name!r}")
-        out[world.name] = world
+        scenario = as_scenario(spec)
+        if scenario.name in out:
+            raise ValueError(f"--scenarios: two scenarios are named {scenario.name!r}")
+        out[scenario.name] = scenario
     return tuple(out.items())
 
 
@@ -63,7 +63,7 @@ class SweepConfig:
     is the base plant of every episode; an inertia scale multiplies its inertia.
     ``scenarios`` (names of ``quadattitude.plant.SCENARIOS`` or TOML files) is the
     outermost grid axis: each scenario's effects replace the base plant's (the ``paper``
-    world keeps them) and its success band judges settling. Random effects draw from
+    scenario keeps them) and its success band judges settling. Random effects draw from
     ``episode_seed(seed, index of the initial condition)`` (common random numbers: every
     controller, delay and inertia scale sees the same noise from the same start), the same
     on any executor and any ``--jobs``.
@@ -108,9 +108,9 @@ class SweepConfig:
                 raise ValueError(f"--tuned: {name} was not tuned at D = {delay_s:g} s (tuned: {', '.join(f'{d:g}' for d, _ in per_delay)})")
         return None
 
-    def worlds(self) -> dict[str, Scenario]:
+    def scenarios_by_name(self) -> dict[str, Scenario]:
         """The scenarios by name (a TOML file's name is its stem), read from their specs."""
-        return dict(_worlds(self.scenarios))
+        return dict(_resolve_scenarios(self.scenarios))
 
     def load_plugins(self) -> None:
         """Import the ``plugins`` modules (they register controllers)."""
@@ -135,7 +135,7 @@ class SweepConfig:
             raise ValueError("--controllers is empty")
         if not self.scenarios:
             raise ValueError("--scenarios is empty")
-        self.worlds()
+        self.scenarios_by_name()
         if len(set(self.controllers)) != len(self.controllers):
             raise ValueError("--controllers has repeated names")
         for axis, values in (("--delays", self.delays), ("--inertia-scales", self.inertia_scales), ("--delay-mismatch", self.delay_mismatch)):
@@ -188,7 +188,7 @@ class SweepConfig:
         d["controller_options"] = {name: dict(opts) for name, opts in self.controller_options}
         d["tuned"] = {name: [{"delay_s": dl, "options": dict(o)} for dl, o in per_delay] for name, per_delay in self.tuned}
         d["plant"] = self.plant.as_dict()
-        d["scenario_parameters"] = {name: w.as_dict() for name, w in self.worlds().items()}
+        d["scenario_parameters"] = {name: w.as_dict() for name, w in self.scenarios_by_name().items()}
         specs = {}
         for name in self.controllers:
             spec = controller_spec(name)

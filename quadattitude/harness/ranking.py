@@ -1,6 +1,6 @@
 """The score card's ranking: paired comparisons on common random numbers, ties where the data cannot tell.
 
-Every entry of a bench world runs from the same starts with the same noise streams (the
+Every entry of a bench scenario runs from the same starts with the same noise streams (the
 rows record them: ``initial`` and ``noise_seed``), so two entries are compared episode by
 episode, over every (delay, start) pair both ran:
 
@@ -10,7 +10,7 @@ episode, over every (delay, start) pair both ran:
    diverged episode charged 180 deg after it stopped): the exact sign test on the pairs
    whose errors differ.
 
-Each criterion's p-values are Holm-corrected over the world's pairs (those still undecided,
+Each criterion's p-values are Holm-corrected over the scenario's pairs (those still undecided,
 for the second), at a family-wise 5 %. An entry's rank is 1 + the number of entries that
 beat it; entries no test separates share ranks and the card marks them tied ("2=").
 
@@ -92,7 +92,7 @@ def _holm(pvalues: Sequence[float], alpha: float = ALPHA) -> list[bool]:
 
 @dataclass(frozen=True)
 class Ranking:
-    """The ranks of one world's entries (1 + how many beat it) and the comparisons."""
+    """The ranks of one scenario's entries (1 + how many beat it) and the comparisons."""
 
     ranks: dict[str, int]
     comparisons: list[Comparison]
@@ -105,7 +105,7 @@ class Ranking:
 
 
 def rank_entries(episodes: Mapping[str, Mapping[tuple[object, ...], Episode]], alpha: float = ALPHA) -> Ranking:
-    """Rank the entries of one world from their episodes (``{entry: {key: (settled, rms)}}``)."""
+    """Rank the entries of one scenario from their episodes (``{entry: {key: (settled, rms)}}``)."""
     names = list(episodes)
     comps = [compare(a, b, episodes[a], episodes[b]) for i, a in enumerate(names) for b in names[i + 1 :]]
     by_success = _holm([c.p_success for c in comps], alpha)

@@ -63,14 +63,14 @@ def settling_tables(rows: Iterable[Mapping[str, str]], config: SweepConfig) -> l
     labels = [scale_label(s) for s in config.inertia_scales]
     index = {label: j for j, label in enumerate(labels)}
     shape = (len(delays), len(labels))
-    worlds = list(config.worlds())
+    scenarios = list(config.scenarios_by_name())
     cells: dict[tuple[int, int, float, str], tuple[np.ndarray, np.ndarray, dict[tuple[int, int], list[float]]]] = {}
     many_mismatch = len(config.delay_mismatch) > 1
     for r in rows:
         ratio = -1.0
         if r["delay_model"] and many_mismatch:
             ratio = round(float(r["delay_model"]) / float(r["delay"]), 3) if float(r["delay"]) else 1.0
-        key = (worlds.index(r["scenario"]) if r["scenario"] in worlds else len(worlds), config.controllers.index(r["controller"]), ratio, r["scenario"])
+        key = (scenarios.index(r["scenario"]) if r["scenario"] in scenarios else len(scenarios), config.controllers.index(r["controller"]), ratio, r["scenario"])
         if key not in cells:
             cells[key] = (np.zeros(shape, dtype=np.int64), np.zeros(shape, dtype=np.int64), {})
         conv, total, times = cells[key]
@@ -100,11 +100,11 @@ def tables_markdown(tables: list[SettlingTable], config: SweepConfig) -> str:
     ic = "the paper's initial condition" if config.initial == "paper" else f"{config.n_initial} random initial conditions (seed {config.seed}; cells: median (converged/total))"
     # --set options, after the --gains shorthand they override
     options = "".join(f" {name}: " + ", ".join(f"{k} = {v}" for k, v in opts) + ";" for name, opts in config.controller_options)
-    worlds = config.worlds()
-    if list(worlds) == ["paper"]:
+    scenarios = config.scenarios_by_name()
+    if list(scenarios) == ["paper"]:
         band = "theta < 1 deg and |Omega| < 0.01 rad/s until the end"
     else:
-        band = "each scenario's success band and rule: " + "; ".join(f"{w.name} {w.band_text}" for w in worlds.values())
+        band = "each scenario's success band and rule: " + "; ".join(f"{w.name} {w.band_text}" for w in scenarios.values())
     lines = [
         "# Sweep summary",
         "",
@@ -136,15 +136,15 @@ def scenario_summary(rows: Iterable[Mapping[str, str]], config: SweepConfig) -> 
     delays = sorted({k[2] for k in counts})
     head = "| scenario | band (deg, rad/s, dwell s) | controller | " + " | ".join(f"D = {d:g} s: converged, median settling (s)" for d in delays) + " |"
     lines = [head, "|---|---|---|" + "---|" * len(delays)]
-    worlds = config.worlds()
-    for world in worlds.values():
+    scenarios = config.scenarios_by_name()
+    for scenario in scenarios.values():
         for name in config.controllers:
             out = []
             for d in delays:
-                n, div = counts.get((world.name, name, d), [0, 0])
-                conv = times.get((world.name, name, d), [])
+                n, div = counts.get((scenario.name, name, d), [0, 0])
+                conv = times.get((scenario.name, name, d), [])
                 med = f"{float(np.median(conv)):.2f}" if conv else "-"
                 out.append(f"{len(conv)}/{n}{f' ({div} diverged)' if div else ''}, {med}")
-            dwell = "to the end" if world.success_dwell_s is None else f"{world.success_dwell_s:g}"
-            lines.append(f"| {world.name} | {world.success_angle_deg:g}, {world.success_rate_rad_s:g}, {dwell} | {name} | " + " | ".join(out) + " |")
+            dwell = "to the end" if scenario.success_dwell_s is None else f"{scenario.success_dwell_s:g}"
+            lines.append(f"| {scenario.name} | {scenario.success_angle_deg:g}, {scenario.success_rate_rad_s:g}, {dwell} | {name} | " + " | ".join(out) + " |")
     return "\n".join(lines)

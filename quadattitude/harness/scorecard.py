@@ -25,7 +25,7 @@ the largest delay up to which the success rate stays >= 95 % at every delay of t
 The ranking is by **paired comparisons** (:mod:`quadattitude.harness.ranking`): every entry
 runs on the same starts and noise streams, so entries are compared episode by episode
 (sign tests on success, then on the RMS error, Holm-corrected); entries no test separates
-are tied. Beside the entries, the card gives each world's **ceiling** at each delay, the
+are tied. Beside the entries, the card gives each scenario's **ceiling** at each delay, the
 success rate of the perfect-knowledge reference (:func:`quadattitude.analysis.ceiling`).
 """
 
@@ -118,7 +118,7 @@ class ScoreCard:
         ))
 
     def rank_label(self, controller: str, scenario: str) -> str:
-        """The rank as the card prints it: ``"2="`` when tied, ``"-"`` in an unranked world."""
+        """The rank as the card prints it: ``"2="`` when tied, ``"-"`` in an unranked scenario."""
         if scenario in self.unranked:
             return "-"
         ranking = self.rankings.get(scenario)
@@ -156,7 +156,7 @@ class ScoreCard:
             "summary": [{**asdict(s), "rank": None if s.scenario in self.unranked else self.rank(s.controller, s.scenario),
                          "tied": self.rank_label(s.controller, s.scenario).endswith("=")}
                         for s in self.summary],
-            "worlds": {k: {"ranked": k not in self.unranked, "authority_Nm": self.authority.get(k)} for k in self.bands},
+            "scenarios": {k: {"ranked": k not in self.unranked, "authority_Nm": self.authority.get(k)} for k in self.bands},
             "cells": [asdict(c) for c in self.cells],
             "ceilings": {k: [v[d] for d in sorted(v)] for k, v in self.ceilings.items()},
             "comparisons": {k: [asdict(c) for c in r.comparisons] for k, r in self.rankings.items()},
@@ -206,7 +206,7 @@ class ScoreCard:
             if auth is not None:
                 lines += [("Actuators: unlimited (no vehicle gives this; the x500's rotors give 2.99 N m)." if math.isinf(auth)
                            else f"Actuators: |tau| <= {auth:.3g} N m.") + (" Not ranked: no declared actuator limits, so it is the "
-                           "paper's reproduction, scored beside the ranked worlds." if sc in self.unranked else ""), ""]
+                           "paper's reproduction, scored beside the ranked scenarios." if sc in self.unranked else ""), ""]
             sep = "" if sc in self.unranked else self.separation(sc)
             if sep:
                 lines += [sep, ""]
@@ -267,7 +267,7 @@ def score_card(
     ``options`` maps (controller, scenario, delay) to (the options it ran with, their source);
     ``ceilings`` maps scenario -> delay -> the ceiling's record; ``ranked`` names the
     scenarios whose entries are ranked (None: all); ``authority`` the largest |tau| of each
-    world's actuators (N m). Cells keep the order in which their first rows appear. Entries
+    scenario's actuators (N m). Cells keep the order in which their first rows appear. Entries
     are paired on (delay, start, noise seed).
     """
     horizon = float(suite["horizon_s"])

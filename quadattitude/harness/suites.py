@@ -1,14 +1,14 @@
 """The versioned benchmark suites, and the tuned files that ship with them.
 
 A :class:`BenchSuite` names the controllers, scenarios, delays and initial conditions of a
-benchmark run, which of its worlds are ranked, and the package directory of its tuned files.
+benchmark run, which of its scenarios are ranked, and the package directory of its tuned files.
 
 * ``quadattitude-bench/2`` (the default of ``quadattitude bench``): nine entries, from the
   baselines (``lee``, ``pd``, ``px4``, and ``lee-i``, ``pd-i`` with integral action) to the
   predictors (``predictor``, ``predictor-omega``, ``predictor-lag``, ``predictor-dob``);
-  ranked only in worlds with declared actuator limits (``rotors``: ideal sensors, real
+  ranked only in scenarios with declared actuator limits (``rotors``: ideal sensors, real
   rotors; ``realistic``), ``paper`` run beside them as the reproduction, unranked; 64 random
-  starts per cell; every entry with its options tuned for each ranked world and delay by
+  starts per cell; every entry with its options tuned for each ranked scenario and delay by
   ``quadattitude tune-suite`` with the same budget (files in ``quadattitude/tuned/bench-2``).
 * ``quadattitude-bench/1``: the first suite (four entries, ``paper`` and ``realistic``, both
   ranked, 32 starts), reproducible by its id; its tuned files live in ``benchmarks/tuned``.
@@ -35,7 +35,7 @@ __all__ = ["BenchSuite", "SUITES", "DEFAULT_SUITE", "MAX_BENCH_EPISODES", "STAND
 
 #: The most episodes one bench run may hold (a 10 s episode is 10^4 physics steps).
 MAX_BENCH_EPISODES: int = 200_000
-#: Ranking rules: every world, or only worlds whose actuators have declared limits.
+#: Ranking rules: every scenario, or only scenarios whose actuators have declared limits.
 RANK_RULES = ("all", "physical")
 
 
@@ -43,7 +43,7 @@ RANK_RULES = ("all", "physical")
 class BenchSuite:
     """The axes of a benchmark run; ``suite_id`` versions them.
 
-    ``rank``: ``"all"`` ranks every world; ``"physical"`` only those with declared actuator
+    ``rank``: ``"all"`` ranks every scenario; ``"physical"`` only those with declared actuator
     limits (:class:`~quadattitude.plant.limits.ActuatorLimits`), the others are scored and
     shown unranked. ``tuned_dir``: the package directory (``quadattitude/tuned/<dir>``) of
     the suite's tuned files, used unless the run asks for defaults.
@@ -71,13 +71,13 @@ class BenchSuite:
     def n_episodes(self) -> int:
         return len(self.controllers) * len(self.scenarios) * len(self.delays_s) * self.n_initial
 
-    def ranked(self, world: Any) -> bool:
-        """Whether the suite ranks its entries in scenario ``world`` (a name or a TOML file)."""
+    def ranked(self, scenario: Any) -> bool:
+        """Whether the suite ranks its entries in ``scenario`` (a name or a TOML file)."""
         if self.rank == "all":
             return True
-        return ActuatorLimits.of(as_scenario(world).plant_params()).limited
+        return ActuatorLimits.of(as_scenario(scenario).plant_params()).limited
 
-    def ranked_worlds(self) -> tuple[str, ...]:
+    def ranked_scenarios(self) -> tuple[str, ...]:
         """The scenarios whose entries are ranked, in suite order."""
         return tuple(w for w in self.scenarios if self.ranked(w))
 
@@ -98,10 +98,10 @@ class BenchSuite:
             controller_spec(name)
         names: dict[str, str] = {}
         for spec in self.scenarios:
-            world = as_scenario(spec).name
-            if world in names:
-                raise ValueError(f"--scenarios: {names[world]} and {spec} are both named {world!r}; a bench run scores each world once")
-            names[world] = spec
+            scenario = as_scenario(spec).name
+            if scenario in names:
+                raise ValueError(f"--scenarios: {names[scenario]} and {spec} are both named {scenario!r}; a bench run scores each scenario once")
+            names[scenario] = spec
 
     def as_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -141,7 +141,7 @@ def suite_by_id(suite_id: str, quick: bool = False) -> BenchSuite:
 
 
 def packaged_tuned(suite: BenchSuite) -> list[str]:
-    """The tuned files that ship with ``suite`` for its controllers and ranked worlds (paths)."""
+    """The tuned files that ship with ``suite`` for its controllers and ranked scenarios (paths)."""
     if suite.tuned_dir is None:
         return []
     root = Path(str(resources.files("quadattitude") / "tuned" / suite.tuned_dir))
@@ -149,10 +149,10 @@ def packaged_tuned(suite: BenchSuite) -> list[str]:
         return []
     from .tuned import load_tuned
 
-    worlds = {as_scenario(w).name for w in suite.scenarios}
+    scenarios = {as_scenario(w).name for w in suite.scenarios}
     out = []
     for path in sorted(root.glob("*.json")):
         data = load_tuned(str(path))
-        if data["controller"] in suite.controllers and data["scenario"]["name"] in worlds:
+        if data["controller"] in suite.controllers and data["scenario"]["name"] in scenarios:
             out.append(str(path))
     return out

@@ -48,7 +48,7 @@ def episodes(config: SweepConfig) -> list[Episode]:
     ics = initial_conditions(config.initial, config.n_initial, config.seed)
     out: list[Episode] = []
     dt = config.control_dt
-    for world in config.worlds():
+    for scenario in config.scenarios_by_name():
         for name in config.controllers:
             mismatches: Sequence[float | None] = config.delay_mismatch if controller_spec(name).compensates_delay else (None,)
             for d in config.delays:
@@ -58,7 +58,7 @@ def episodes(config: SweepConfig) -> list[Episode]:
                     d_model = None if m is None else round(m * delay / dt) * dt
                     for scale in config.inertia_scales:
                         for i, (ic_id, R0, w0) in enumerate(ics):
-                            out.append(Episode(len(out), name, delay, d_model, scale, R0, w0, i, tuned, world, ic_id))
+                            out.append(Episode(len(out), name, delay, d_model, scale, R0, w0, i, tuned, scenario, ic_id))
     return out
 
 
@@ -190,7 +190,7 @@ def _belongs(all_eps: Sequence[Episode], config: SweepConfig) -> Callable[[dict[
     """A check that a results.csv row is the episode of its id in this grid: same cell
     (controller, scenario, start, delay, D_hat, inertia scale), success band and horizon.
     What rows do not record (the seed of the starts, the gains) cannot be checked."""
-    worlds = config.worlds()
+    scenarios = config.scenarios_by_name()
     horizon_s = _validate.horizon_steps(config.horizon, config.control_dt) * config.control_dt
 
     def check(row: dict[str, str]) -> str | None:
@@ -210,13 +210,13 @@ def _belongs(all_eps: Sequence[Episode], config: SweepConfig) -> Callable[[dict[
             same = False
         if not same:
             return f"episode {i} is not this sweep's episode {i} ({e.controller}, D = {e.delay_s:g} s, {e.initial}, {e.scenario})"
-        world = worlds[e.scenario]
+        scenario = scenarios[e.scenario]
         try:
             band = (float(row["success_angle_deg"]), float(row["success_rate"]))
             ran = float(row["end_time"])
         except ValueError:
             return f"episode {i}: its success band or end time is not a number"
-        if band != (world.success_angle_deg, world.success_rate_rad_s) or row.get("success_dwell_s", "") != _fmt(world.success_dwell_s):
+        if band != (scenario.success_angle_deg, scenario.success_rate_rad_s) or row.get("success_dwell_s", "") != _fmt(scenario.success_dwell_s):
             return f"episode {i} was judged with another success band ({band[0]:g} deg, {band[1]:g} rad/s, dwell {row.get('success_dwell_s') or 'to the end'})"
         if row["diverged"] != "true" and abs(ran - horizon_s) > 1e-9:
             return f"episode {i} ran {ran:g} s, not this sweep's horizon {horizon_s:g} s"
@@ -230,7 +230,7 @@ def _run_locked(
     while_waiting: Callable[[], None] | None, executor: Executor | str | None, start_method: str, force: bool,
     notify: Callable[[str], None] | None, ray_address: str | None = None,
 ) -> Path:
-    worlds = config.worlds()  # resolved once: TOML files are not read again, the batches carry them
+    scenarios = config.scenarios_by_name()  # resolved once: TOML files are not read again, the batches carry them
     job = EpisodesJob(config.plugins, tuple(controller_spec(n) for n in config.controllers))
 
     # a resume reads the episodes done first, to size the pool (never more workers than
@@ -275,14 +275,14 @@ def _run_locked(
                 rows = []
                 for key, m in batch.metrics:
                     e = by_key[key]
-                    w = worlds[e.scenario]
+                    w = scenarios[e.scenario]
                     rows.append(_row(e, m, wall, (w.success_angle_deg, w.success_rate_rad_s), w.success_dwell_s, config.seed))
                 sink.append(sorted(rows, key=lambda r: int(r["episode"])))
                 finished += len(rows) * n_steps
                 if progress:
                     progress(min(total, max(ticked, finished)), total)
 
-            run_episodes(todo, worlds, config.horizon, config.seed, {n: config.options_for(n) for n in config.controllers},
+            run_episodes(todo, scenarios, config.horizon, config.seed, {n: config.options_for(n) for n in config.controllers},
                          control_dt=config.control_dt, executor=executor, base_plant=config.plant, rank=config.controllers,
                          on_batch=write, tick=tick, idle=while_waiting, keep=False)
         if progress:

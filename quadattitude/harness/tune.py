@@ -1,4 +1,4 @@
-"""Tuning: the same effort for every controller, per world and per delay.
+"""Tuning: the same effort for every controller, per scenario and per delay.
 
 :func:`tune` searches a registered controller's *tunable* options (as its spec declares
 them, within their search ranges, on a log scale where declared) with CMA-ES (the ``cma``
@@ -92,7 +92,7 @@ def require_cma() -> Any:
 
 @dataclass(frozen=True)
 class TuneResult:
-    """The tuned options of one controller in one world, per delay."""
+    """The tuned options of one controller in one scenario, per delay."""
 
     controller: str
     scenario: Scenario
@@ -221,7 +221,7 @@ def tune(
     cma = require_cma()
     spec = controller_spec(controller)
     fixed, opts = searched_options(spec, fixed_options)
-    world = as_scenario(scenario)
+    scenario = as_scenario(scenario)
     n_initial = _validate.positive_int(n_initial, "--initial random:N")
     seed = _validate.integer(seed, "--seed", low=0)
     budget = _validate.integer(budget, "--budget", low=1, high=100_000)
@@ -252,7 +252,7 @@ def tune(
         """One point's objective and settled count at ``d`` (from the log when it holds it)."""
         key = (round(d, 9), tuple(float(v) for v in x))
         if key not in known:
-            (j,), (k,) = evaluate_candidates(controller, [_decode(opts, x)], fixed, d, world, R0, w0, horizon_s, penalty, seed, executor, conditions)
+            (j,), (k,) = evaluate_candidates(controller, [_decode(opts, x)], fixed, d, scenario, R0, w0, horizon_s, penalty, seed, executor, conditions)
             known[key] = (j, k)
             if log is not None:
                 log.append([{"delay_s": key[0], "x": list(key[1]), "objective": j, "converged": k, "probe": True}])
@@ -296,7 +296,7 @@ def tune(
             keys = [(round(d, 9), tuple(float(v) for v in x)) for x in X]
             todo = [i for i, key in enumerate(keys) if key not in known]
             if todo:
-                Jn, cn = evaluate_candidates(controller, [cands[i] for i in todo], fixed, d, world, R0, w0, horizon_s, penalty, seed, executor, conditions)
+                Jn, cn = evaluate_candidates(controller, [cands[i] for i in todo], fixed, d, scenario, R0, w0, horizon_s, penalty, seed, executor, conditions)
                 for i, j, k in zip(todo, Jn, cn):
                     known[keys[i]] = (j, k)
                 if log is not None:
@@ -317,7 +317,7 @@ def tune(
         assert best is not None
         per_delay[d] = {"options": {**fixed, **best[1]}, "objective": best[0], "converged": best[2], "evaluations": used,
                         "start": start if prev == delays[0] else "the previous delay's best"}
-    return TuneResult(controller, world, per_delay, n_initial, seed, budget, horizon_s, penalty, dict(fixed),
+    return TuneResult(controller, scenario, per_delay, n_initial, seed, budget, horizon_s, penalty, dict(fixed),
                       float(robust_delay), float(robust_inertia), keep_start=keep_start)
 
 
@@ -336,7 +336,7 @@ def searched_options(spec: Any, fixed_options: Mapping[str, Any] | None) -> tupl
 
 
 def evaluate_candidates(
-    controller: str, cands: list[dict[str, float]], fixed: Mapping[str, Any], delay: float, world: Scenario,
+    controller: str, cands: list[dict[str, float]], fixed: Mapping[str, Any], delay: float, scenario: Scenario,
     R0: np.ndarray, w0: np.ndarray, horizon_s: float, penalty_s: float, seed: int, executor: Executor | None = None,
     conditions: Sequence[tuple[float, float]] = ((1.0, 1.0),),
 ) -> tuple[list[float], list[int]]:
@@ -353,8 +353,8 @@ def evaluate_candidates(
             factor, scale = conditions[i % len(conditions)]
             true_delay = round(factor * delay / CONTROL_DT) * CONTROL_DT
             eps.append(Episode((c_i, i), controller, true_delay, delay if compensates else None, (float(scale),) * 3,
-                               R0[i], w0[i], i, {**fixed, **cand}, world.name))
-    metrics = run_episodes(eps, world, horizon_s, seed, executor=executor, stream=STREAM_TUNE)
+                               R0[i], w0[i], i, {**fixed, **cand}, scenario.name))
+    metrics = run_episodes(eps, scenario, horizon_s, seed, executor=executor, stream=STREAM_TUNE)
     J: list[float] = []
     conv: list[int] = []
     for c_i in range(len(cands)):

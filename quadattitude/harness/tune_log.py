@@ -13,7 +13,7 @@ __all__ = ["EvaluationLog"]
 
 class EvaluationLog:
     """``evaluations.jsonl`` of a tune run: a header line with what the run is (controller,
-    world, starts, seed, budget, robust spread, ...), then one line per evaluated candidate
+    scenario, starts, seed, budget, robust spread, ...), then one line per evaluated candidate
     (delay, search vector, objective, settled count), appended and fsync'd generation by
     generation. :meth:`open` refuses a log of another run (``ValueError`` naming what differs)."""
 

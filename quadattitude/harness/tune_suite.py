@@ -1,10 +1,10 @@
-"""``quadattitude tune-suite``: every entry of a bench suite tuned for every ranked world, alike.
+"""``quadattitude tune-suite``: every entry of a bench suite tuned for every ranked scenario, alike.
 
-One :func:`~quadattitude.harness.tune.tune` run per (ranked world, entry), all with the same
-budget rule, starts, seed, horizon and robust spread, each into ``OUT/runs/<entry>-<world>/``
+One :func:`~quadattitude.harness.tune.tune` run per (ranked scenario, entry), all with the same
+budget rule, starts, seed, horizon and robust spread, each into ``OUT/runs/<entry>-<scenario>/``
 (``tuned.json``, ``tuned.md``, ``evaluations.jsonl``), its result copied to
-``OUT/<entry>-<world>.json``: the files a suite ships (``quadattitude/tuned/<dir>``). Every
-file records the suite id and the fingerprint of its world. ``OUT/tune-suite.json`` records
+``OUT/<entry>-<scenario>.json``: the files a suite ships (``quadattitude/tuned/<dir>``). Every
+file records the suite id and the fingerprint of its scenario. ``OUT/tune-suite.json`` records
 what was run and how long each run took.
 
 Resumable: a run whose ``tuned.json`` exists is kept; a run killed mid-way goes on from its
@@ -29,7 +29,7 @@ from .tune import ROBUST_DELAY, ROBUST_INERTIA, EvaluationLog, tune
 
 __all__ = ["tune_suite", "SUITE_BUDGET", "SUITE_BUDGET_PER_OPTION", "SUITE_STARTS", "suite_runs", "suite_budget"]
 
-#: The budget every entry of ``quadattitude-bench/2``'s shipped files got per world and delay:
+#: The budget every entry of ``quadattitude-bench/2``'s shipped files got per scenario and delay:
 #: 30 candidate evaluations, whatever its number of options, without ``keep_start``.
 SUITE_BUDGET: int = 30
 #: The budget rule of the suite's next files: candidate evaluations per searched option,
@@ -53,9 +53,9 @@ def suite_budget(controller: str, per_option: int = SUITE_BUDGET_PER_OPTION) -> 
 
 
 def suite_runs(suite: BenchSuite, only: Sequence[str] | None = None) -> list[tuple[str, str]]:
-    """``(entry, world)`` of every run, world by world in suite order (``only``: these entries)."""
+    """``(entry, scenario)`` of every run, scenario by scenario in suite order (``only``: these entries)."""
     entries = [c for c in suite.controllers if only is None or c in only]
-    return [(c, as_scenario(w).name) for w in suite.ranked_worlds() for c in entries]
+    return [(c, as_scenario(w).name) for w in suite.ranked_scenarios() for c in entries]
 
 
 def tune_suite(
@@ -73,7 +73,7 @@ def tune_suite(
     progress: Callable[[str, int, int], None] | None = None,
     notify: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
-    """Tune every (ranked world, entry) of ``suite`` into ``out_dir``; the run record.
+    """Tune every (ranked scenario, entry) of ``suite`` into ``out_dir``; the run record.
 
     ``progress(run, done, total)`` counts one run's evaluations; ``notify`` gets one line per
     finished or kept run. Refuses (``ValueError``) a directory holding another suite's runs.
@@ -86,7 +86,7 @@ def tune_suite(
     per_option = None if budget_per_option is None else _validate.integer(budget_per_option, "--budget-per-option", low=1, high=10_000)
     runs = suite_runs(suite, only)
     if not runs:
-        raise ValueError(f"suite {suite.suite_id} has no ranked world or no entry to tune" + (f" among {', '.join(only)}" if only else ""))
+        raise ValueError(f"suite {suite.suite_id} has no ranked scenario or no entry to tune" + (f" among {', '.join(only)}" if only else ""))
     delays = [round(float(d), 9) for d in suite.delays_s]
     plan = {"suite": suite.suite_id, "delays_s": delays, **({"budget": budget} if per_option is None else {"budget_per_option": per_option}),
             **({"keep_start": True} if keep_start else {}), "n_initial": n_initial, "seed": seed, "horizon_s": suite.horizon_s, "robust_delay": ROBUST_DELAY, "robust_inertia": ROBUST_INERTIA}
@@ -106,17 +106,17 @@ def tune_suite(
     _validate.writable_dir(out, "--out")
     write_text_atomic(record_path, json.dumps(record, indent=1) + "\n")
     t_all = time.perf_counter()
-    for controller, world_name in runs:
-        key = f"{controller}-{world_name}"
+    for controller, scenario_name in runs:
+        key = f"{controller}-{scenario_name}"
         run_dir = out / "runs" / key
         target = run_dir / "tuned.json"
         if target.is_file() and key in record["runs"]:
             if notify:
                 notify(f"{key}: kept (tuned in {record['runs'][key]['wall_s']:.0f} s)")
             continue
-        world = as_scenario(world_name)
+        scenario = as_scenario(scenario_name)
         run_budget = budget if per_option is None else suite_budget(controller, per_option)
-        header = {"controller": controller, "scenario": world.as_dict(), "delays_s": delays, "n_initial": n_initial, "seed": seed,
+        header = {"controller": controller, "scenario": scenario.as_dict(), "delays_s": delays, "n_initial": n_initial, "seed": seed,
                   "budget": run_budget, **({"keep_start": True} if keep_start else {}), "horizon_s": suite.horizon_s, "fixed_options": {}, "robust_delay": ROBUST_DELAY,
                   "robust_inertia": ROBUST_INERTIA, "stream": "tune"}
         run_dir.mkdir(parents=True, exist_ok=True)
@@ -124,11 +124,11 @@ def tune_suite(
         log = EvaluationLog.open(log_path, header, resume=log_path.is_file())
         t0 = time.perf_counter()
         tick = None if progress is None else (lambda d, t, _k=key: progress(_k, d, t))
-        result = tune(controller, suite.delays_s, scenario=world, n_initial=n_initial, seed=seed, budget=run_budget,
+        result = tune(controller, suite.delays_s, scenario=scenario, n_initial=n_initial, seed=seed, budget=run_budget,
                       horizon_s=suite.horizon_s, progress=tick, executor=executor, log=log, keep_start=keep_start)
         result = dataclasses.replace(result, suite_id=suite.suite_id)
         text = json.dumps(result.as_dict(), indent=1) + "\n"
-        write_text_atomic(run_dir / "tuned.md", f"# {controller} tuned for {world_name} ({suite.suite_id})\n\n{result.as_dict()['objective']}\n\n{result.markdown()}\n")
+        write_text_atomic(run_dir / "tuned.md", f"# {controller} tuned for {scenario_name} ({suite.suite_id})\n\n{result.as_dict()['objective']}\n\n{result.markdown()}\n")
         write_text_atomic(target, text)
         write_text_atomic(out / f"{key}.json", text)
         wall = time.perf_counter() - t0

@@ -1,10 +1,10 @@
 """Tuned files (``tuned.json``, format ``quadattitude-tuned/1``): reading one, refusing a damaged
-one or one tuned for another world, and the options it gives a controller at a delay.
+one or one tuned for another scenario, and the options it gives a controller at a delay.
 
 ``quadattitude tune`` and ``tune-suite`` write them (:class:`~quadattitude.harness.tune.TuneResult`);
 ``sweep --tuned``, ``episode --tuned`` and ``bench`` read them here. A file is data: nothing in
 it is executed, its options are checked against the controller's declared ones before any
-episode runs, and its world is matched by the fields that define it (the fingerprint).
+episode runs, and its scenario is matched by the fields that define it (the fingerprint).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from typing import Any
 from ..controllers import controller_spec
 from ..plant import Scenario
 
-__all__ = ["TUNED_FORMAT", "load_tuned", "check_tuned_world", "tuned_options"]
+__all__ = ["TUNED_FORMAT", "load_tuned", "check_tuned_scenario", "tuned_options"]
 
 #: Identifies the file format of tuned.json.
 TUNED_FORMAT: str = "quadattitude-tuned/1"
@@ -93,23 +93,23 @@ def _layout_problem(data: Mapping[str, Any]) -> str | None:
     return None
 
 
-def check_tuned_world(data: Mapping[str, Any], path: str, world: Scenario) -> None:
-    """Refuse (one-line ValueError) a tuned.json tuned for another world than ``world``: its
-    options are that world's, and a row must not claim them for this one."""
+def check_tuned_scenario(data: Mapping[str, Any], path: str, scenario: Scenario) -> None:
+    """Refuse (one-line ValueError) a tuned.json tuned for another scenario than ``scenario``: its
+    options are that scenario's, and a row must not claim them for this one."""
     from ..plant.scenario import defining_fields
 
     tuned = defining_fields(data["scenario"])
-    here = world.defining()
+    here = scenario.defining()
     if tuned == here:
         return
     name = tuned.get("name")
-    if name != world.name:
-        raise ValueError(f"--tuned {path} was tuned in scenario {name!r}, not this run's {world.name!r}")
+    if name != scenario.name:
+        raise ValueError(f"--tuned {path} was tuned in scenario {name!r}, not this run's {scenario.name!r}")
     if "fingerprint" in data:
         raise ValueError(f"--tuned {path} was tuned for another definition of {name!r} (fingerprint {data['fingerprint']}, "
-                         f"this run's {world.fingerprint})")
+                         f"this run's {scenario.fingerprint})")
     differ = sorted(k for k in set(tuned) | set(here) if tuned.get(k) != here.get(k))
-    raise ValueError(f"--tuned {path} was tuned in another {name!r} world than this run's (it differs in {', '.join(differ)})")
+    raise ValueError(f"--tuned {path} was tuned in another {name!r} scenario than this run's (it differs in {', '.join(differ)})")
 
 
 def tuned_options(data: Mapping[str, Any], delay_s: float) -> dict[str, Any]:

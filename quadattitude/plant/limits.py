@@ -2,10 +2,10 @@
 
 A real attitude controller knows its motors' range (PX4's control allocator is configured
 with the rotors' geometry and thrust), not the disturbances or the noise of the day. A
-world's :class:`ActuatorLimits` is that knowledge: the rule by which a commanded body torque
+scenario's :class:`ActuatorLimits` is that knowledge: the rule by which a commanded body torque
 becomes the torque the actuators produce, before any motor lag.
 
-* ``none`` (the paper's world, ``motor-lag``, the sensor and disturbance worlds): every
+* ``none`` (the paper's scenario, ``motor-lag``, the sensor and disturbance scenarios): every
   command is produced;
 * ``box`` (``saturated``): each axis clamped to ``[-torque_limit_Nm, torque_limit_Nm]``,
   MuJoCo's ``ctrlrange`` rule;
@@ -16,7 +16,7 @@ becomes the torque the actuators produce, before any motor lag.
 The motor lag is not part of it: a controller that models one says so in its own options
 (``predictor-lag``'s ``tau_model_s``). A controller asks for the limits by naming a factory
 parameter ``actuator_limits`` (:class:`~quadattitude.controllers.ControllerSpec`'s
-``wants_limits``); the harness, the simulator and the env pass the world's.
+``wants_limits``); the harness, the simulator and the env pass the scenario's.
 """
 
 from __future__ import annotations
@@ -125,5 +125,5 @@ def _limits(actuation: str, torque_limit_Nm: float | None) -> ActuatorLimits:
     return UNLIMITED
 
 
-#: The paper's world: every command is produced.
+#: The paper's scenario: every command is produced.
 UNLIMITED = ActuatorLimits()

@@ -1,8 +1,8 @@
-"""Scenarios: named worlds (the plant's real-world effects and a success band), and user files.
+"""Scenarios: named scenarios (the plant's real-world effects and a success band), and user files.
 
 A :class:`Scenario` is a frozen, validated record of the effects of :class:`PlantParams`
 (saturation, motor lag, IMU errors, disturbances) plus the band in which an episode counts as
-settled. ``paper`` is today's ideal world. :func:`scenario` takes a name of the suite
+settled. ``paper`` is today's ideal scenario. :func:`scenario` takes a name of the suite
 (:data:`SCENARIOS`) or a TOML file whose fields override a named base::
 
     base = "gusty"
@@ -41,7 +41,7 @@ _PLANT_FIELDS = (
 
 @dataclass(frozen=True)
 class Scenario:
-    """A world to run episodes in: the plant's effects and what counts as success.
+    """A scenario to run episodes in: the plant's effects and what counts as success.
 
     The effect fields are those of :class:`~quadattitude.plant.PlantParams` (same names, units and defaults:
     all off). The delay process: the true lag of each step lies in
@@ -56,7 +56,7 @@ class Scenario:
     """
 
     name: str = "paper"
-    description: str = "the paper's ideal world: unlimited torque, perfect sensors, no disturbance"
+    description: str = "the paper's ideal scenario: unlimited torque, perfect sensors, no disturbance"
     torque_limit_Nm: float | None = None
     actuation: str = "torque"
     motor_tau_s: float = 0.0
@@ -113,19 +113,19 @@ class Scenario:
         return (self.delay_min_s, self.delay_max_s, self.delay_hold_prob)
 
     def run_terms(self) -> dict[str, Any]:
-        """What this world sets in :func:`~quadattitude.run_batch` besides the plants: the
+        """What this scenario sets in :func:`~quadattitude.run_batch` besides the plants: the
         success band, its dwell and the delay process (keyword arguments). Every study
-        turns a world into a run here, and nowhere else."""
+        turns a scenario into a run here, and nowhere else."""
         return {"success_band": (self.success_angle_deg, self.success_rate_rad_s), "delay_process": self.delay_process,
                 "success_dwell_s": self.success_dwell_s}
 
     def plant_params(self, **kw: Any) -> PlantParams:
-        """The :class:`PlantParams` of this world (``kw``: inertia, diverged_rate_rad_s)."""
+        """The :class:`PlantParams` of this scenario (``kw``: inertia, diverged_rate_rad_s)."""
         return PlantParams(**{f: getattr(self, f) for f in _PLANT_FIELDS}, **kw)
 
     def plant_for(self, inertia_scale: Any, base: PlantParams | None = None) -> PlantParams:
         """The plant of one episode: the base plant's inertia times ``inertia_scale`` (per
-        axis, plant / model), with this world's effects. The ``paper`` world keeps the base
+        axis, plant / model), with this scenario's effects. The ``paper`` scenario keeps the base
         plant's own effects (a user's :class:`PlantParams`); the others replace them and keep
         its divergence threshold. ``base`` defaults to ``PlantParams()``."""
         base = PlantParams() if base is None else base
@@ -135,15 +135,15 @@ class Scenario:
         return self.plant_params(inertia=inertia, diverged_rate_rad_s=base.diverged_rate_rad_s)
 
     def defining(self) -> dict[str, Any]:
-        """What defines the world, as JSON data: every field but the prose (``description``,
-        ``band_reason``, ``sources``). Tuned files are matched to a world by this, so that
+        """What defines the scenario, as JSON data: every field but the prose (``description``,
+        ``band_reason``, ``sources``). Tuned files are matched to a scenario by this, so that
         rewording a reason does not invalidate a tuning."""
         return defining_fields(self.as_dict())
 
     @property
     def fingerprint(self) -> str:
         """16 hex digits of the SHA-256 of :meth:`defining` as canonical JSON: what a tuned file
-        records of the world it was tuned for (``bench`` refuses it for another definition)."""
+        records of the scenario it was tuned for (``bench`` refuses it for another definition)."""
         return fingerprint_of(self.defining())
 
     def as_dict(self) -> dict[str, Any]:
@@ -158,7 +158,7 @@ _PX4_ESTIMATOR = (
     "attitude-estimate error correlation time 5 s: 1 / ATT_W_ACC, PX4 attitude_estimator_q's complementary-filter "
     "accelerometer weight 0.2 (1/s), the bandwidth at which the estimator corrects its tilt"
 )
-#: The settling rule of the noisy worlds: the first dwell of 1 s in the band (two gust
+#: The settling rule of the noisy scenarios: the first dwell of 1 s in the band (two gust
 #: correlation times; the loop's slow time constant at the default gains is about 0.7 s).
 NOISY_DWELL_S: float = 1.0
 
@@ -276,7 +276,7 @@ def defining_fields(record: dict[str, Any]) -> dict[str, Any]:
 
 
 def fingerprint_of(defining: dict[str, Any]) -> str:
-    """The fingerprint of a world's defining fields (:attr:`Scenario.fingerprint`)."""
+    """The fingerprint of a scenario's defining fields (:attr:`Scenario.fingerprint`)."""
     import hashlib
     import json
 
@@ -320,11 +320,11 @@ def scenario(spec: str | Path | Scenario) -> Scenario:
     if "name" not in data and path.stem in SCENARIOS:
         raise ValueError(f"scenario file {path} is named {path.stem!r} like a named scenario; set name = \"...\" in it or rename the file")
     if isinstance(data.get("name"), str) and data["name"] in SCENARIOS:
-        raise ValueError(f"scenario file {path}: name {data['name']!r} is a named scenario's; a file's world needs a name of its own")
+        raise ValueError(f"scenario file {path}: name {data['name']!r} is a named scenario's; a file's scenario needs a name of its own")
     data.setdefault("name", path.stem)
     if data.get("success_dwell_s") == "end":
         data["success_dwell_s"] = None
-    if "description" not in data:  # not the base's description for a world the file changed
+    if "description" not in data:  # not the base's description for a scenario the file changed
         changed = sorted(set(data) - {"name", "band_reason"})
         data["description"] = f"{SCENARIOS[base_name].description}; {path.name} sets " + (", ".join(changed) if changed else "nothing else")
     if {"success_angle_deg", "success_rate_rad_s", "success_dwell_s"} & set(data) and "band_reason" not in data:

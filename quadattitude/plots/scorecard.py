@@ -14,7 +14,7 @@ __all__ = ["plot_scorecard"]
 
 
 def plot_scorecard(card: Any, path: str | Path | None = None) -> Figure:
-    """One column per scenario: success rate with its 95 % Wilson interval and the world's
+    """One column per scenario: success rate with its 95 % Wilson interval and the scenario's
     perfect-knowledge ceiling, dashed (top), and the
     median settling time with its 95 % interval (bottom), one line per controller.
 

@@ -2,13 +2,13 @@
 Monte Carlo).
 
 A study describes each episode as an :class:`Episode` (controller, delays on the control
-grid, inertia scale, start, the id of its random streams, the world it runs in) and hands
+grid, inertia scale, start, the id of its random streams, the scenario it runs in) and hands
 them to :func:`run_episodes`, which
 
 1. cuts them into lockstep batches with one rule (:func:`plan_batches`, at most
-   ``MAX_BATCH`` episodes each, one world per batch);
+   ``MAX_BATCH`` episodes each, one scenario per batch);
 2. runs each batch in this process or on an executor (``runner.executors``)
-   started with the :class:`EpisodesJob`: one world becomes its plants and its run terms
+   started with the :class:`EpisodesJob`: one scenario becomes its plants and its run terms
    (:meth:`~quadattitude.plant.Scenario.plant_for`, :meth:`~quadattitude.plant.Scenario.run_terms`)
    in :func:`run_episode_batch` and nowhere else;
 3. returns each episode's :class:`~quadattitude.sim.metrics.EpisodeMetrics` by key, batch by
@@ -61,7 +61,7 @@ class Episode:
     names its random streams: every controller, delay and inertia of a study sees the same
     noise from the same start. ``options`` are this episode's controller options over the
     study's per-name ones (a tune candidate, a tuned file's options at this delay);
-    ``scenario`` is the name of its world and ``initial`` the label of its start.
+    ``scenario`` is the name of its scenario and ``initial`` the label of its start.
     """
 
     key: Hashable
@@ -79,11 +79,11 @@ class Episode:
 
 @dataclass(frozen=True)
 class EpisodeBatch:
-    """Episodes run in lockstep in one world, with the options of each controller by name
+    """Episodes run in lockstep in one scenario, with the options of each controller by name
     and the base plant an inertia scale multiplies."""
 
     episodes: tuple[Episode, ...]
-    world: Scenario
+    scenario: Scenario
     horizon_s: float
     seed: int
     options: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
@@ -107,21 +107,21 @@ def run_episode_batch(batch: EpisodeBatch, tick: Callable[[int], None] | None = 
     """Run ``batch`` in lockstep on one plant batch, one controller per (name, options)."""
     t0 = time.perf_counter()
     eps = batch.episodes
-    world = batch.world
+    scenario = batch.scenario
     order, groups = controller_groups(
         [(e.controller, e.delay_s, e.delay_model_s) for e in eps], batch.options, control_dt=batch.control_dt,
         rank=batch.rank or sorted({e.controller for e in eps}), row_options=[e.options for e in eps],
-        actuator_limits=ActuatorLimits.of(world.plant_params()),
+        actuator_limits=ActuatorLimits.of(scenario.plant_params()),
     )
     rows = [eps[i] for i in order]
     plants: dict[tuple[float, float, float], PlantParams] = {}
     for e in rows:
         if e.inertia_scale not in plants:
-            plants[e.inertia_scale] = world.plant_for(e.inertia_scale, batch.base_plant)
+            plants[e.inertia_scale] = scenario.plant_for(e.inertia_scale, batch.base_plant)
     res = run_batch(
         groups, np.array([e.delay_s for e in rows]), batch.horizon_s, np.array([e.R0 for e in rows]),
         np.array([e.omega0 for e in rows]), [plants[e.inertia_scale] for e in rows], control_dt=batch.control_dt,
-        progress=tick, seeds=[episode_seed(batch.seed, e.seed_id, batch.stream) for e in rows], **world.run_terms(),
+        progress=tick, seeds=[episode_seed(batch.seed, e.seed_id, batch.stream) for e in rows], **scenario.run_terms(),
     )
     return BatchDone(tuple((e.key, res.metrics(b)) for b, e in enumerate(rows)), time.perf_counter() - t0)
 
@@ -164,7 +164,7 @@ def _options_key(e: Episode) -> tuple[tuple[str, str], ...]:
 
 
 def plan_batches(episodes: Sequence[Episode], workers: int, max_batch: int = MAX_BATCH) -> list[list[Episode]]:
-    """Cut one world's episodes into lockstep batches of balanced work, at most ``max_batch`` each.
+    """Cut one scenario's episodes into lockstep batches of balanced work, at most ``max_batch`` each.
 
     At least ``workers`` batches (fewer only when there are fewer episodes). Episodes of a
     delay-compensating controller go in pieces of one cell (controller, options, D_hat), up
@@ -204,7 +204,7 @@ def plan_batches(episodes: Sequence[Episode], workers: int, max_batch: int = MAX
 
 def run_episodes(
     episodes: Sequence[Episode],
-    worlds: Mapping[str, Scenario] | Scenario,
+    scenarios: Mapping[str, Scenario] | Scenario,
     horizon_s: float,
     seed: int,
     options: Mapping[str, Mapping[str, Any]] | None = None,
@@ -223,7 +223,7 @@ def run_episodes(
     """The metrics of ``episodes`` by key, run in this process or on ``executor`` (started
     with an :class:`EpisodesJob`, see :func:`episode_executor`).
 
-    ``worlds`` maps each episode's ``scenario`` to its world (or is the one
+    ``scenarios`` maps each episode's ``scenario`` to its scenario (or is the one
     :class:`~quadattitude.plant.Scenario` they all name). ``options`` are the controllers' options by name, ``stream`` the
     random stream of every episode's noise (:func:`~quadattitude.plant.episode_seed`),
     ``base_plant`` the plant an inertia scale multiplies (default ``PlantParams()``), ``rank``
@@ -235,15 +235,15 @@ def run_episodes(
     """
     if not episodes:
         return {}
-    table = {worlds.name: worlds} if isinstance(worlds, Scenario) else worlds
-    by_world: dict[str, list[Episode]] = {}
+    table = {scenarios.name: scenarios} if isinstance(scenarios, Scenario) else scenarios
+    by_scenario: dict[str, list[Episode]] = {}
     for e in episodes:
-        by_world.setdefault(e.scenario, []).append(e)
+        by_scenario.setdefault(e.scenario, []).append(e)
     workers = 1 if executor is None else max(1, int(executor.workers))
     opts = {k: dict(v) for k, v in (options or {}).items()}
     batches = [
         EpisodeBatch(tuple(part), table[name], horizon_s, seed, opts, control_dt, stream, base_plant, None if rank is None else tuple(rank))
-        for name, eps in by_world.items()
+        for name, eps in by_scenario.items()
         for part in plan_batches(eps, workers)
     ]
     out: dict[Hashable, EpisodeMetrics] = {}

@@ -1,16 +1,16 @@
-"""The perfect-knowledge ceiling: the best success rate any causal controller can reach in a world.
+"""The perfect-knowledge ceiling: the best success rate any causal controller can reach in a scenario.
 
 A controller under input delay decides at t the torque that acts from t + L on (L the
-lag). Whatever it knows at t, the state at t + L also depends on what the world does in
+lag). Whatever it knows at t, the state at t + L also depends on what the scenario does in
 between, which nobody can counter: the innovations of the gust torque over the last L
 seconds. The reference controller of this module knows everything a controller could know
 (the model, the true state, the constant disturbance, the gust's current value, the lag)
-and uses any torque within the world's authority: it brings the vehicle to rest at (I, 0)
+and uses any torque within the scenario's authority: it brings the vehicle to rest at (I, 0)
 as fast as the authority allows, and from then on cancels the predicted disturbance and
 state exactly, so that its remaining error is only the unpredictable part. That error is
 a bound for every causal controller (it is the conditional spread of the state given
-everything known when the torque was decided), so its success rate in a world's band is
-the **ceiling** of that world at that delay: a band the ceiling passes at >= 99 % is
+everything known when the torque was decided), so its success rate in a scenario's band is
+the **ceiling** of that scenario at that delay: a band the ceiling passes at >= 99 % is
 passable by construction, and an entry's shortfall from it is the entry's.
 
 **Arrival** (:func:`arrival_time_s`): the time by which the reference is at rest at (I, 0)
@@ -31,7 +31,7 @@ the torque acting at step m is the part of g_j0 .. g_m-1 due to z after j0, so
 and delta_theta_m, its running sum times dt (N = L / dt, kick = sigma sqrt(1 - phi^2)). For
 D = 0.3 s in ``realistic`` (L = 0.32 s) the per-axis rate spread is 0.041 / 0.040 / 0.024
 rad/s. ``ceiling()`` draws these stationary processes from arrival to the horizon and
-judges them by the world's own rule (:mod:`quadattitude.sim.metrics`: a first dwell of W s, or
+judges them by the scenario's own rule (:mod:`quadattitude.sim.metrics`: a first dwell of W s, or
 in the band at the end). Sensor errors do not enter: the reference sees the true state.
 
 ``tests/test_ceiling.py`` recomputes the ceilings on small samples and checks the kernels
@@ -63,11 +63,11 @@ PATHS: int = 4000
 
 @dataclass(frozen=True)
 class Ceiling:
-    """The perfect-knowledge success rate of one world at one delay."""
+    """The perfect-knowledge success rate of one scenario at one delay."""
 
     scenario: str
     delay_s: float
-    #: fraction of the reference's episodes that succeed by the world's rule
+    #: fraction of the reference's episodes that succeed by the scenario's rule
     success_rate: float
     #: 95 % Wilson interval of that fraction (exact, [1, 1], when no noise enters)
     success_ci: tuple[float, float]
@@ -92,63 +92,63 @@ def percent(rate: float) -> str:
     return f"{100 * rate:.0f} %" if rate in (0.0, 1.0) else f"{100 * rate:.2f} %"
 
 
-def axis_authority_Nm(world: Scenario) -> NDArray[np.float64]:
-    """The largest torque (N m) the world's actuators give about each body axis alone:
+def axis_authority_Nm(scenario: Scenario) -> NDArray[np.float64]:
+    """The largest torque (N m) the scenario's actuators give about each body axis alone:
     ``torque_limit_Nm`` per axis, the rotor allocator's single-axis maxima
     (:mod:`quadattitude.plant.rotors`, read from the model), or inf."""
-    if world.actuation == "rotors":
+    if scenario.actuation == "rotors":
         from ..plant.models import actuator_model
         from ..plant.rotors import allocate
 
         _, tau = allocate(actuator_model("rotors", None, 0.0), 1e3 * np.eye(3))
         return np.abs(np.diag(tau))
-    limit = math.inf if world.torque_limit_Nm is None else world.torque_limit_Nm
+    limit = math.inf if scenario.torque_limit_Nm is None else scenario.torque_limit_Nm
     return np.full(3, limit)
 
 
-def arrival_time_s(world: Scenario, delay_s: float, inertia: NDArray[np.float64] | None = None) -> float:
+def arrival_time_s(scenario: Scenario, delay_s: float, inertia: NDArray[np.float64] | None = None) -> float:
     """The bound on the reference's time to rest at (I, 0) from any benchmark start (module
     docstring); inf when the disturbance leaves no authority on some axis."""
     I = np.asarray(PAPER_INERTIA if inertia is None else inertia, dtype=float)
-    lag = delay_s + max(world.delay_max_s, 0.0)
-    u = axis_authority_Nm(world) - np.abs(np.asarray(world.disturbance_torque_Nm)) - 4.0 * world.gust_sigma_Nm
+    lag = delay_s + max(scenario.delay_max_s, 0.0)
+    u = axis_authority_Nm(scenario) - np.abs(np.asarray(scenario.disturbance_torque_Nm)) - 4.0 * scenario.gust_sigma_Nm
     if np.all(np.isinf(u)):
         return lag
     if np.any(u <= 0):
         return math.inf
     stop = float(np.sum(RANDOM_RATE_MAX * I / u))
     turn = 2.0 * (2.0 * math.sqrt(math.pi * I[0] / u[0])) + 2.0 * math.sqrt(math.pi * I[1] / u[1])
-    return lag + stop + turn + 4 * world.motor_tau_s
+    return lag + stop + turn + 4 * scenario.motor_tau_s
 
 
-def innovation_kernels(world: Scenario, lag_s: float, inertia: NDArray[np.float64] | None = None,
+def innovation_kernels(scenario: Scenario, lag_s: float, inertia: NDArray[np.float64] | None = None,
                        control_dt: float = CONTROL_DT) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """``(c, d)`` (3, N + 1): the rate (rad/s) and attitude (rad) responses at lag n = 0 .. N
     of a unit gust innovation, per body axis (module docstring); zeros without gusts."""
     I = np.asarray(PAPER_INERTIA if inertia is None else inertia, dtype=float)
     N = int(round(lag_s / control_dt))
     n = np.arange(N + 1, dtype=float)
-    if world.gust_sigma_Nm <= 0:
+    if scenario.gust_sigma_Nm <= 0:
         return np.zeros((3, N + 1)), np.zeros((3, N + 1))
-    phi = math.exp(-control_dt / world.gust_tau_s)
-    kick = world.gust_sigma_Nm * math.sqrt(1.0 - phi * phi)
+    phi = math.exp(-control_dt / scenario.gust_tau_s)
+    kick = scenario.gust_sigma_Nm * math.sqrt(1.0 - phi * phi)
     c = (control_dt * kick / I[:, None]) * (1.0 - phi ** n[None, :]) / (1.0 - phi)
     d = control_dt * np.cumsum(c, axis=1)
     return c, d
 
 
 def ceiling(
-    world: str | Scenario, delay_s: float, *, horizon_s: float = 10.0, paths: int = PATHS, seed: int = 0,
+    scenario: str | Scenario, delay_s: float, *, horizon_s: float = 10.0, paths: int = PATHS, seed: int = 0,
     control_dt: float = CONTROL_DT,
 ) -> Ceiling:
-    """The perfect-knowledge ceiling of ``world`` at true delay ``delay_s`` over a horizon.
+    """The perfect-knowledge ceiling of ``scenario`` at true delay ``delay_s`` over a horizon.
 
     Without gusts nothing unpredictable enters: the ceiling is 1 when the reference arrives
-    and then holds its band long enough for the world's rule (the dwell, or one sample for
+    and then holds its band long enough for the scenario's rule (the dwell, or one sample for
     "to the end") within the horizon, else 0. With gusts it is the Monte Carlo fraction of
     ``paths`` episodes (``seed`` seeds them; the same arguments give the same number).
     """
-    w = as_scenario(world)
+    w = as_scenario(scenario)
     delay_s = _validate.number(delay_s, "delay_s", low=0.0, unit="s")
     horizon_s = _validate.number(horizon_s, "horizon_s", low=0.0, low_open=True, unit="s")
     paths = _validate.integer(paths, "paths", low=1, high=10**7)
@@ -223,6 +223,6 @@ def _paths(w: Scenario, N: int, L: int, wn: int, paths: int, seed: int, dt: floa
     return int(np.sum(done)), np.sqrt(var / max(seen, 1))
 
 
-def ceilings(world: str | Scenario, delays_s: tuple[float, ...] | list[float], **kw: Any) -> list[Ceiling]:
+def ceilings(scenario: str | Scenario, delays_s: tuple[float, ...] | list[float], **kw: Any) -> list[Ceiling]:
     """``ceiling()`` at each delay."""
-    return [ceiling(world, d, **kw) for d in delays_s]
+    return [ceiling(scenario, d, **kw) for d in delays_s]

@@ -50,12 +50,12 @@ class Trajectory:
     inertia: NDArray[np.float64] = field(default_factory=lambda: PAPER_INERTIA.copy())
     #: why a diverged episode stopped (the plant's reason), '' otherwise
     reason: str = ""
-    #: the world it ran in (``quadattitude.Scenario``'s name) and its success band (deg, rad/s)
+    #: the scenario it ran in (``quadattitude.Scenario``'s name) and its success band (deg, rad/s)
     scenario: str = "paper"
     success_band: tuple[float, float] = (1.0, 0.01)
     #: control periods in which any actuator was at its limit
     saturated_steps: int = 0
-    #: the world's settling rule: None, in the band to the end; W, a first dwell of W s
+    #: the scenario's settling rule: None, in the band to the end; W, a first dwell of W s
     success_dwell_s: float | None = None
 
     @property
@@ -110,7 +110,7 @@ def simulate(
         The whole plant as a :class:`~quadattitude.plant.PlantParams` (instead of
         ``inertia`` and ``scenario``'s effects).
     scenario
-        The world: a named scenario (``quadattitude.plant.SCENARIOS``: ``"paper"``,
+        The scenario: a named scenario (``quadattitude.plant.SCENARIOS``: ``"paper"``,
         ``"saturated"``, ``"motor-lag"``, ``"noisy-imu"``, ``"gusty"``, ``"rotors"``,
         ``"jitter"``, ``"realistic"``), a TOML file, or a
         :class:`~quadattitude.plant.Scenario`. Its effects act on the plant (with ``inertia``), and
@@ -148,9 +148,9 @@ def simulate(
             raise ValueError("pass either inertia or plant, not both")
         if not isinstance(plant, PlantParams):
             raise ValueError(f"plant must be a quadattitude.plant.PlantParams, got {plant!r}")
-    world = as_scenario(scenario)
+    scenario = as_scenario(scenario)
     if plant is None:
-        plant = world.plant_params(inertia=PAPER_INERTIA if inertia is None else inertia)
+        plant = scenario.plant_params(inertia=PAPER_INERTIA if inertia is None else inertia)
     plant_inertia = plant.inertia_array
     seed = _validate.integer(seed, "seed", low=0)
     history = None
@@ -173,8 +173,8 @@ def simulate(
         [(ctrl_obj, [0])], delay, horizon, R0[None], omega0[None], [plant],
         torque_history=None if history is None else history[None],
         control_dt=control_dt, record_full=True, seeds=[episode_seed(seed, 0)],
-        success_band=(world.success_angle_deg, world.success_rate_rad_s), delay_process=world.delay_process,
-        success_dwell_s=world.success_dwell_s,
+        success_band=(scenario.success_angle_deg, scenario.success_rate_rad_s), delay_process=scenario.delay_process,
+        success_dwell_s=scenario.success_dwell_s,
     )
     e = int(res.end[0]) + 1
     assert res.R is not None and res.omega is not None and res.torque_cmd is not None and res.torque_applied is not None
@@ -182,7 +182,7 @@ def simulate(
         t=res.t[:e].copy(), R=res.R[0, :e].copy(), omega=res.omega[0, :e].copy(),
         torque_cmd=res.torque_cmd[0, :e].copy(), torque_applied=res.torque_applied[0, :e].copy(),
         delay=delay, control_dt=control_dt, diverged=bool(res.diverged[0]), controller=name,
-        inertia=plant_inertia, reason=res.reason[0], scenario=world.name, success_band=res.success_band,
+        inertia=plant_inertia, reason=res.reason[0], scenario=scenario.name, success_band=res.success_band,
         saturated_steps=int(res.saturated_steps[0]) if res.saturated_steps is not None else 0,
-        success_dwell_s=world.success_dwell_s,
+        success_dwell_s=scenario.success_dwell_s,
     )

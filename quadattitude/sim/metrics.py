@@ -4,9 +4,9 @@ Convergence to (R, Omega) = (I, 0) is judged on the attitude error angle
 ``theta = arccos((tr R - 1) / 2)`` and the rate norm ``|Omega|`` against a success band
 (the paper's: ``theta < 1 deg``, ``|Omega| < 0.01 rad/s``), by one of two rules:
 
-* **to the end** (``success_dwell_s=None``, the paper's rule and every noise-free world's):
+* **to the end** (``success_dwell_s=None``, the paper's rule and every noise-free scenario's):
   settled at ``t_s`` when every sample from ``t_s`` to the end of the episode is in the band;
-* **dwell** (``success_dwell_s=W``, the noisy worlds'): settled at the first ``t_s`` from
+* **dwell** (``success_dwell_s=W``, the noisy scenarios'): settled at the first ``t_s`` from
   which every sample of ``[t_s, t_s + W]`` is in the band, ``t_s + W`` inside the episode.
   A noisy state leaves a band now and then, so "to the end" would make the settling time
   track the horizon; the first dwell does not move once the episode holds it.
@@ -46,7 +46,7 @@ CONVERGED_RATE: float = 0.01
 #: Rate norm above which an episode has diverged (rad/s): the plant's ``quadattitude.plant.DIVERGED_RATE``.
 DIVERGED_RATE: float = _DIVERGED_RATE
 #: Length (s) of the final window over which the steady accuracy is judged: two dwell
-#: windows of the noisy worlds (1 s each), and a fifth of the standard 10 s horizon.
+#: windows of the noisy scenarios (1 s each), and a fifth of the standard 10 s horizon.
 STEADY_WINDOW_S: float = 2.0
 #: The attitude error charged to a diverged episode after it stopped, deg (the largest): its
 #: final window here, the rest of its horizon in the score card's RMS error.
