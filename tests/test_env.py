@@ -3,13 +3,8 @@
 from __future__ import annotations
 
 import math
-import os
 import pickle
-import subprocess
-import sys
-import textwrap
 import warnings
-from pathlib import Path
 
 import gymnasium
 import numpy as np
@@ -32,24 +27,9 @@ from quadattitude.env import (
 from quadattitude.so3 import attitude_error_angle, matrix_to_quat_wxyz
 from quadattitude.env.wrappers import InputDelay
 
-REPO = Path(__file__).resolve().parents[1]
 
 # idempotent; `import quadattitude` registers the id too once __init__ calls it
 register_envs()
-
-
-def _subprocess_env(**extra: str) -> dict[str, str]:
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join([str(REPO)] + [p for p in [env.get("PYTHONPATH")] if p])
-    env.update(extra)
-    return env
-
-
-def _run_python(code: str, timeout: float = 300, **extra_env: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-c", textwrap.dedent(code)],
-        env=_subprocess_env(**extra_env), cwd=REPO, capture_output=True, text=True, timeout=timeout,
-    )
 
 
 def _core_error(fn, *args, **kwargs) -> str:
@@ -85,8 +65,8 @@ def test_env_facts():
 
 
 @pytest.mark.slow
-def test_make_with_module_prefix_needs_no_prior_import():
-    proc = _run_python(
+def test_make_with_module_prefix_needs_no_prior_import(python_subprocess):
+    proc = python_subprocess(
         """
         import sys, gymnasium
         assert "quadattitude" not in sys.modules
@@ -486,11 +466,11 @@ def test_bad_initial_attitude_has_the_core_message():
 
 
 @pytest.mark.slow
-def test_rendered_frame_shows_the_attitude(tmp_path, gl_backend):
+def test_rendered_frame_shows_the_attitude(tmp_path, gl_backend, python_subprocess):
     backend = gl_backend
     # MUJOCO_GL is read when mujoco is first imported, so render in a fresh interpreter
     out = tmp_path / "frames.npy"
-    proc = _run_python(
+    proc = python_subprocess(
         f"""
         import warnings
         import numpy as np, gymnasium

@@ -199,3 +199,44 @@ def test_a_path_like_controller_name_gives_a_flat_default_plot_name(tmp_path):
     made = sorted(p.relative_to(tmp_path).as_posix() for p in (tmp_path / "results").rglob("*"))
     assert len(made) == 1 and re.fullmatch(r"results/episode-pol_abs_dir-0\.05-\d{8}-\d{6}\.png", made[0]), made
     assert not (tmp_path / "abs").exists()
+
+
+def test_validate_only_checks_and_prepare_imports_and_builds(tmp_path, python_subprocess):
+    """SweepConfig.validate() imports no plugin and calls no factory; prepare() does both,
+    once per controller, and refuses a factory's own refusal in one line before anything runs."""
+    (tmp_path / "qa_probe_plugin.py").write_text(
+        "import numpy as np\n"
+        "import quadattitude as qa\n"
+        "BUILT = []\n"
+        "@qa.register('probe', options=[qa.Option('gain', 'float', 0.5, doc='rate gain')])\n"
+        "def probe(gain=0.5):\n"
+        "    BUILT.append(gain)\n"
+        "    if gain > 1: raise ValueError(f'probe.gain = {gain} is above 1')\n"
+        "    class C:\n"
+        "        def reset(self, torque_history=None): pass\n"
+        "        def __call__(self, R, omega_body): return -gain * np.asarray(omega_body)\n"
+        "    return C()\n"
+    )
+    proc = python_subprocess(f"""
+        import sys
+        sys.path.insert(0, {str(tmp_path)!r})
+        from quadattitude.harness import SweepConfig
+        lee = SweepConfig(controllers=("lee",), plugins=("qa_probe_plugin",))
+        lee.validate()
+        assert "qa_probe_plugin" not in sys.modules, "validate imported the plugin"
+        assert lee.prepare() is lee
+        import qa_probe_plugin
+        config = SweepConfig(controllers=("lee", "probe"), plugins=("qa_probe_plugin",), controller_options={{"probe": {{"gain": 0.8}}}})
+        config.validate()
+        assert qa_probe_plugin.BUILT == [], "validate built a controller"
+        config.prepare()
+        assert qa_probe_plugin.BUILT == [0.8], qa_probe_plugin.BUILT
+        bad = SweepConfig(controllers=("probe",), plugins=("qa_probe_plugin",), controller_options={{"probe": {{"gain": 2.0}}}})
+        bad.validate()
+        try:
+            bad.prepare()
+        except ValueError as exc:
+            print(exc)
+        """)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "probe.gain = 2.0 is above 1"

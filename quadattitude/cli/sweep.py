@@ -88,7 +88,7 @@ def run(a: argparse.Namespace) -> int:
         scenarios=c.split_names(a.scenarios, "--scenarios"),
         tuned=_tuned(a.tuned, c.split_names(a.scenarios, "--scenarios")),
     )
-    config.validate()
+    config.prepare()
     out = Path(a.out) if a.out else c.timestamped("sweep")
     executor, address, jobs = c.executor_choice(a)
     check_output(out, a.resume, a.force)

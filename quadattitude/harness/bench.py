@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from .. import _validate
+from ..controllers import load_plugin
 from ..plant.scenario import defining_fields
 from ..plant.scenario import scenario as as_scenario
 from .scorecard import ScoreCard, score_card
@@ -157,10 +158,12 @@ def bench_in_held(
     """:func:`run_bench` for a caller that checked the directory (:func:`~quadattitude.harness.sweep.check_output`)
     and holds ``out``'s :class:`~quadattitude.harness.lock.OutputLock` (the ``bench`` command,
     until the card's files are written)."""
+    for module in plugins:
+        load_plugin(module)  # the suite may name a plugin's controllers
     suite.validate()
     configs = bench_configs(suite, tuned_paths, plugins, use_packaged)
     for config, _ in configs.values():
-        config.validate()
+        config.prepare()
     with contextlib.ExitStack() as locks:
         # every scenario's sweep stays ours until the card is scored
         if executor == "ray":

@@ -128,9 +128,26 @@ class SweepConfig:
         opts.update(dict(dict(self.controller_options).get(name, ())))
         return spec.resolve(opts)
 
-    def validate(self) -> None:
-        """Raise ``ValueError`` with a one-line reason for any invalid axis or value."""
+    def prepare(self) -> SweepConfig:
+        """The boundary's one call before a sweep runs or writes anything: import the
+        ``plugins`` (:meth:`load_plugins`), check every value (:meth:`validate`) and let each
+        controller's factory check its options (:meth:`check_factories`). Returns ``self``."""
         self.load_plugins()
+        self.validate()
+        self.check_factories()
+        return self
+
+    def check_factories(self) -> None:
+        """Build each controller once with its options at the first delay, so that a
+        factory's own refusal of a value (a plugin's, say) is a one-line ``ValueError``
+        before anything runs; nothing is kept."""
+        for name in self.controllers:
+            make_controller(name, delay=self.delays[0], control_dt=self.control_dt, **self.options_for(name))
+
+    def validate(self) -> None:
+        """Raise ``ValueError`` with a one-line reason for any invalid axis or value. Only
+        checks: it imports nothing and builds nothing, so a plugin's controllers must be
+        registered first (:meth:`prepare` does both)."""
         if not self.controllers:
             raise ValueError("--controllers is empty")
         if not self.scenarios:
@@ -168,7 +185,7 @@ class SweepConfig:
             if controller_spec(name).compensates_delay and any(k == "delay_model" for k, _ in opts):
                 raise ValueError(f"--set {name}.delay_model: the sweep sets D_hat per episode; use --delay-mismatch")
         for name in self.controllers:
-            make_controller(name, delay=self.delays[0], control_dt=self.control_dt, **self.options_for(name))
+            self.options_for(name)  # a registered name, with declared options of the declared types
         for name, _ in self.tuned:
             if name not in self.controllers:
                 raise ValueError(f"--tuned tunes {name!r}, which is not in --controllers ({', '.join(self.controllers)})")

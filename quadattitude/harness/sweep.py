@@ -43,8 +43,8 @@ __all__ = [
 
 def episodes(config: SweepConfig) -> list[Episode]:
     """All episodes of the grid, in a fixed order; ``key`` is the row's id (0, 1, ...), and a
-    controller tuned at a delay carries its tuned options there."""
-    config.load_plugins()
+    controller tuned at a delay carries its tuned options there. ``config`` is prepared
+    (:meth:`~quadattitude.harness.config.SweepConfig.prepare`: its plugins are loaded)."""
     ics = initial_conditions(config.initial, config.n_initial, config.seed)
     out: list[Episode] = []
     dt = config.control_dt
@@ -139,7 +139,7 @@ def sweep_into(
     ``while_waiting()`` runs once in this process while workers compute
     (the CLI loads matplotlib there).
     """
-    config.validate()
+    config.prepare()
     out = Path(out_dir)
     check_output(out, resume, force)
     with OutputLock(out):
