@@ -25,7 +25,14 @@ DT = qa.CONTROL_DT
 
 @pytest.fixture(scope="module")
 def table():
+    """The margin table of every gain pair (9 bisections: the slow tests)."""
     return an.margin_table(GAIN_PAIRS)
+
+
+@pytest.fixture(scope="module")
+def table_one_pair():
+    """The margin table of the first gain pair's three axes (the core tests' bisections)."""
+    return an.margin_table(GAIN_PAIRS[:1])
 
 
 def lee_step_growth_rate(delay, row):
@@ -78,8 +85,8 @@ def test_simulated_critical_delay_within_2_percent_of_analytic_margin(table, k_R
     assert 0 < row.tolerance_s < 1e-4
 
 
-def test_bisection_is_monotone_and_brackets_on_the_1ms_grid(table):
-    for row in table.rows:
+def test_bisection_is_monotone_and_brackets_on_the_1ms_grid(table_one_pair):
+    for row in table_one_pair.rows:
         d = np.array(row.delays_s)
         g = np.array(row.growth_rate_per_s)
         lo, hi = row.bracket_s
@@ -102,20 +109,20 @@ def test_critical_delay_is_reproducible_and_independent_of_the_batch(table):
     assert a.growth_rate_per_s == table.row(2.0, 1.5, 0).growth_rate_per_s
 
 
-def test_critical_delay_bracket_reproduces_with_simulate(table):
-    row = table.row(2.0, 1.5, "x")
+def test_critical_delay_bracket_reproduces_with_simulate(table_one_pair):
+    row = table_one_pair.row(2.0, 1.5, "x")
     stable, unstable = row.bracket_s
     assert lee_step_growth_rate(stable, row) < 0 <= lee_step_growth_rate(unstable, row)
     # the same delays in the 1 deg settling sense: the slowly decaying one has not settled in 5 s
     assert not qa.simulate("lee", stable, 5.0, R0=exp_so3([math.radians(5), 0, 0]), omega0=np.zeros(3)).metrics().converged
 
 
-def test_margin_table_markdown_and_json(table):
-    text = table.markdown()
-    assert text.count("\n") == 1 + len(GAIN_PAIRS) * 3
+def test_margin_table_markdown_and_json(table_one_pair):
+    text = table_one_pair.markdown()
+    assert text.count("\n") == 1 + 3
     assert "| 2 | 1.5 | x | 81.69 |" in text
-    record = json.loads(json.dumps(table.as_dict()))
-    assert len(record["rows"]) == 9 and record["rows"][0]["axis_name"] == "x"
+    record = json.loads(json.dumps(table_one_pair.as_dict()))
+    assert len(record["rows"]) == 3 and [r["axis_name"] for r in record["rows"]] == ["x", "y", "z"]
 
 
 # --------------------------------------------------------------- robustness brackets
@@ -154,6 +161,7 @@ def test_robustness_bounds_bracket_a_converging_and_a_failing_episode(which, req
         assert not converges(m, cell, bound.failing), (cell, bound)
 
 
+@pytest.mark.slow
 def test_inertia_scale_bounds(scale_map):
     cell = scale_map.cell("predictor", 0.1)
     assert cell.nominal_converged

@@ -70,8 +70,9 @@ def test_the_package_name_ceiling_is_the_function_whichever_name_is_loaded_first
 
 def test_the_gusty_band_reason_quotes_the_rate_spread_the_kernel_gives():
     """The prose behind ``gusty``'s rate band cites the per-axis rate sd at D = 0.3 s that the
-    perfect-knowledge reference cannot remove: it is the kernel's, to the digits quoted."""
-    sd = ceiling("gusty", 0.3).rate_sd
-    quoted = " / ".join(f"{s:.3f}" for s in sd)
-    assert quoted == "0.038 / 0.036 / 0.022"
+    perfect-knowledge reference cannot remove: it is the kernel's closed form, sqrt(sum c_n^2),
+    to the digits quoted (the reference's own paths reproduce it: the test above)."""
+    c, _ = innovation_kernels(SCENARIOS["gusty"], 0.3 + max(SCENARIOS["gusty"].delay_max_s, 0.0))
+    quoted = " / ".join(f"{s:.3f}" for s in np.sqrt(np.sum(c**2, axis=1)))
+    assert quoted == "0.037 / 0.036 / 0.022"
     assert f"sd {quoted} rad/s about x / y / z at D = 0.3 s" in SCENARIOS["gusty"].band_reason

@@ -1,4 +1,4 @@
-"""The command line through a subprocess: files, schema, exit codes, refusals, resume, jobs."""
+"""The command line (through a subprocess, and in process for the refusals): files, schema, exit codes, refusals, resume, jobs."""
 
 import csv
 import json
@@ -131,7 +131,24 @@ def test_resume_refuses_a_different_configuration(tmp_path):
         (["--bogus"], "unrecognized arguments"),
     ],
 )
-def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, args, fragment):
+def test_bad_input_is_one_line_exit_2_and_writes_nothing(tmp_path, capsys, args, fragment):
+    """In process (``quadattitude.cli.main``, what the program runs); the program itself: below."""
+    from quadattitude.cli import main
+
+    out = tmp_path / "never"
+    try:
+        code = main(["sweep", *SMALL, *args, "--out", str(out)])
+    except SystemExit as exc:  # argparse's own refusals
+        code = exc.code
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert fragment in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("args, fragment", [(["--delays", "0.0505"], "nearest valid delays"), (["--bogus"], "unrecognized arguments")])
+def test_the_program_refuses_bad_input_in_one_line_with_exit_2(tmp_path, args, fragment):
     out = tmp_path / "never"
     r = cli("sweep", *SMALL, *args, "--out", str(out))
     assert r.returncode == 2

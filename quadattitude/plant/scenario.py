@@ -208,7 +208,7 @@ SCENARIOS: dict[str, Scenario] = {
             success_dwell_s=NOISY_DWELL_S,
             band_reason=(
                 "first dwell of 1 s; the rate band is set by the delay: the gust over the last D seconds acts before any "
-                "torque decided after it, a rate error of sd 0.038 / 0.036 / 0.022 rad/s about x / y / z at D = 0.3 s that no causal controller "
+                "torque decided after it, a rate error of sd 0.037 / 0.036 / 0.022 rad/s about x / y / z at D = 0.3 s that no causal controller "
                 "removes; 0.1 rad/s lets the perfect-knowledge reference dwell in >= 99 % of episodes at every D <= 0.3 s "
                 "(0.05 rad/s fails it from D = 0.2 s on); the angle band keeps what a loop without integral action leaves: "
                 "sin(theta) = |d| / k_R (1.43 deg at k_R = 2) plus 3 sigma / k_R = 1.7 deg of gusts: 4 deg"
