@@ -3,23 +3,13 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import gymnasium
-from numpy.typing import ArrayLike
 
 from .. import _validate
 from ..model import CONTROL_DT
-from ..plant import PlantParams, Scenario
-from ..plant.scenario import scenario as as_scenario
-from .attitude import (
-    DEFAULT_DELAY_S,
-    DEFAULT_HORIZON_S,
-    DEFAULT_INIT_MAX_RATE,
-    DEFAULT_RATE_WEIGHT,
-    DEFAULT_TORQUE_SCALE_NM,
-    DEFAULT_TORQUE_WEIGHT,
-    AttitudeEnv,
-)
+from .attitude import DEFAULT_DELAY_S, DEFAULT_HORIZON_S, AttitudeEnv
 from .wrappers import ControlPeriod, InputDelay
 
 __all__ = ["ENV_ID", "TRAIN_ENV_ID", "TRAIN_KWARGS", "make_attitude_env", "register_envs"]
@@ -48,24 +38,9 @@ def make_attitude_env(
     *,
     delay: float = DEFAULT_DELAY_S,
     observe_in_flight: bool = False,
-    inertia: ArrayLike | None = None,
-    inertia_scale: float | ArrayLike = 1.0,
-    plant: PlantParams | None = None,
-    scenario: str | Scenario = "paper",
-    torque_scale_Nm: float = DEFAULT_TORQUE_SCALE_NM,
-    rate_weight: float = DEFAULT_RATE_WEIGHT,
-    torque_weight: float = DEFAULT_TORQUE_WEIGHT,
-    init_max_angle_rad: float = math.pi,
-    init_max_rate_rad_s: float = DEFAULT_INIT_MAX_RATE,
-    render_mode: str | None = None,
-    width: int = 640,
-    height: int = 480,
-    camera: str = "chase",
     control_period_s: float = CONTROL_DT,
     reward_scale: float = 1.0,
-    dtype: str = "float64",
-    msaa: bool = False,
-    shadows: bool = False,
+    **env_kwargs: Any,
 ) -> gymnasium.Wrapper:
     """The registered entry point: :class:`AttitudeEnv` behind an ``InputDelay`` of ``delay`` s.
 
@@ -75,36 +50,19 @@ def make_attitude_env(
     (:class:`~quadattitude.env.wrappers.ControlPeriod` outside the delay, which stays exact
     on the 1 ms grid; ``observe_in_flight`` then observes the decisions in flight, and the
     reward is ``reward_scale`` times the sum over the held steps); pass
-    ``max_episode_steps = horizon / control_period_s`` to ``gymnasium.make`` with it. The
-    other arguments are :class:`AttitudeEnv`'s. Everything is recorded in the env's kwargs,
-    so ``gymnasium.make(env.spec)`` rebuilds the same env.
+    ``max_episode_steps = horizon / control_period_s`` to ``gymnasium.make`` with it.
+    ``env_kwargs`` are :class:`AttitudeEnv`'s keywords (``scenario``, ``inertia_scale``,
+    ``dtype``, ...), checked by it. Everything is recorded in the env's kwargs, so
+    ``gymnasium.make(env.spec)`` rebuilds the same env.
     """
     _validate.delay_steps(delay, CONTROL_DT, "delay")
-    env = AttitudeEnv(
-        inertia=inertia,
-        inertia_scale=inertia_scale,
-        plant=plant,
-        scenario=scenario,
-        torque_scale_Nm=torque_scale_Nm,
-        rate_weight=rate_weight,
-        torque_weight=torque_weight,
-        init_max_angle_rad=init_max_angle_rad,
-        init_max_rate_rad_s=init_max_rate_rad_s,
-        render_mode=render_mode,
-        width=width,
-        height=height,
-        camera=camera,
-        dtype=dtype,
-        msaa=msaa,
-        shadows=shadows,
-    )
-    scenario = as_scenario(scenario)
+    env = AttitudeEnv(**env_kwargs)
     period = _validate.hold_period(control_period_s)
     held = abs(period - CONTROL_DT) > 1e-12
     if not held and reward_scale != 1.0:
         raise ValueError(f"reward_scale scales the reward of a held action; it needs control_period_s > {CONTROL_DT:g} s")
     delayed = InputDelay(env, delay_s=delay, control_dt=CONTROL_DT, observe_in_flight=False if held else observe_in_flight,
-                         delay_process=scenario.delay_process)
+                         delay_process=env.scenario.delay_process)
     delayed._recorded_in_env_kwargs = True
     if not held:
         return delayed
