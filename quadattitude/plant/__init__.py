@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from .limits import ActuatorLimits
 from .mujoco_plant import NOT_ENDED, BatchPlant, EndKind
-from .params import DIVERGED_RATE, PlantParams, episode_seed
+from .params import DIVERGED_RATE, EFFECT_FIELDS, PlantEffects, PlantParams, episode_seed
 from .scenario import SCENARIOS, Scenario, scenario, scenario_names
 from ._kernels import env_readout, record as record_sample
 
@@ -22,5 +22,5 @@ def warm_up_kernels() -> None:
     _kernels.warm_up()
 
 
-__all__ = ["BatchPlant", "PlantParams", "Scenario", "SCENARIOS", "scenario", "scenario_names", "episode_seed", "DIVERGED_RATE", "NOT_ENDED", "EndKind",
+__all__ = ["BatchPlant", "PlantParams", "PlantEffects", "EFFECT_FIELDS", "Scenario", "SCENARIOS", "scenario", "scenario_names", "episode_seed", "DIVERGED_RATE", "NOT_ENDED", "EndKind",
            "ActuatorLimits", "warm_up_kernels"]

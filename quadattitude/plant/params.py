@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from .. import _validate
 from ..model import CONTROL_DT, PAPER_INERTIA
 
-__all__ = ["PlantParams", "DIVERGED_RATE", "episode_seed", "gyro_sigma_per_sample", "STREAM_EVALUATE", "STREAM_TUNE", "STREAMS"]
+__all__ = ["PlantParams", "PlantEffects", "EFFECT_FIELDS", "DIVERGED_RATE", "episode_seed", "gyro_sigma_per_sample", "STREAM_EVALUATE", "STREAM_TUNE", "STREAMS"]
 
 #: Rate norm above which an episode has diverged and stops, in rad/s. 100 rad/s is about
 #: 16 rev/s, far outside attitude stabilisation (the paper starts at 0.55 rad/s), yet only
@@ -69,17 +69,22 @@ def gyro_sigma_per_sample(density: float, dt: float = CONTROL_DT) -> float:
     return float(density) / math.sqrt(dt)
 
 
-@dataclass(frozen=True)
-class PlantParams:
-    """Parameters of one simulated vehicle.
+#: The effect fields, in their order: what a :class:`~quadattitude.plant.Scenario` names and
+#: a :class:`PlantParams` simulates.
+EFFECT_FIELDS: tuple[str, ...] = (
+    "torque_limit_Nm", "actuation", "motor_tau_s", "gyro_noise_density", "gyro_bias_sigma", "attitude_noise_rad",
+    "attitude_noise_tau_s", "disturbance_torque_Nm", "gust_sigma_Nm", "gust_tau_s",
+)
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlantEffects:
+    """The real-world effects on one vehicle, each off by default (the paper's ideal plant):
+    declared once, here, for both :class:`PlantParams` (which simulates them) and
+    :class:`~quadattitude.plant.Scenario` (which names them). Keywords only.
 
     Parameters
     ----------
-    inertia
-        Principal moments of inertia (kg m^2) about the body axes, the I of eq. (1);
-        default the paper's diag(0.082, 0.0845, 0.1377) (section 5).
-    diverged_rate_rad_s
-        ``|Omega|`` above which the episode counts as diverged and stops (default 100 rad/s).
     torque_limit_Nm
         Per-axis box ``|u_i| <= limit``, N m (MuJoCo's ``ctrlrange``); None: unlimited.
     actuation
@@ -109,8 +114,6 @@ class PlantParams:
         and correlation time (s); started from its stationary distribution.
     """
 
-    inertia: tuple[float, float, float] = field(default=tuple(float(x) for x in PAPER_INERTIA))  # type: ignore[assignment]
-    diverged_rate_rad_s: float = DIVERGED_RATE
     torque_limit_Nm: float | None = None
     actuation: str = "torque"
     motor_tau_s: float = 0.0
@@ -124,8 +127,6 @@ class PlantParams:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        set_(self, "inertia", _moments(self.inertia))
-        set_(self, "diverged_rate_rad_s", _validate.number(self.diverged_rate_rad_s, "diverged_rate_rad_s", low=0.0, low_open=True, unit="rad/s"))
         if self.torque_limit_Nm is not None:
             set_(self, "torque_limit_Nm", _validate.number(self.torque_limit_Nm, "torque_limit_Nm", low=0.0, low_open=True, unit="N m"))
         if self.actuation not in ("torque", "rotors"):
@@ -142,11 +143,6 @@ class PlantParams:
             raise ValueError(f"gust_tau_s must be > 0 s when gust_sigma_Nm = {self.gust_sigma_Nm:g} N m, got {self.gust_tau_s!r}")
 
     @property
-    def inertia_array(self) -> NDArray[np.float64]:
-        """The principal moments as a new array (3,), kg m^2."""
-        return np.array(self.inertia)
-
-    @property
     def actuator_key(self) -> tuple[str, float | None, float]:
         """What the MuJoCo model itself depends on (one model per batch)."""
         return (self.actuation, self.torque_limit_Nm, self.motor_tau_s)
@@ -161,6 +157,40 @@ class PlantParams:
         """Whether a disturbance torque acts."""
         return any(self.disturbance_torque_Nm) or self.gust_sigma_Nm > 0
 
+    def effects(self) -> dict[str, Any]:
+        """The effect fields and their values, in :data:`EFFECT_FIELDS` order."""
+        return {f: getattr(self, f) for f in EFFECT_FIELDS}
+
+
+@dataclass(frozen=True)
+class PlantParams(PlantEffects):
+    """Parameters of one simulated vehicle: its inertia and divergence rule, and the effects
+    of :class:`PlantEffects` (keywords: ``torque_limit_Nm``, ``actuation``, ``motor_tau_s``,
+    the IMU errors and the disturbances).
+
+    Parameters
+    ----------
+    inertia
+        Principal moments of inertia (kg m^2) about the body axes, the I of eq. (1);
+        default the paper's diag(0.082, 0.0845, 0.1377) (section 5).
+    diverged_rate_rad_s
+        ``|Omega|`` above which the episode counts as diverged and stops (default 100 rad/s).
+    """
+
+    inertia: tuple[float, float, float] = field(default=tuple(float(x) for x in PAPER_INERTIA))  # type: ignore[assignment]
+    diverged_rate_rad_s: float = DIVERGED_RATE
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "inertia", _moments(self.inertia))
+        object.__setattr__(self, "diverged_rate_rad_s", _validate.number(self.diverged_rate_rad_s, "diverged_rate_rad_s", low=0.0,
+                                                                         low_open=True, unit="rad/s"))
+        super().__post_init__()
+
+    @property
+    def inertia_array(self) -> NDArray[np.float64]:
+        """The principal moments as a new array (3,), kg m^2."""
+        return np.array(self.inertia)
+
     @classmethod
     def scaled(cls, scale: float | ArrayLike, base: ArrayLike = PAPER_INERTIA, **kw: Any) -> PlantParams:
         """A plant whose inertia is ``scale * base`` per axis (the sweep's inertia scale)."""
@@ -168,6 +198,7 @@ class PlantParams:
 
     def as_dict(self) -> dict[str, Any]:
         d = asdict(self)
-        d["inertia"] = list(self.inertia)
+        d = {"inertia": list(self.inertia), "diverged_rate_rad_s": self.diverged_rate_rad_s,
+             **{f: d[f] for f in EFFECT_FIELDS}}
         d["disturbance_torque_Nm"] = list(self.disturbance_torque_Nm)
         return d

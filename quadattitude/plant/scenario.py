@@ -25,7 +25,7 @@ import numpy as np
 
 from .. import _validate
 from ..model import CONTROL_DT
-from .params import PlantParams
+from .params import PlantEffects, PlantParams
 
 __all__ = ["Scenario", "SCENARIOS", "scenario", "scenario_names"]
 
@@ -33,18 +33,15 @@ __all__ = ["Scenario", "SCENARIOS", "scenario", "scenario_names"]
 #: letters, digits, '_', '-' and '.', starting with a letter or digit, at most 64 characters.
 NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
 
-_PLANT_FIELDS = (
-    "torque_limit_Nm", "actuation", "motor_tau_s", "gyro_noise_density", "gyro_bias_sigma", "attitude_noise_rad",
-    "attitude_noise_tau_s", "disturbance_torque_Nm", "gust_sigma_Nm", "gust_tau_s",
-)
 
 
 @dataclass(frozen=True)
-class Scenario:
+class Scenario(PlantEffects):
     """A scenario to run episodes in: the plant's effects and what counts as success.
 
-    The effect fields are those of :class:`~quadattitude.plant.PlantParams` (same names, units and defaults:
-    all off). The delay process: the true lag of each step lies in
+    The effect fields (keywords) are :class:`~quadattitude.plant.params.PlantEffects`', the
+    ones :class:`~quadattitude.plant.PlantParams` simulates (same names, units, defaults:
+    all off, and checks). The delay process: the true lag of each step lies in
     ``[D + delay_min_s, D + delay_max_s]`` (whole control periods, at least 0) around the
     episode's nominal delay D, the one delay-compensating controllers are told; it is drawn
     per episode and redrawn each step with probability ``1 - delay_hold_prob``
@@ -57,16 +54,6 @@ class Scenario:
 
     name: str = "paper"
     description: str = "the paper's ideal scenario: unlimited torque, perfect sensors, no disturbance"
-    torque_limit_Nm: float | None = None
-    actuation: str = "torque"
-    motor_tau_s: float = 0.0
-    gyro_noise_density: float = 0.0
-    gyro_bias_sigma: float = 0.0
-    attitude_noise_rad: float = 0.0
-    attitude_noise_tau_s: float = 0.0
-    disturbance_torque_Nm: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    gust_sigma_Nm: float = 0.0
-    gust_tau_s: float = 0.0
     delay_min_s: float = 0.0
     delay_max_s: float = 0.0
     delay_hold_prob: float = 1.0
@@ -80,10 +67,7 @@ class Scenario:
         if not isinstance(self.name, str) or not NAME_PATTERN.fullmatch(self.name) or ".." in self.name:
             raise ValueError(f"scenario name must be 1-64 letters, digits, '_', '-' or '.', starting with a letter or digit "
                              f"(it names output directories), got {self.name!r}")
-        # the plant's own checks, with its messages (field named)
-        plant = self.plant_params()
-        for f in _PLANT_FIELDS:
-            object.__setattr__(self, f, getattr(plant, f))
+        super().__post_init__()  # the effects' checks, with the plant's messages
         object.__setattr__(self, "success_angle_deg", _validate.number(self.success_angle_deg, "success_angle_deg", low=0.0, high=180.0, low_open=True, unit="deg"))
         object.__setattr__(self, "success_rate_rad_s", _validate.number(self.success_rate_rad_s, "success_rate_rad_s", low=0.0, low_open=True, unit="rad/s"))
         if self.success_dwell_s is not None:
@@ -121,7 +105,7 @@ class Scenario:
 
     def plant_params(self, **kw: Any) -> PlantParams:
         """The :class:`PlantParams` of this scenario (``kw``: inertia, diverged_rate_rad_s)."""
-        return PlantParams(**{f: getattr(self, f) for f in _PLANT_FIELDS}, **kw)
+        return PlantParams(**self.effects(), **kw)
 
     def plant_for(self, inertia_scale: Any, base: PlantParams | None = None) -> PlantParams:
         """The plant of one episode: the base plant's inertia times ``inertia_scale`` (per
@@ -148,6 +132,7 @@ class Scenario:
 
     def as_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
+        d = {"name": d.pop("name"), "description": d.pop("description"), **d}  # then the effects, in their order
         d["disturbance_torque_Nm"] = list(self.disturbance_torque_Nm)
         d["sources"] = list(self.sources)
         return d
