@@ -116,13 +116,13 @@ def test_bench_suite_2_quick_ranks_the_physical_worlds(tmp_path, capsys):
     card = json.loads((out / "scorecard.json").read_text())
     assert card["suite"]["suite_id"] == "quadattitude-bench/2-quick"
     assert len(card["cells"]) == 9 * 3 * 2 and all(c["n"] == 8 for c in card["cells"])
-    assert card["scenarios"]["paper"] == {"ranked": False, "authority_Nm": None}
-    assert card["scenarios"]["rotors"]["ranked"] and card["scenarios"]["rotors"]["authority_Nm"] == pytest.approx(2.992, abs=1e-3)
+    assert card["worlds"]["paper"] == {"ranked": False, "authority_Nm": None}
+    assert card["worlds"]["rotors"]["ranked"] and card["worlds"]["rotors"]["authority_Nm"] == pytest.approx(2.992, abs=1e-3)
     for s in card["summary"]:
         if s["scenario"] == "paper":
             assert s["rank"] is None
         else:
-            assert s["rank"] >= 1 and s["peak_torque_max_Nm"] <= card["scenarios"][s["scenario"]]["authority_Nm"] + 1e-9
+            assert s["rank"] >= 1 and s["peak_torque_max_Nm"] <= card["worlds"][s["scenario"]]["authority_Nm"] + 1e-9
     assert "| paper | - |" in text and "Not ranked" in text and "best entry" in text
     # the entries of the ranked scenarios run with the suite's tuned files, shipped in the package
     shipped = packaged_tuned(SUITES["quadattitude-bench/2-quick"])

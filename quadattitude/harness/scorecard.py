@@ -156,7 +156,7 @@ class ScoreCard:
             "summary": [{**asdict(s), "rank": None if s.scenario in self.unranked else self.rank(s.controller, s.scenario),
                          "tied": self.rank_label(s.controller, s.scenario).endswith("=")}
                         for s in self.summary],
-            "scenarios": {k: {"ranked": k not in self.unranked, "authority_Nm": self.authority.get(k)} for k in self.bands},
+            "worlds": {k: {"ranked": k not in self.unranked, "authority_Nm": self.authority.get(k)} for k in self.bands},
             "cells": [asdict(c) for c in self.cells],
             "ceilings": {k: [v[d] for d in sorted(v)] for k, v in self.ceilings.items()},
             "comparisons": {k: [asdict(c) for c in r.comparisons] for k, r in self.rankings.items()},
