@@ -1,6 +1,6 @@
 """
 Controllers in the realistic scenario
-==================================
+=====================================
 
 The ``realistic`` scenario has the x500's rotors (at most 2.99 N m), a 50 ms motor lag, a noisy
 IMU with a turn-on gyro bias, a constant 0.05 N m disturbance torque, gusts and a jittering

@@ -44,7 +44,7 @@ __all__ = [
 def episodes(config: SweepConfig) -> list[Episode]:
     """All episodes of the grid, in a fixed order; ``key`` is the row's id (0, 1, ...), and a
     controller tuned at a delay carries its tuned options there. ``config`` is prepared
-    (:meth:`~quadattitude.harness.config.SweepConfig.prepare`: its plugins are loaded)."""
+    (:meth:`~quadattitude.harness.SweepConfig.prepare`: its plugins are loaded)."""
     ics = initial_conditions(config.initial, config.n_initial, config.seed)
     out: list[Episode] = []
     dt = config.control_dt
