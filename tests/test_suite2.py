@@ -138,7 +138,7 @@ def test_bench_suite_2_quick_ranks_the_physical_worlds(tmp_path, capsys):
 
 
 def test_the_suite_ships_its_tuned_files_every_entry_tuned_alike():
-    from quadattitude.harness.tune_suite import SUITE_BUDGET, SUITE_STARTS
+    from quadattitude.harness.tune_suite import SUITE_STARTS, suite_budget
 
     files = packaged_tuned(SUITE2)
     assert len(files) == len(ENTRIES) * 2  # every entry in rotors and realistic
@@ -148,9 +148,12 @@ def test_the_suite_ships_its_tuned_files_every_entry_tuned_alike():
         scenario = SCENARIOS[data["scenario"]["name"]]
         seen.add((data["controller"], scenario.name))
         assert data["suite"] == "quadattitude-bench/2" and data["fingerprint"] == scenario.fingerprint
-        assert data["budget"] == SUITE_BUDGET and data["n_initial"] == SUITE_STARTS and data["seed"] == 0
+        # the same budget per searched option (15: 30 evaluations for two, 60 for four), each delay's start kept
+        budget = suite_budget(data["controller"])
+        assert budget in (30, 45, 60) and data["budget"] == budget and data["keep_start"] is True
+        assert data["n_initial"] == SUITE_STARTS and data["seed"] == 0
         assert [e["delay_s"] for e in data["delays"]] == pytest.approx(list(SUITE2.delays_s))
-        assert all(e["evaluations"] == SUITE_BUDGET for e in data["delays"])
+        assert all(e["evaluations"] == budget for e in data["delays"])
     assert seen == {(c, w) for c in ENTRIES for w in ("rotors", "realistic")}
     sources = bench_configs(SUITE2)
     assert all(v.startswith("tuned: bench-2/") for w in ("rotors", "realistic") for v in sources[w][1].values())

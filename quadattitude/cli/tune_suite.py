@@ -16,7 +16,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     t = sub.add_parser(
         "tune-suite",
         help="tune every entry of a bench suite for each of its ranked scenarios and delays, alike (needs quadattitude[tune])",
-        description="One quadattitude tune run per ranked scenario and entry of the suite, all with the same budget (or budget per searched option), starts, seed and "
+        description="One quadattitude tune run per ranked scenario and entry of the suite, all with the same budget per searched option (or the same flat budget), starts, seed and "
         "robust objective, into OUT/runs/<entry>-<scenario>/; the tuned files are copied to OUT/<entry>-<scenario>.json (what "
         "quadattitude/tuned/bench-2 ships) and OUT/tune-suite.json records the plan and each run's time. --resume goes on "
         "after a kill (finished runs are kept, a killed one replays its evaluations.jsonl) and ends at the same files.",
@@ -24,11 +24,13 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     t.add_argument("--suite", default="quadattitude-bench/2", help="the suite by id (default quadattitude-bench/2; short: 2)")
     t.add_argument("--controllers", default=None, help="comma list: tune only these entries of the suite")
     budget = t.add_mutually_exclusive_group()
-    budget.add_argument("--budget", type=c.positive_int, default=None,
-                        help="candidate evaluations per scenario, entry and delay (default 30, the shipped files')")
     budget.add_argument("--budget-per-option", type=c.positive_int, default=None, metavar="N",
-                        help="instead: candidate evaluations per scenario, entry and delay per searched option of the entry "
-                        "(15: 30 for two options, 60 for four)")
+                        help="candidate evaluations per scenario, entry and delay per searched option of the entry "
+                        "(default 15, the shipped files': 30 for two options, 60 for four)")
+    budget.add_argument("--budget", type=c.positive_int, default=None,
+                        help="instead: a flat number of candidate evaluations per scenario, entry and delay, whatever the entry's options")
+    t.add_argument("--no-keep-start", dest="keep_start", action="store_false",
+                   help="start each delay's search from its CMA-ES draws alone, without the delay's start in its first generation")
     c.add_initial(t, "'random:N': the tuning starts every candidate runs from (default random:16, the suite's)")
     t.set_defaults(initial="random:16")
     c.add_executor(t)
@@ -44,7 +46,7 @@ def run(a: argparse.Namespace) -> int:
     from ..harness.lock import OutputLock
     from ..harness.suites import suite_by_id
     from ..harness.tune import require_cma
-    from ..harness.tune_suite import SUITE_BUDGET, suite_runs, tune_suite
+    from ..harness.tune_suite import suite_runs, tune_suite
 
     suite = suite_by_id(a.suite)
     kind, n = parse_initial(a.initial)
@@ -76,8 +78,8 @@ def run(a: argparse.Namespace) -> int:
     with OutputLock(out):
         try:
             with episode_executor(list(suite.controllers), (), jobs=jobs, kind=executor_kind, ray_address=address) as executor:
-                record = tune_suite(suite, out, budget=None if a.budget_per_option else (a.budget or SUITE_BUDGET),
-                                    budget_per_option=a.budget_per_option, n_initial=n, seed=a.seed, resume=a.resume,
+                record = tune_suite(suite, out, budget=a.budget, budget_per_option=a.budget_per_option, keep_start=a.keep_start,
+                                    n_initial=n, seed=a.seed, resume=a.resume,
                                     executor=executor, only=only, progress=progress, notify=None if a.quiet else c.notice)
         finally:
             for bar in bars.values():

@@ -27,18 +27,16 @@ from ..plant.scenario import scenario as as_scenario
 from .suites import BenchSuite
 from .tune import ROBUST_DELAY, ROBUST_INERTIA, EvaluationLog, tune
 
-__all__ = ["tune_suite", "SUITE_BUDGET", "SUITE_BUDGET_PER_OPTION", "SUITE_STARTS", "suite_runs", "suite_budget"]
+__all__ = ["tune_suite", "SUITE_BUDGET_PER_OPTION", "SUITE_STARTS", "suite_runs", "suite_budget"]
 
-#: The budget every entry of ``quadattitude-bench/2``'s shipped files got per scenario and delay:
-#: 30 candidate evaluations, whatever its number of options, without ``keep_start``.
-SUITE_BUDGET: int = 30
-#: The budget rule of the suite's next files: candidate evaluations per searched option,
-#: the convention of black-box optimiser benchmarks (COCO: budgets in evaluations per
+#: The budget rule of a suite's tuned files: candidate evaluations per searched option and
+#: delay, the convention of black-box optimiser benchmarks (COCO: budgets in evaluations per
 #: dimension, Hansen et al., "COCO: a platform for comparing continuous optimizers in a
 #: black-box setting", Optim. Methods Softw. 36, 2021). 15 per option gives lee's and pd's two
 #: gains 30 evaluations (5 CMA-ES generations of 6), predictor-lag's three 45 (6 of 7) and the
 #: four of lee-i, pd-i, px4 and predictor-dob 60 (7 of 8): the same search depth, so that no
-#: entry wins by having fewer knobs to find, nor by being tuned harder.
+#: entry wins by having fewer knobs to find, nor by being tuned harder. Each delay's start is
+#: kept in its search's first generation (``tune(keep_start=True)``).
 SUITE_BUDGET_PER_OPTION: int = 15
 #: The tuning starts each evaluation runs.
 SUITE_STARTS: int = 16
@@ -62,9 +60,9 @@ def tune_suite(
     suite: BenchSuite,
     out_dir: str | Path,
     *,
-    budget: int | None = SUITE_BUDGET,
+    budget: int | None = None,
     budget_per_option: int | None = None,
-    keep_start: bool = False,
+    keep_start: bool = True,
     n_initial: int = SUITE_STARTS,
     seed: int = 0,
     resume: bool = False,
@@ -75,12 +73,17 @@ def tune_suite(
 ) -> dict[str, Any]:
     """Tune every (ranked scenario, entry) of ``suite`` into ``out_dir``; the run record.
 
+    The budget is ``budget_per_option`` (default :data:`SUITE_BUDGET_PER_OPTION`) evaluations
+    per searched option and delay, or a flat ``budget`` per delay whatever the entry's
+    options; ``keep_start`` (default) puts each delay's start into its first generation.
     ``progress(run, done, total)`` counts one run's evaluations; ``notify`` gets one line per
     finished or kept run. Refuses (``ValueError``) a directory holding another suite's runs.
     """
     out = Path(out_dir)
-    if (budget is None) == (budget_per_option is None):
+    if budget is not None and budget_per_option is not None:
         raise ValueError("tune-suite: give one of --budget and --budget-per-option")
+    if budget is None and budget_per_option is None:
+        budget_per_option = SUITE_BUDGET_PER_OPTION
     if budget is not None:
         budget = _validate.integer(budget, "--budget", low=1, high=100_000)
     per_option = None if budget_per_option is None else _validate.integer(budget_per_option, "--budget-per-option", low=1, high=10_000)
