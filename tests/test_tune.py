@@ -155,3 +155,22 @@ def test_tune_resume_after_a_kill_ends_at_the_uninterrupted_result(tmp_path):
     again = tune(out=whole)
     assert again.returncode == 2 and "already exist(s); use --force" in again.stderr
     shutil.rmtree(killed)
+
+
+def test_a_log_written_under_another_cma_version_is_refused_on_resume(tmp_path, monkeypatch):
+    # a replay matches logged candidates by value; another CMA-ES version draws others from the
+    # same seed, so resuming its log would silently re-tune from scratch beside dead lines
+    from quadattitude.harness import tune_log
+
+    header = {"controller": "lee", "seed": 0}
+    path = tmp_path / "evaluations.jsonl"
+    log = tune_log.EvaluationLog.open(path, header, resume=False)
+    log.append([{"delay_s": 0.1, "x": [0.0, 0.0], "objective": 1.0, "converged": 2}])
+    recorded = json.loads(path.read_text().splitlines()[0])["header"]["cma"]
+    assert recorded is not None and recorded == tune_log._cma_version()
+    assert tune_log.EvaluationLog.open(path, header, resume=True).known() == {(0.1, (0.0, 0.0)): (1.0, 2)}
+    before = path.read_bytes()
+    monkeypatch.setattr(tune_log, "_cma_version", lambda: "0.0.1")
+    with pytest.raises(ValueError, match=r"the log of another tune run \(it differs in cma\)"):
+        tune_log.EvaluationLog.open(path, header, resume=True)
+    assert path.read_bytes() == before

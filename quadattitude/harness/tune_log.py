@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+from importlib import metadata
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -15,11 +16,16 @@ class EvaluationLog:
     """``evaluations.jsonl`` of a tune run: a header line with what the run is (controller,
     scenario, starts, seed, budget, robust spread, ...), then one line per evaluated candidate
     (delay, search vector, objective, settled count), appended and fsync'd generation by
-    generation. :meth:`open` refuses a log of another run (``ValueError`` naming what differs)."""
+    generation. :meth:`open` refuses a log of another run (``ValueError`` naming what differs).
+
+    The header also records the optimiser's version (``"cma"``): a replay matches logged
+    candidates by value, and another version of CMA-ES draws other candidates from the same
+    seed, so a log resumed under it would be replayed in none of its lines and the result
+    would no longer be the uninterrupted run's. Such a log is refused like another run's."""
 
     def __init__(self, path: str | os.PathLike[str], header: Mapping[str, Any]) -> None:
         self.path = Path(path)
-        self.header = json.loads(json.dumps(dict(header)))
+        self.header = json.loads(json.dumps({**dict(header), "cma": _cma_version()}))
         self._known: dict[tuple[float, tuple[float, ...]], tuple[float, int]] = {}
         self._fresh = False
 
@@ -64,3 +70,11 @@ class EvaluationLog:
                 fh.write(json.dumps(dict(e)) + "\n")
             fh.flush()
             os.fsync(fh.fileno())
+
+
+def _cma_version() -> str | None:
+    """The installed CMA-ES package's version (``None`` without it: tuning refuses then)."""
+    try:
+        return metadata.version("cma")
+    except metadata.PackageNotFoundError:
+        return None
