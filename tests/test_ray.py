@@ -453,10 +453,13 @@ def test_a_head_lost_mid_sweep_ends_in_bounded_time_with_one_line_and_resume_fin
     try:
         proc = subprocess.Popen([sys.executable, "-m", "quadattitude.cli", "sweep", *args, "--executor", "ray", "--ray-address", address,
                                  "--jobs", "1", "--out", str(out), "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-        deadline = time.monotonic() + 180
+        # the first batch takes about a minute alone; on a shared 2-core machine it can take
+        # several, and a kill before its rows land tests nothing
+        deadline = time.monotonic() + 600
         while proc.poll() is None and time.monotonic() < deadline and len(_rows(out / "results.csv") if (out / "results.csv").is_file() else []) == 0:
             time.sleep(0.1)
         assert proc.poll() is None, "the sweep ended before the head could be killed"
+        assert (out / "results.csv").is_file() and _rows(out / "results.csv"), "no batch's rows within 600 s: the machine is too busy"
         _kill_head(temp)
         killed_at = time.monotonic()
         _, err = proc.communicate(timeout=120)

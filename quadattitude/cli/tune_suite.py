@@ -19,7 +19,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         description="One quadattitude tune run per ranked scenario and entry of the suite, all with the same budget per searched option (or the same flat budget), starts, seed and "
         "robust objective, into OUT/runs/<entry>-<scenario>/; the tuned files are copied to OUT/<entry>-<scenario>.json (what "
         "quadattitude/tuned/bench-2 ships) and OUT/tune-suite.json records the plan and each run's time. --resume goes on "
-        "after a kill (finished runs are kept, a killed one replays its evaluations.jsonl) and ends at the same files.",
+        "after a kill (finished runs are kept, a killed one replays its evaluations.jsonl) and, under the same cma version, ends at the same files.",
     )
     t.add_argument("--suite", default="quadattitude-bench/2", help="the suite by id (default quadattitude-bench/2; short: 2)")
     t.add_argument("--controllers", default=None, help="comma list: tune only these entries of the suite")
