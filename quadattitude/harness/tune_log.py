@@ -20,8 +20,9 @@ class EvaluationLog:
 
     The header also records the optimiser's version (``"cma"``): a replay matches logged
     candidates by value, and another version of CMA-ES draws other candidates from the same
-    seed, so a log resumed under it would be replayed in none of its lines and the result
-    would no longer be the uninterrupted run's. Such a log is refused like another run's."""
+    seed after the first generation, so a log resumed under it would be replayed only up to
+    there and the rest re-tuned beside its dead lines: the result would no longer be the
+    uninterrupted run's. Such a log is refused like another run's."""
 
     def __init__(self, path: str | os.PathLike[str], header: Mapping[str, Any]) -> None:
         self.path = Path(path)
